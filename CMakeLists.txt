@@ -1,0 +1,68 @@
+# SPDX-License-Identifier: MIT
+cmake_minimum_required(VERSION 3.25)
+project(TriaxDEM VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(DEM_BUILD_TESTS "Build the Catch2 test suite" ON)
+option(DEM_BUILD_BENCH "Build the Google Benchmark programs" OFF)
+option(DEM_BUILD_SCENARIOS "Build the triax CLI and scenario executables" ON)
+option(DEM_NATIVE_ARCH "Generate code for the build machine's full SIMD width (-march=native)" ON)
+set(DEM_SANITIZER "none" CACHE STRING "none|asan_ubsan|tsan")
+set_property(CACHE DEM_SANITIZER PROPERTY STRINGS none asan_ubsan tsan)
+if(NOT DEM_SANITIZER MATCHES "^(none|asan_ubsan|tsan)$")
+  message(FATAL_ERROR "DEM_SANITIZER='${DEM_SANITIZER}' is not one of none|asan_ubsan|tsan")
+endif()
+
+find_package(TBB CONFIG REQUIRED)
+find_package(xsimd REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)
+
+# Warnings: linked PRIVATE everywhere; -Werror comes from CMAKE_COMPILE_WARNING_AS_ERROR in presets.
+add_library(dem_warnings INTERFACE)
+target_compile_options(dem_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion
+                                              -Wconversion -Wno-sign-conversion)
+# GCC 12's AVX-512 intrinsic headers trip -W(maybe-)uninitialized on _mm512_undefined_* (GCC bug
+# 105593, fixed in GCC 13); silence only those two, only for GCC < 13.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(dem_warnings INTERFACE -Wno-uninitialized -Wno-maybe-uninitialized)
+endif()
+
+# Build-wide code-generation flags (never via CMAKE_CXX_FLAGS).
+add_library(dem_arch INTERFACE)
+if(DEM_NATIVE_ARCH)
+  target_compile_options(dem_arch INTERFACE -march=native)
+endif()
+if(DEM_SANITIZER STREQUAL "asan_ubsan")
+  target_compile_options(dem_arch INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                            -fno-sanitize-recover=undefined)
+  target_link_options(dem_arch INTERFACE -fsanitize=address,undefined)
+elseif(DEM_SANITIZER STREQUAL "tsan")
+  target_compile_options(dem_arch INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(dem_arch INTERFACE -fsanitize=thread)
+endif()
+
+# Git hash for `triax --version`.
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE DEM_GIT_HASH OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT DEM_GIT_HASH)
+  set(DEM_GIT_HASH "unknown")
+endif()
+configure_file(cmake/config.hpp.in ${CMAKE_BINARY_DIR}/generated/dem/config.hpp @ONLY)
+
+add_subdirectory(kernels)
+add_subdirectory(core)
+add_subdirectory(membrane)
+if(DEM_BUILD_SCENARIOS)
+  add_subdirectory(scenarios)
+endif()
+if(DEM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(DEM_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

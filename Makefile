@@ -1,0 +1,37 @@
+# TriaxDEM front door. `make run`: deps + release build + main job. `make test`: deps + tests.
+JOBS ?= $(shell nproc)
+.PHONY: run test deps release build-test bench clean sanitize-asan sanitize-tsan
+
+deps:
+	@bash scripts/install-deps.sh
+
+release: deps
+	@cmake --preset release > /dev/null
+	@cmake --build --preset release -j $(JOBS)
+
+run: release
+	./build/release/triax demo
+
+build-test: deps
+	@cmake --preset test > /dev/null
+	@cmake --build --preset test -j $(JOBS)
+
+test: build-test
+	ctest --preset test -j $(JOBS)
+
+bench: deps
+	@cmake --preset bench > /dev/null
+	@cmake --build --preset bench -j $(JOBS)
+
+sanitize-asan: deps
+	@cmake --preset asan > /dev/null
+	@cmake --build --preset asan -j $(JOBS)
+	ctest --preset asan -j $(JOBS)
+
+sanitize-tsan: deps
+	@cmake --preset tsan > /dev/null
+	@cmake --build --preset tsan -j $(JOBS)
+	ctest --preset tsan -j $(JOBS)
+
+clean:
+	rm -rf build

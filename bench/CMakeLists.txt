@@ -1,0 +1,17 @@
+# Google Benchmark programs (DEM_BUILD_BENCH=ON, preset `bench`).
+#   bm_contacts: micro benchmarks (neighbour rebuild, contact kernel scalar/SIMD, integrator)
+#   bm_step:     macro benchmarks (full Simulation::step on the peer scene and a bidisperse scene)
+# Settled packings are cached in the build tree (DEM_BENCH_CACHE_DIR) so repeated runs skip settling.
+find_package(benchmark REQUIRED)
+
+# Scene builders shared by both programs (compiled once).
+add_library(dem_bench_scenes STATIC bench_scenes.cpp)
+target_include_directories(dem_bench_scenes PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dem_bench_scenes PUBLIC dem::core PRIVATE dem_warnings)
+target_compile_definitions(dem_bench_scenes PRIVATE DEM_BENCH_CACHE_DIR="${CMAKE_BINARY_DIR}")
+
+add_executable(bm_contacts bm_contacts.cpp)
+target_link_libraries(bm_contacts PRIVATE dem_bench_scenes dem::core benchmark::benchmark dem_warnings)
+
+add_executable(bm_step bm_step.cpp)
+target_link_libraries(bm_step PRIVATE dem_bench_scenes dem::core benchmark::benchmark dem_warnings)

@@ -1,0 +1,55 @@
+// SoA contact storage: the half pair list (CSR by particle) and the ball-wall contact list, each with
+// its shear history. History is carried across rebuilds by a merge keyed on stable particle ids.
+#pragma once
+#include <cstdint>
+#include <vector>
+#include "dem/core/particle_store.hpp"
+#include "dem/kernels/contact_forces.hpp"
+#include "dem/kernels/gather.hpp"
+#include "dem/kernels/wall_forces.hpp"
+
+namespace dem::core {
+
+/// Half pair list: pairs (i, j), i < j (store indices), sorted by (i, j), within skin distance.
+struct PairList {
+  std::vector<Index> i, j;
+  std::vector<Index> row, tr_row, tr_idx;  // CSR by first body; transposed CSR by second body
+  std::vector<Real> k_n, k_s, mu, c_n, c_s;
+  std::vector<Real> fs_x, fs_y, fs_z, n_x, n_y, n_z;
+  std::vector<Real> f_x, f_y, f_z, ti_x, ti_y, ti_z, tj_x, tj_y, tj_z;
+  std::vector<Real> overlap, e_elastic, e_slip, e_visc;
+
+  std::size_t size() const noexcept { return i.size(); }
+  void resize(std::size_t n_pairs);
+  kernels::PairView view();
+  kernels::PairAdjacency adjacency() const { return {row.data(), tr_row.data(), tr_idx.data()}; }
+  kernels::PairForces forces() const {
+    return {f_x.data(), f_y.data(), f_z.data(), ti_x.data(), ti_y.data(), ti_z.data(),
+            tj_x.data(), tj_y.data(), tj_z.data()};
+  }
+};
+
+/// Ball-wall candidate contacts, sorted by (particle, wall), CSR by particle.
+struct WallContactList {
+  std::vector<Index> p, w, row;
+  std::vector<Real> k_n, k_s, mu, c_n, c_s;
+  std::vector<Real> fs_x, fs_y, fs_z, n_x, n_y, n_z;
+  std::vector<Real> f_x, f_y, f_z, t_x, t_y, t_z;
+  std::vector<Real> overlap, e_elastic, e_slip, e_visc;
+
+  std::size_t size() const noexcept { return p.size(); }
+  void resize(std::size_t n);
+  kernels::WallContactView view();
+  kernels::WallAdjacency adjacency() const {
+    return {row.data(), f_x.data(), f_y.data(), f_z.data(), t_x.data(), t_y.data(), t_z.data()};
+  }
+};
+
+/// Shear history of one contact, keyed by stable ids (for the merge across rebuilds).
+struct HistoryRecord {
+  std::uint64_t key;  // (id_a << 32) | id_b with id_a < id_b (pairs) or (id << 32) | wall (walls)
+  bool b_is_second;   // pairs: true if id_b was the pair's second body (force orientation)
+  Real fs_x, fs_y, fs_z, n_x, n_y, n_z;
+};
+
+}  // namespace dem::core

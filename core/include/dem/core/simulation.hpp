@@ -1,0 +1,159 @@
+// The DEM engine: particles, walls, contacts and the time loop (physics.md §4.1-4.7).
+// step() runs named phases in a fixed order: rebuild_neighbors (when the skin is used up),
+// compute_contacts, compute_wall_contacts, gather_forces, integrate, move_walls, account_energy.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <vector>
+#include "dem/core/contact_store.hpp"
+#include "dem/core/particle_store.hpp"
+
+namespace dem::core {
+
+/// Engine settings, SI. Chosen once at set-up; `configure()` turns the feature switches into a
+/// compiled kernel variant (a scene pays only for the physics it uses).
+struct SimParams {
+  Real dt = 1e-7;                   ///< timestep [s], > 0
+  Real skin = 1e-4;                 ///< Verlet skin [m], >= 0; rebuild when max displacement > skin/2
+  std::array<Real, 3> gravity{0, 0, 0};  ///< [m/s^2]
+  Real local_damping = 0.7;         ///< PFC local damping alpha in [0, 1)
+  bool has_rotation = true;         ///< integrate spins and contact moments
+  bool has_viscous = false;         ///< linear dashpots in parallel with the springs (§4.3)
+  Real beta_n = 0, beta_s = 0;      ///< dashpot fractions of critical damping, in [0, 1)
+  bool viscous_no_tension = false;  ///< clip spring + dashpot normal force at 0
+  bool has_applied_forces = false;  ///< add the store's applied force arrays (ax, ay, az)
+  bool track_energy = false;        ///< keep the energy ledger (costs a few reductions per step)
+  int sort_every_rebuilds = 4;      ///< spatial re-sort of sortable blocks every k rebuilds (0 = never)
+  bool check_timestep = true;       ///< throw if dt exceeds the critical estimate (§4.7)
+  int timestep_check_interval = 100;///< steps between timestep checks
+  std::size_t grain_pairs = 4096;   ///< fixed block sizes (results never depend on thread count)
+  std::size_t grain_particles = 1024;
+};
+
+/// Energy ledger [J]. total() is conserved by construction up to the integrator's O(dt^2) error.
+struct EnergyLedger {
+  Real kinetic = 0;              ///< translational + rotational, at t
+  Real elastic = 0;              ///< contact springs, at t
+  Real dissipated_friction = 0;  ///< accumulated Coulomb slip losses
+  Real dissipated_damping = 0;   ///< accumulated local-damping losses
+  Real dissipated_viscous = 0;   ///< accumulated dashpot losses
+  Real work_walls = 0;           ///< accumulated work done by walls on the particles
+  Real work_body = 0;            ///< accumulated work of gravity and applied forces
+  Real total() const noexcept {
+    return kinetic + elastic + dissipated_friction + dissipated_damping + dissipated_viscous - work_walls -
+           work_body;
+  }
+};
+
+/// Properties of a rigid wall beyond its geometry.
+struct WallProps {
+  std::string name;
+  Real k_n = 0, k_s = 0, mu = 0;  ///< wall stiffness [N/m] (series rule with the ball), friction
+  Real moved = 0;                 ///< distance moved since the last neighbour rebuild [m]
+  std::array<Real, 3> force{0, 0, 0};  ///< total force exerted on the wall by the balls [N]
+  int n_contacts = 0;             ///< active contacts at the last step
+  Real sum_k_n = 0;               ///< sum of contact K_n of active contacts (servo gain, §4.9)
+};
+
+/// Numerical trouble detected by the engine (timestep above the stability limit, NaN, ...).
+class NumericalError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class Simulation {
+ public:
+  explicit Simulation(SimParams params = {});
+
+  ParticleStore& particles() noexcept { return particles_; }
+  const ParticleStore& particles() const noexcept { return particles_; }
+  const SimParams& params() const noexcept { return params_; }
+  /// Validates and applies new parameters, re-selecting the compiled kernel variant (InvalidInput).
+  void set_params(const SimParams& p);
+  void set_timestep(Real dt);
+
+  /// Adds particles as one block (see ParticleStore::add_block); returns its index range.
+  Block add_particles(std::span<const ParticleSpec> specs, bool is_sortable = true);
+  /// Forbids neighbour-list pairs between groups a and b (e.g. membrane-membrane, bonded by topology).
+  void exclude_group_pair(std::uint8_t a, std::uint8_t b);
+
+  // --- walls (geometry as in kernels::WallGeom; normals are normalised here) ---
+  std::size_t add_plane(std::array<Real, 3> point, std::array<Real, 3> normal, Real k_n, Real k_s, Real mu,
+                        std::string name = "plane");
+  std::size_t add_disc(std::array<Real, 3> centre, std::array<Real, 3> normal, Real radius, Real k_n,
+                       Real k_s, Real mu, std::string name = "disc");
+  std::size_t add_cylinder(std::array<Real, 3> point, std::array<Real, 3> axis, Real radius, Real k_n,
+                           Real k_s, Real mu, std::string name = "cylinder");
+  void set_wall_velocity(std::size_t w, std::array<Real, 3> v);
+  void set_wall_radius(std::size_t w, Real radius);
+  void remove_wall(std::size_t w);  ///< disables it (keeps indices stable)
+  std::size_t n_walls() const noexcept { return walls_.size(); }
+  const kernels::WallGeom& wall(std::size_t w) const { return walls_.at(w); }
+  const WallProps& wall_props(std::size_t w) const { return wall_props_.at(w); }
+
+  /// Advances n steps.
+  void run(std::uint64_t n_steps);
+  void step();
+  /// Forces a neighbour rebuild before the next force evaluation.
+  void request_rebuild() noexcept { needs_rebuild_ = true; }
+
+  /// PFC-style critical timestep from the current contacts (§4.7): min over balls of
+  /// min(sqrt(m / k_tr), sqrt(I / k_rot)). +inf if no ball has a contact.
+  Real critical_timestep() const;
+  /// A set-up estimate before contacts exist: every ball assumed to have `coordination` contacts
+  /// with a like ball (series K = k/2) and one with the stiffest wall.
+  Real nominal_timestep(int coordination = 6) const;
+
+  std::uint64_t step_count() const noexcept { return step_; }
+  Real time() const noexcept { return time_; }
+  const EnergyLedger& energy() const noexcept { return ledger_; }
+  const PairList& pairs() const noexcept { return pairs_; }
+  const WallContactList& wall_contacts() const noexcept { return wall_contacts_; }
+  std::uint64_t n_rebuilds() const noexcept { return n_rebuilds_; }
+  /// Number of touching ball-ball pairs (U_n >= 0) at the last force evaluation.
+  std::size_t count_contacts() const;
+  /// Largest overlap / min radius over all contacts at the last step (health monitor).
+  Real max_relative_overlap() const;
+
+  /// Hook for extra forces (membrane, bonds): called after contacts, before gather; it may write the
+  /// store's applied force arrays (enable has_applied_forces). Runs serially in the step's order.
+  using ForceHook = void (*)(Simulation&, void* user);
+  void set_force_hook(ForceHook fn, void* user) { hook_ = fn, hook_user_ = user; }
+
+ private:
+  using StepFn = void (*)(Simulation&);
+  template <class Features> friend void step_variant(Simulation&);
+  template <class Features> friend void step_phases(Simulation&);
+  void select_variant();
+  void rebuild_neighbors();
+  void sort_particles(std::vector<std::uint32_t>& cell_of);
+  void build_pair_list(const std::vector<Index>& cell_start, const std::vector<Index>& cell_items,
+                       const std::vector<std::uint32_t>& cell_of, std::array<int, 3> dims,
+                       std::array<Real, 3> lo, Real h);
+  void build_wall_list();
+  void set_pair_constants();
+  void check_timestep();
+
+  SimParams params_;
+  ParticleStore particles_;
+  std::vector<kernels::WallGeom> walls_;
+  std::vector<WallProps> wall_props_;
+  std::vector<bool> wall_enabled_;
+  PairList pairs_;
+  WallContactList wall_contacts_;
+  std::vector<HistoryRecord> pair_history_, wall_history_;
+  std::array<std::uint16_t, 256> exclude_{};  // bit b of exclude_[a]: no pairs between groups a, b (a, b < 16)
+  EnergyLedger ledger_;
+  StepFn step_fn_ = nullptr;
+  ForceHook hook_ = nullptr;
+  void* hook_user_ = nullptr;
+  bool needs_rebuild_ = true;
+  std::uint64_t step_ = 0, n_rebuilds_ = 0;
+  Real time_ = 0;
+  Real max_disp2_ = 0;
+};
+
+}  // namespace dem::core

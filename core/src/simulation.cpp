@@ -1,0 +1,627 @@
+// The DEM time loop, neighbour search, history merge, timestep estimate and variant dispatch.
+#include "dem/core/simulation.hpp"
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+#include "dem/kernels/exec.hpp"
+#include "dem/kernels/integrate.hpp"
+
+namespace dem::core {
+
+namespace k = dem::kernels;
+
+namespace {
+std::array<Real, 3> unit(std::array<Real, 3> v, const char* what) {
+  const Real n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  if (!(n > 0) || !std::isfinite(n)) throw InvalidInput(std::string(what) + ": direction must be finite, non-zero");
+  return {v[0] / n, v[1] / n, v[2] / n};
+}
+void require(bool ok, const std::string& msg) {
+  if (!ok) throw InvalidInput(msg);
+}
+std::string num(Real v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+std::uint64_t pair_key(Index a, Index b) {
+  return (static_cast<std::uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
+}
+}  // namespace
+
+Simulation::Simulation(SimParams params) { set_params(params); }
+
+void Simulation::set_params(const SimParams& p) {
+  require(p.dt > 0 && std::isfinite(p.dt), "dt = " + num(p.dt) + " is invalid (allowed: finite, > 0)");
+  require(p.skin >= 0 && std::isfinite(p.skin), "skin = " + num(p.skin) + " is invalid (allowed: finite, >= 0)");
+  require(p.local_damping >= 0 && p.local_damping < 1,
+          "local_damping = " + num(p.local_damping) + " is invalid (allowed: [0, 1))");
+  require(p.beta_n >= 0 && p.beta_n < 1, "beta_n = " + num(p.beta_n) + " is invalid (allowed: [0, 1))");
+  require(p.beta_s >= 0 && p.beta_s < 1, "beta_s = " + num(p.beta_s) + " is invalid (allowed: [0, 1))");
+  for (Real g : p.gravity) require(std::isfinite(g), "gravity must be finite");
+  require(p.grain_pairs >= k::kBatch && p.grain_pairs % k::kBatch == 0,
+          "grain_pairs must be a positive multiple of the SIMD width " + std::to_string(k::kBatch));
+  require(p.grain_particles >= k::kBatch && p.grain_particles % k::kBatch == 0,
+          "grain_particles must be a positive multiple of the SIMD width " + std::to_string(k::kBatch));
+  require(p.timestep_check_interval > 0, "timestep_check_interval must be > 0");
+  const bool recompute = params_.has_viscous != p.has_viscous || params_.beta_n != p.beta_n ||
+                         params_.beta_s != p.beta_s;
+  params_ = p;
+  select_variant();
+  if (recompute && pairs_.size() > 0) set_pair_constants();
+}
+
+void Simulation::set_timestep(Real dt) {
+  SimParams p = params_;
+  p.dt = dt;
+  set_params(p);
+}
+
+Block Simulation::add_particles(std::span<const ParticleSpec> specs, bool is_sortable) {
+  const Block b = particles_.add_block(specs, is_sortable);
+  needs_rebuild_ = true;
+  return b;
+}
+
+void Simulation::exclude_group_pair(std::uint8_t a, std::uint8_t b) {
+  require(a < 16 && b < 16, "exclude_group_pair: groups must be < 16");
+  exclude_[a] = static_cast<std::uint16_t>(exclude_[a] | (1u << b));
+  exclude_[b] = static_cast<std::uint16_t>(exclude_[b] | (1u << a));
+  needs_rebuild_ = true;
+}
+
+// --- walls ------------------------------------------------------------------------------------------
+namespace {
+void check_wall_material(Real k_n, Real k_s, Real mu, const std::string& name) {
+  require(k_n >= 0 && std::isfinite(k_n), "wall '" + name + "': k_n = " + num(k_n) + " is invalid (allowed: >= 0)");
+  require(k_s >= 0 && std::isfinite(k_s), "wall '" + name + "': k_s = " + num(k_s) + " is invalid (allowed: >= 0)");
+  require(mu >= 0 && std::isfinite(mu), "wall '" + name + "': mu = " + num(mu) + " is invalid (allowed: >= 0)");
+}
+}  // namespace
+
+std::size_t Simulation::add_plane(std::array<Real, 3> point, std::array<Real, 3> normal, Real k_n, Real k_s,
+                                  Real mu, std::string name) {
+  check_wall_material(k_n, k_s, mu, name);
+  const auto n = unit(normal, "plane normal");
+  k::WallGeom g;
+  g.kind = k::WallKind::plane;
+  g.px = point[0], g.py = point[1], g.pz = point[2];
+  g.nx = n[0], g.ny = n[1], g.nz = n[2];
+  walls_.push_back(g);
+  wall_props_.push_back(WallProps{std::move(name), k_n, k_s, mu});
+  wall_enabled_.push_back(true);
+  needs_rebuild_ = true;
+  return walls_.size() - 1;
+}
+
+std::size_t Simulation::add_disc(std::array<Real, 3> centre, std::array<Real, 3> normal, Real radius, Real k_n,
+                                 Real k_s, Real mu, std::string name) {
+  require(radius > 0 && std::isfinite(radius), "disc '" + name + "': radius = " + num(radius) + " (allowed: > 0)");
+  const std::size_t w = add_plane(centre, normal, k_n, k_s, mu, std::move(name));
+  walls_[w].kind = k::WallKind::disc;
+  walls_[w].radius = radius;
+  return w;
+}
+
+std::size_t Simulation::add_cylinder(std::array<Real, 3> point, std::array<Real, 3> axis, Real radius, Real k_n,
+                                     Real k_s, Real mu, std::string name) {
+  require(radius > 0 && std::isfinite(radius), "cylinder '" + name + "': radius = " + num(radius) + " (allowed: > 0)");
+  const std::size_t w = add_plane(point, axis, k_n, k_s, mu, std::move(name));
+  walls_[w].kind = k::WallKind::cylinder;
+  walls_[w].radius = radius;
+  return w;
+}
+
+void Simulation::set_wall_velocity(std::size_t w, std::array<Real, 3> v) {
+  require(w < walls_.size(), "set_wall_velocity: no wall " + std::to_string(w));
+  for (Real c : v) require(std::isfinite(c), "wall velocity must be finite");
+  walls_[w].vx = v[0], walls_[w].vy = v[1], walls_[w].vz = v[2];
+}
+
+void Simulation::set_wall_radius(std::size_t w, Real radius) {
+  require(w < walls_.size(), "set_wall_radius: no wall " + std::to_string(w));
+  require(radius > 0 && std::isfinite(radius), "wall radius = " + num(radius) + " (allowed: > 0)");
+  wall_props_[w].moved += std::fabs(radius - walls_[w].radius);
+  walls_[w].radius = radius;
+}
+
+void Simulation::remove_wall(std::size_t w) {
+  require(w < walls_.size(), "remove_wall: no wall " + std::to_string(w));
+  wall_enabled_[w] = false;
+  wall_props_[w].force = {0, 0, 0};
+  needs_rebuild_ = true;
+}
+
+// --- neighbour search ---------------------------------------------------------------------------------
+void Simulation::rebuild_neighbors() {
+  ParticleStore& ps = particles_;
+  const std::size_t n = ps.size();
+  // 1. Save history keyed by ids (before any re-sort changes the indices).
+  pair_history_.clear();
+  for (std::size_t c = 0; c < pairs_.size(); ++c) {
+    if (pairs_.n_x[c] == 0 && pairs_.n_y[c] == 0 && pairs_.n_z[c] == 0) continue;  // not in contact
+    const Index a = ps.id[pairs_.i[c]], b = ps.id[pairs_.j[c]];
+    pair_history_.push_back({pair_key(a, b), b > a, pairs_.fs_x[c], pairs_.fs_y[c], pairs_.fs_z[c],
+                             pairs_.n_x[c], pairs_.n_y[c], pairs_.n_z[c]});
+  }
+  std::sort(pair_history_.begin(), pair_history_.end(),
+            [](const HistoryRecord& l, const HistoryRecord& r) { return l.key < r.key; });
+  wall_history_.clear();
+  for (std::size_t c = 0; c < wall_contacts_.size(); ++c) {
+    if (wall_contacts_.n_x[c] == 0 && wall_contacts_.n_y[c] == 0 && wall_contacts_.n_z[c] == 0) continue;
+    wall_history_.push_back({(static_cast<std::uint64_t>(ps.id[wall_contacts_.p[c]]) << 32) | wall_contacts_.w[c],
+                             true, wall_contacts_.fs_x[c], wall_contacts_.fs_y[c], wall_contacts_.fs_z[c],
+                             wall_contacts_.n_x[c], wall_contacts_.n_y[c], wall_contacts_.n_z[c]});
+  }
+  std::sort(wall_history_.begin(), wall_history_.end(),
+            [](const HistoryRecord& l, const HistoryRecord& r) { return l.key < r.key; });
+
+  // 2. Cell grid: cell edge h >= 2 r_max + skin, so every candidate pair lies in adjacent cells.
+  std::array<Real, 3> lo{0, 0, 0}, hi{0, 0, 0};
+  Real r_max = 0;
+  if (n > 0) {
+    lo = {ps.x[0], ps.y[0], ps.z[0]};
+    hi = lo;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!std::isfinite(ps.x[i]) || !std::isfinite(ps.y[i]) || !std::isfinite(ps.z[i])) {
+        std::ostringstream os;
+        os << "step " << step_ << ": particle id " << ps.id[i] << " has a non-finite position (NaN/Inf)";
+        throw NumericalError(os.str());
+      }
+      lo = {std::min(lo[0], ps.x[i]), std::min(lo[1], ps.y[i]), std::min(lo[2], ps.z[i])};
+      hi = {std::max(hi[0], ps.x[i]), std::max(hi[1], ps.y[i]), std::max(hi[2], ps.z[i])};
+      r_max = std::max(r_max, ps.radius[i]);
+    }
+  }
+  Real h = std::max(2 * r_max + params_.skin, Real(1e-12));
+  std::array<int, 3> dims{1, 1, 1};
+  const Real max_cells = 8.0 * static_cast<Real>(n) + 1000.0;
+  for (int attempt = 0; attempt < 64; ++attempt) {
+    Real total = 1;
+    for (int a = 0; a < 3; ++a) {
+      dims[a] = static_cast<int>(std::floor((hi[a] - lo[a]) / h)) + 1;
+      total *= dims[a];
+    }
+    if (total <= max_cells) break;
+    h *= std::cbrt(total / max_cells) * 1.01;  // sparse scene: coarser cells keep memory O(N)
+  }
+  std::vector<std::uint32_t> cell_of(n);
+  auto cell_index = [&](std::size_t i) {
+    const int cx = std::min(dims[0] - 1, static_cast<int>((ps.x[i] - lo[0]) / h));
+    const int cy = std::min(dims[1] - 1, static_cast<int>((ps.y[i] - lo[1]) / h));
+    const int cz = std::min(dims[2] - 1, static_cast<int>((ps.z[i] - lo[2]) / h));
+    return static_cast<std::uint32_t>((cz * dims[1] + cy) * dims[0] + cx);
+  };
+  for (std::size_t i = 0; i < n; ++i) cell_of[i] = cell_index(i);
+
+  // 3. Spatial re-sort of sortable blocks for locality (ids keep identity).
+  if (params_.sort_every_rebuilds > 0 && n_rebuilds_ % static_cast<std::uint64_t>(params_.sort_every_rebuilds) == 0)
+    sort_particles(cell_of);
+
+  // 4. Counting sort of particles into cells (serial, O(N)).
+  const std::size_t n_cells = static_cast<std::size_t>(dims[0]) * dims[1] * dims[2];
+  std::vector<Index> cell_start(n_cells + 1, 0), cell_items(n);
+  for (std::size_t i = 0; i < n; ++i) ++cell_start[cell_of[i] + 1];
+  for (std::size_t c = 0; c < n_cells; ++c) cell_start[c + 1] += cell_start[c];
+  {
+    std::vector<Index> fill(cell_start.begin(), cell_start.end() - 1);
+    for (std::size_t i = 0; i < n; ++i) cell_items[fill[cell_of[i]]++] = static_cast<Index>(i);
+  }
+  build_pair_list(cell_start, cell_items, cell_of, dims, lo, h);
+  build_wall_list();
+  set_pair_constants();
+
+  for (std::size_t i = 0; i < n; ++i) ps.x0[i] = ps.x[i], ps.y0[i] = ps.y[i], ps.z0[i] = ps.z[i];
+  for (auto& wp : wall_props_) wp.moved = 0;
+  max_disp2_ = 0;
+  needs_rebuild_ = false;
+  ++n_rebuilds_;
+}
+
+void Simulation::sort_particles(std::vector<std::uint32_t>& cell_of) {
+  ParticleStore& ps = particles_;
+  std::vector<Index> perm(ps.size());
+  std::iota(perm.begin(), perm.end(), Index(0));
+  bool changed = false;
+  for (const Block& b : ps.blocks()) {
+    if (!b.is_sortable) continue;
+    std::sort(perm.begin() + static_cast<std::ptrdiff_t>(b.begin), perm.begin() + static_cast<std::ptrdiff_t>(b.end),
+              [&](Index l, Index r) {
+                return cell_of[l] != cell_of[r] ? cell_of[l] < cell_of[r] : ps.id[l] < ps.id[r];
+              });
+    for (std::size_t k2 = b.begin; k2 < b.end; ++k2) changed |= perm[k2] != k2;
+  }
+  if (!changed) return;
+  ps.apply_permutation(perm);
+  std::vector<std::uint32_t> sorted(cell_of.size());
+  for (std::size_t k2 = 0; k2 < cell_of.size(); ++k2) sorted[k2] = cell_of[perm[k2]];
+  cell_of.swap(sorted);
+}
+
+void Simulation::build_pair_list(const std::vector<Index>& cell_start, const std::vector<Index>& cell_items,
+                                 const std::vector<std::uint32_t>& cell_of, std::array<int, 3> dims,
+                                 std::array<Real, 3> /*lo*/, Real /*h*/) {
+  const ParticleStore& ps = particles_;
+  const std::size_t n = ps.size();
+  const std::size_t grain = params_.grain_particles;
+  const std::size_t n_blocks = (n + grain - 1) / grain;
+  std::vector<std::vector<Index>> block_j(n_blocks);
+  std::vector<Index> count(n, 0);
+  const Real skin = params_.skin;
+  k::for_each_block(n, grain, [&](k::BlockRange r) {
+    std::vector<Index>& out = block_j[r.begin / grain];
+    std::vector<Index> cand;
+    for (std::size_t i = r.begin; i < r.end; ++i) {
+      const std::uint32_t c = cell_of[i];
+      const int cx = static_cast<int>(c % static_cast<std::uint32_t>(dims[0]));
+      const int cy = static_cast<int>((c / static_cast<std::uint32_t>(dims[0])) % static_cast<std::uint32_t>(dims[1]));
+      const int cz = static_cast<int>(c / static_cast<std::uint32_t>(dims[0] * dims[1]));
+      cand.clear();
+      const std::uint16_t excl = exclude_[ps.group[i] & 0xFF];
+      for (int dz = -1; dz <= 1; ++dz) {
+        const int z = cz + dz;
+        if (z < 0 || z >= dims[2]) continue;
+        for (int dy = -1; dy <= 1; ++dy) {
+          const int y = cy + dy;
+          if (y < 0 || y >= dims[1]) continue;
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int x = cx + dx;
+            if (x < 0 || x >= dims[0]) continue;
+            const std::size_t cc = (static_cast<std::size_t>(z) * dims[1] + y) * dims[0] + x;
+            for (Index s = cell_start[cc]; s < cell_start[cc + 1]; ++s) {
+              const Index j = cell_items[s];
+              if (j <= i) continue;
+              if (ps.group[j] < 16 && (excl >> ps.group[j]) & 1u) continue;
+              const Real ddx = ps.x[j] - ps.x[i], ddy = ps.y[j] - ps.y[i], ddz = ps.z[j] - ps.z[i];
+              const Real cut = ps.radius[i] + ps.radius[j] + skin;
+              if (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) cand.push_back(j);
+            }
+          }
+        }
+      }
+      std::sort(cand.begin(), cand.end());
+      count[i] = static_cast<Index>(cand.size());
+      out.insert(out.end(), cand.begin(), cand.end());
+    }
+  });
+  // Concatenate in block order; CSR rows.
+  PairList& pl = pairs_;
+  pl.row.assign(n + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) pl.row[i + 1] = pl.row[i] + count[i];
+  const std::size_t m = pl.row[n];
+  pl.resize(m);
+  {
+    std::size_t off = 0;
+    for (const auto& bj : block_j) {
+      std::copy(bj.begin(), bj.end(), pl.j.begin() + static_cast<std::ptrdiff_t>(off));
+      off += bj.size();
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i)
+    for (Index c = pl.row[i]; c < pl.row[i + 1]; ++c) pl.i[c] = static_cast<Index>(i);
+  // Transposed index (pairs where the particle is second), ascending pair order.
+  pl.tr_row.assign(n + 1, 0);
+  for (std::size_t c = 0; c < m; ++c) ++pl.tr_row[pl.j[c] + 1];
+  for (std::size_t i = 0; i < n; ++i) pl.tr_row[i + 1] += pl.tr_row[i];
+  pl.tr_idx.resize(m);
+  {
+    std::vector<Index> fill(pl.tr_row.begin(), pl.tr_row.end() - 1);
+    for (std::size_t c = 0; c < m; ++c) pl.tr_idx[fill[pl.j[c]]++] = static_cast<Index>(c);
+  }
+  // Merge shear history keyed by ids (parallel, each pair independent).
+  const auto& hist = pair_history_;
+  if (!hist.empty()) {
+    k::for_each_block(m, params_.grain_pairs, [&](k::BlockRange r) {
+      for (std::size_t c = r.begin; c < r.end; ++c) {
+        const Index a = ps.id[pl.i[c]], b = ps.id[pl.j[c]];
+        const std::uint64_t key = pair_key(a, b);
+        auto it = std::lower_bound(hist.begin(), hist.end(), key,
+                                   [](const HistoryRecord& h2, std::uint64_t kk) { return h2.key < kk; });
+        if (it == hist.end() || it->key != key) continue;
+        // Stored vectors are oriented as "force on the second body"; flip if the order changed.
+        const bool same = (b > a) == it->b_is_second;
+        const Real s = same ? 1.0 : -1.0;
+        pl.fs_x[c] = s * it->fs_x, pl.fs_y[c] = s * it->fs_y, pl.fs_z[c] = s * it->fs_z;
+        pl.n_x[c] = s * it->n_x, pl.n_y[c] = s * it->n_y, pl.n_z[c] = s * it->n_z;
+      }
+    });
+  }
+}
+
+void Simulation::build_wall_list() {
+  const ParticleStore& ps = particles_;
+  const std::size_t n = ps.size();
+  WallContactList& wl = wall_contacts_;
+  std::vector<Index> p, w;
+  wl.row.assign(n + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t q = 0; q < walls_.size(); ++q) {
+      if (!wall_enabled_[q]) continue;
+      Real dist = 0, nx = 0, ny = 0, nz = 0;
+      if (!k::wall_closest(walls_[q], ps.x[i], ps.y[i], ps.z[i], dist, nx, ny, nz)) continue;
+      if (dist < ps.radius[i] + params_.skin) {
+        p.push_back(static_cast<Index>(i));
+        w.push_back(static_cast<Index>(q));
+      }
+    }
+    wl.row[i + 1] = static_cast<Index>(p.size());
+  }
+  wl.resize(p.size());
+  wl.p = std::move(p);
+  wl.w = std::move(w);
+  for (std::size_t c = 0; c < wl.size(); ++c) {
+    const std::uint64_t key = (static_cast<std::uint64_t>(ps.id[wl.p[c]]) << 32) | wl.w[c];
+    auto it = std::lower_bound(wall_history_.begin(), wall_history_.end(), key,
+                               [](const HistoryRecord& h2, std::uint64_t kk) { return h2.key < kk; });
+    if (it == wall_history_.end() || it->key != key) continue;
+    wl.fs_x[c] = it->fs_x, wl.fs_y[c] = it->fs_y, wl.fs_z[c] = it->fs_z;
+    wl.n_x[c] = it->n_x, wl.n_y[c] = it->n_y, wl.n_z[c] = it->n_z;
+  }
+}
+
+void Simulation::set_pair_constants() {
+  const ParticleStore& ps = particles_;
+  PairList& pl = pairs_;
+  const bool visc = params_.has_viscous;
+  k::for_each_block(pl.size(), params_.grain_pairs, [&](k::BlockRange r) {
+    for (std::size_t c = r.begin; c < r.end; ++c) {
+      const Index a = pl.i[c], b = pl.j[c];
+      pl.k_n[c] = k::series_stiffness(ps.k_n[a], ps.k_n[b]);
+      pl.k_s[c] = k::series_stiffness(ps.k_s[a], ps.k_s[b]);
+      pl.mu[c] = std::min(ps.mu[a], ps.mu[b]);
+      if (visc) {
+        // Critical damping of the pair oscillator (§4.3): c = 2 beta sqrt(m_eff K).
+        const Real m_eff = 1.0 / (ps.inv_mass[a] * ps.free_t[a] + ps.inv_mass[b] * ps.free_t[b] + 1e-300);
+        pl.c_n[c] = 2 * params_.beta_n * std::sqrt(m_eff * pl.k_n[c]);
+        pl.c_s[c] = 2 * params_.beta_s * std::sqrt(m_eff * pl.k_s[c]);
+      }
+    }
+  });
+  WallContactList& wl = wall_contacts_;
+  for (std::size_t c = 0; c < wl.size(); ++c) {
+    const Index a = wl.p[c];
+    const WallProps& wp = wall_props_[wl.w[c]];
+    wl.k_n[c] = k::series_stiffness(ps.k_n[a], wp.k_n);
+    wl.k_s[c] = k::series_stiffness(ps.k_s[a], wp.k_s);
+    wl.mu[c] = std::min(ps.mu[a], wp.mu);
+    if (visc) {
+      const Real m = ps.mass[a];
+      wl.c_n[c] = 2 * params_.beta_n * std::sqrt(m * wl.k_n[c]);
+      wl.c_s[c] = 2 * params_.beta_s * std::sqrt(m * wl.k_s[c]);
+    }
+  }
+}
+
+// --- the step -------------------------------------------------------------------------------------------
+template <class Features> void step_phases(Simulation& s) {
+  constexpr bool kRot = Features::has_rotation;
+  constexpr bool kEnergy = Features::has_energy;
+  ParticleStore& ps = s.particles_;
+  const SimParams& prm = s.params_;
+  const Real dt = prm.dt;
+  if (s.needs_rebuild_) s.rebuild_neighbors();
+
+  const k::BodyView body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
+                         ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
+  // compute_contacts
+  const k::PairView pv = s.pairs_.view();
+  k::for_each_block(pv.n_pairs, prm.grain_pairs, [&](k::BlockRange r) {
+    k::compute_contact_forces<Features>(r, body, pv, dt, prm.viscous_no_tension);
+  });
+  // compute_wall_contacts
+  const k::WallContactView wv = s.wall_contacts_.view();
+  k::for_each_block(wv.n_entries, prm.grain_particles, [&](k::BlockRange r) {
+    k::compute_wall_forces<Features>(r, body, s.walls_.data(), wv, dt, prm.viscous_no_tension);
+  });
+  if (s.hook_) s.hook_(s, s.hook_user_);
+  // gather_forces
+  const k::ResultantView out{ps.fx.data(), ps.fy.data(), ps.fz.data(), ps.tx.data(), ps.ty.data(), ps.tz.data(),
+                             ps.mass.data(),
+                             prm.has_applied_forces ? ps.ax.data() : nullptr, ps.ay.data(), ps.az.data(),
+                             prm.gravity[0], prm.gravity[1], prm.gravity[2]};
+  const k::PairAdjacency adj = s.pairs_.adjacency();
+  const k::PairForces pf = s.pairs_.forces();
+  const k::WallAdjacency wadj = s.wall_contacts_.adjacency();
+  k::for_each_block(ps.size(), prm.grain_particles,
+                    [&](k::BlockRange r) { k::gather_forces<kRot>(r, adj, pf, wadj, out); });
+
+  // Wall resultants and wall work (deterministic fixed-block reduction over entries).
+  const std::size_t n_w = s.walls_.size();
+  {
+    struct WallSum {
+      std::vector<Real> f;  // 3 per wall: force on the wall
+      std::vector<Real> k_sum;
+      std::vector<int> n;
+      Real work = 0;
+    };
+    const WallSum init{std::vector<Real>(3 * n_w, 0), std::vector<Real>(n_w, 0), std::vector<int>(n_w, 0), 0};
+    const auto& wl = s.wall_contacts_;
+    WallSum tot = k::reduce_blocks(
+        wl.size(), prm.grain_particles, init,
+        [&](k::BlockRange r) {
+          WallSum part = init;
+          for (std::size_t c = r.begin; c < r.end; ++c) {
+            if (wl.overlap[c] < 0) continue;
+            const Index w = wl.w[c];
+            part.f[3 * w] -= wl.f_x[c], part.f[3 * w + 1] -= wl.f_y[c], part.f[3 * w + 2] -= wl.f_z[c];
+            part.k_sum[w] += wl.k_n[c];
+            ++part.n[w];
+            const auto& g = s.walls_[w];
+            part.work += (wl.f_x[c] * g.vx + wl.f_y[c] * g.vy + wl.f_z[c] * g.vz) * dt;
+          }
+          return part;
+        },
+        [&](WallSum a, const WallSum& b) {
+          for (std::size_t q = 0; q < 3 * n_w; ++q) a.f[q] += b.f[q];
+          for (std::size_t q = 0; q < n_w; ++q) a.k_sum[q] += b.k_sum[q], a.n[q] += b.n[q];
+          a.work += b.work;
+          return a;
+        });
+    for (std::size_t q = 0; q < n_w; ++q) {
+      s.wall_props_[q].force = {tot.f[3 * q], tot.f[3 * q + 1], tot.f[3 * q + 2]};
+      s.wall_props_[q].sum_k_n = tot.k_sum[q];
+      s.wall_props_[q].n_contacts = tot.n[q];
+    }
+    if constexpr (kEnergy) s.ledger_.work_walls += tot.work;
+  }
+  if constexpr (kEnergy) {
+    struct E {
+      Real el = 0, slip = 0, visc = 0;
+    };
+    auto sum_contacts = [&](std::size_t m, const Real* el, const Real* sl, const Real* vi) {
+      return k::reduce_blocks(
+          m, prm.grain_pairs, E{},
+          [&](k::BlockRange r) {
+            E e;
+            for (std::size_t c = r.begin; c < r.end; ++c) {
+              e.el += el[c], e.slip += sl[c];
+              if constexpr (Features::has_viscous) e.visc += vi[c];
+            }
+            return e;
+          },
+          [](E a, const E& b) { return E{a.el + b.el, a.slip + b.slip, a.visc + b.visc}; });
+    };
+    const E ep = sum_contacts(s.pairs_.size(), s.pairs_.e_elastic.data(), s.pairs_.e_slip.data(),
+                              s.pairs_.e_visc.data());
+    const E ew = sum_contacts(s.wall_contacts_.size(), s.wall_contacts_.e_elastic.data(),
+                              s.wall_contacts_.e_slip.data(), s.wall_contacts_.e_visc.data());
+    s.ledger_.elastic = ep.el + ew.el;
+    s.ledger_.dissipated_friction += ep.slip + ew.slip;
+    s.ledger_.dissipated_viscous += ep.visc + ew.visc;
+  }
+
+  // integrate
+  k::IntegrateView iv{ps.x.data(),     ps.y.data(),      ps.z.data(),      ps.vx.data(),    ps.vy.data(),
+                      ps.vz.data(),    ps.wx.data(),     ps.wy.data(),     ps.wz.data(),    ps.rot_x.data(),
+                      ps.rot_y.data(), ps.rot_z.data(),  ps.fx.data(),     ps.fy.data(),    ps.fz.data(),
+                      ps.tx.data(),    ps.ty.data(),     ps.tz.data(),     ps.inv_mass.data(), ps.inv_inertia.data(),
+                      ps.free_t.data(), ps.free_r.data(), ps.x0.data(),    ps.y0.data(),    ps.z0.data()};
+  iv.mass = ps.mass.data();
+  if (prm.has_applied_forces) iv.ax = ps.ax.data(), iv.ay = ps.ay.data(), iv.az = ps.az.data();
+  iv.gx = prm.gravity[0], iv.gy = prm.gravity[1], iv.gz = prm.gravity[2];
+  const Real alpha = prm.local_damping;
+  const k::IntegrateStats st = k::reduce_blocks(
+      ps.size(), prm.grain_particles, k::IntegrateStats{},
+      [&](k::BlockRange r) { return k::integrate<kRot, kEnergy>(r, iv, dt, alpha); },
+      [](k::IntegrateStats a, const k::IntegrateStats& b) {
+        return k::IntegrateStats{std::max(a.max_disp2, b.max_disp2), a.work_damping + b.work_damping,
+                                 a.kinetic + b.kinetic, a.work_body + b.work_body};
+      });
+  if constexpr (kEnergy) {
+    s.ledger_.kinetic = st.kinetic;
+    s.ledger_.dissipated_damping -= st.work_damping;
+    s.ledger_.work_body += st.work_body;
+  }
+  // move_walls
+  Real wall_moved = 0;
+  for (std::size_t q = 0; q < n_w; ++q) {
+    auto& g = s.walls_[q];
+    g.px += g.vx * dt, g.py += g.vy * dt, g.pz += g.vz * dt;
+    s.wall_props_[q].moved += std::sqrt(g.vx * g.vx + g.vy * g.vy + g.vz * g.vz) * dt;
+    if (s.wall_enabled_[q]) wall_moved = std::max(wall_moved, s.wall_props_[q].moved);
+  }
+  s.max_disp2_ = st.max_disp2;
+  const Real d_max = std::sqrt(st.max_disp2);
+  if (2 * d_max > prm.skin || d_max + wall_moved > prm.skin) s.needs_rebuild_ = true;
+  ++s.step_;
+  s.time_ += dt;
+}
+
+template <class Features> void step_variant(Simulation& s) { step_phases<Features>(s); }
+
+void Simulation::select_variant() {
+  // The closed list of compiled variants: rotation x viscous x energy.
+  const int key = (params_.has_rotation ? 4 : 0) | (params_.has_viscous ? 2 : 0) | (params_.track_energy ? 1 : 0);
+  static constexpr StepFn table[8] = {
+      &step_variant<k::ContactFeatures<false, false, false>>, &step_variant<k::ContactFeatures<false, false, true>>,
+      &step_variant<k::ContactFeatures<false, true, false>>,  &step_variant<k::ContactFeatures<false, true, true>>,
+      &step_variant<k::ContactFeatures<true, false, false>>,  &step_variant<k::ContactFeatures<true, false, true>>,
+      &step_variant<k::ContactFeatures<true, true, false>>,   &step_variant<k::ContactFeatures<true, true, true>>};
+  step_fn_ = table[key];
+}
+
+void Simulation::step() {
+  step_fn_(*this);
+  if (params_.check_timestep && (step_ - 1) % static_cast<std::uint64_t>(params_.timestep_check_interval) == 0)
+    check_timestep();
+}
+
+void Simulation::run(std::uint64_t n_steps) {
+  for (std::uint64_t s = 0; s < n_steps; ++s) step();
+}
+
+void Simulation::check_timestep() {
+  const Real crit = critical_timestep();
+  if (params_.dt > crit) {
+    std::ostringstream os;
+    os << "step " << step_ << ": timestep " << params_.dt << " s exceeds the critical estimate " << crit
+       << " s (physics.md §4.7); use dt <= " << 0.8 * crit << " (safety 0.8) or set check_timestep = false";
+    throw NumericalError(os.str());
+  }
+}
+
+// --- diagnostics --------------------------------------------------------------------------------------
+Real Simulation::critical_timestep() const {
+  const ParticleStore& ps = particles_;
+  const std::size_t n = ps.size();
+  std::vector<Real> k_tr(n, 0), k_rot(n, 0);
+  const PairList& pl = pairs_;
+  for (std::size_t c = 0; c < pl.size(); ++c) {
+    if (pl.overlap[c] < 0) continue;
+    const Index a = pl.i[c], b = pl.j[c];
+    const Real kk = pl.k_n[c] + pl.k_s[c];
+    k_tr[a] += kk, k_tr[b] += kk;
+    const Real la = ps.radius[a] - 0.5 * pl.overlap[c], lb = ps.radius[b] - 0.5 * pl.overlap[c];
+    k_rot[a] += pl.k_s[c] * la * la, k_rot[b] += pl.k_s[c] * lb * lb;
+  }
+  const WallContactList& wl = wall_contacts_;
+  for (std::size_t c = 0; c < wl.size(); ++c) {
+    if (wl.overlap[c] < 0) continue;
+    const Index a = wl.p[c];
+    k_tr[a] += wl.k_n[c] + wl.k_s[c];
+    const Real la = ps.radius[a] - 0.5 * wl.overlap[c];
+    k_rot[a] += wl.k_s[c] * la * la;
+  }
+  Real dt = std::numeric_limits<Real>::infinity();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (k_tr[i] > 0 && ps.free_t[i] > 0) dt = std::min(dt, std::sqrt(ps.mass[i] / k_tr[i]));
+    if (params_.has_rotation && k_rot[i] > 0 && ps.free_r[i] > 0)
+      dt = std::min(dt, std::sqrt(1.0 / (ps.inv_inertia[i] * k_rot[i])));
+  }
+  return dt;
+}
+
+Real Simulation::nominal_timestep(int coordination) const {
+  const ParticleStore& ps = particles_;
+  Real k_wall = 0;
+  for (std::size_t q = 0; q < walls_.size(); ++q)
+    if (wall_enabled_[q]) k_wall = std::max(k_wall, wall_props_[q].k_n + wall_props_[q].k_s);
+  Real dt = std::numeric_limits<Real>::infinity();
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const Real kk = 0.5 * (ps.k_n[i] + ps.k_s[i]) * coordination + k::series_stiffness(ps.k_n[i] + ps.k_s[i], k_wall);
+    if (kk > 0) dt = std::min(dt, std::sqrt(ps.mass[i] / kk));
+    const Real kr = 0.5 * ps.k_s[i] * coordination * ps.radius[i] * ps.radius[i];
+    if (params_.has_rotation && kr > 0) dt = std::min(dt, std::sqrt(1.0 / (ps.inv_inertia[i] * kr)));
+  }
+  return dt;
+}
+
+std::size_t Simulation::count_contacts() const {
+  std::size_t n = 0;
+  for (Real u : pairs_.overlap) n += u >= 0;
+  return n;
+}
+
+Real Simulation::max_relative_overlap() const {
+  Real m = 0;
+  const ParticleStore& ps = particles_;
+  for (std::size_t c = 0; c < pairs_.size(); ++c)
+    if (pairs_.overlap[c] > 0)
+      m = std::max(m, pairs_.overlap[c] / std::min(ps.radius[pairs_.i[c]], ps.radius[pairs_.j[c]]));
+  for (std::size_t c = 0; c < wall_contacts_.size(); ++c)
+    if (wall_contacts_.overlap[c] > 0) m = std::max(m, wall_contacts_.overlap[c] / ps.radius[wall_contacts_.p[c]]);
+  return m;
+}
+
+}  // namespace dem::core

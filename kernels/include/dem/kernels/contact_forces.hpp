@@ -1,0 +1,162 @@
+// Ball-ball linear contact forces over a half pair list (physics.md §4.1, §4.3 viscous option).
+// One pass writes per-pair force and torques; the per-particle gather (gather.hpp) sums them in a
+// fixed order, so no atomics are needed and results do not depend on the thread count.
+#pragma once
+#include <cstddef>
+#include "dem/kernels/contact_models.hpp"
+#include "dem/kernels/exec.hpp"
+
+namespace dem::kernels {
+
+/// Read-only particle state seen by the contact kernels. SI units.
+struct BodyView {
+  const Real *x, *y, *z;     // position [m]
+  const Real *vx, *vy, *vz;  // velocity at t - dt/2 [m/s]
+  const Real *wx, *wy, *wz;  // spin at t - dt/2 [rad/s]
+  const Real* r;             // radius [m]
+};
+
+/// The half pair list (i < j, store indices) with per-pair constants, shear history and outputs.
+/// Convention: A = i, B = j; n points from i to j; stored forces act on j (i receives the negative).
+struct PairView {
+  std::size_t n_pairs = 0;
+  const Index *i, *j;
+  const Real *k_n, *k_s, *mu;   // series stiffness [N/m], friction (set at rebuild)
+  const Real *c_n, *c_s;        // viscous dashpot coefficients [N s/m] (only read if viscous)
+  Real *fs_x, *fs_y, *fs_z;     // history: elastic shear force on j [N]
+  Real *n_x, *n_y, *n_z;        // history: contact normal of the previous step (0 if new)
+  Real *f_x, *f_y, *f_z;        // output: total force on j [N]
+  Real *ti_x, *ti_y, *ti_z;     // output: moment on i [N m]
+  Real *tj_x, *tj_y, *tj_z;     // output: moment on j [N m]
+  Real* overlap;                // output: U_n [m] (< 0 means not touching)
+  Real* e_elastic;              // output: spring energy [J] (only if energy)
+  Real* e_slip;                 // output: friction dissipation this step [J] (only if energy)
+  Real* e_visc;                 // output: dashpot dissipation this step [J] (only if energy+viscous)
+};
+
+/// Compile-time feature set of the contact kernel: a scene pays only for what it enables.
+template <bool Rotation, bool Viscous, bool Energy> struct ContactFeatures {
+  static constexpr bool has_rotation = Rotation;
+  static constexpr bool has_viscous = Viscous;
+  static constexpr bool has_energy = Energy;
+};
+
+namespace detail {
+
+template <class T> inline T load_or_gather(const Real* p, const Index* idx) { return gather<T>(p, idx); }
+
+/// Evaluates lanes [c, c + lanes(T)) of the pair list. Cost: 20 gathers, ~150 flops, 4 sqrt, 1 sincos.
+template <class Features, class T>
+inline void linear_pair_lanes(std::size_t c, const BodyView& b, const PairView& p, Real dt,
+                              bool no_tension) noexcept {
+  const Index* ii = p.i + c;
+  const Index* jj = p.j + c;
+  const Vec3<T> xi{gather<T>(b.x, ii), gather<T>(b.y, ii), gather<T>(b.z, ii)};
+  const Vec3<T> xj{gather<T>(b.x, jj), gather<T>(b.y, jj), gather<T>(b.z, jj)};
+  const T ri = gather<T>(b.r, ii);
+  const T rj = gather<T>(b.r, jj);
+  const Vec3<T> dx = xj - xi;
+  const T d2 = dot(dx, dx);
+  const T d = vsqrt(d2);
+  const auto has_d = d > T(0);
+  const T inv_d = select(has_d, T(1) / select(has_d, d, T(1)), T(0));
+  const Vec3<T> n{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
+  const T u_n = ri + rj - d;
+  const auto active = (u_n >= T(0)) && has_d;
+  store<T>(p.overlap + c, u_n);
+
+  const T k_n = load<T>(p.k_n + c);
+  const T k_s = load<T>(p.k_s + c);
+  const T mu = load<T>(p.mu + c);
+  // Lever arms: x_c - x_i = l_i n, x_c - x_j = -l_j n (contact point mid-overlap).
+  const T l_i = ri - T(0.5) * u_n;
+  const T l_j = rj - T(0.5) * u_n;
+
+  // Relative velocity of j's surface point with respect to i's at x_c.
+  Vec3<T> v{gather<T>(b.vx, jj) - gather<T>(b.vx, ii), gather<T>(b.vy, jj) - gather<T>(b.vy, ii),
+            gather<T>(b.vz, jj) - gather<T>(b.vz, ii)};
+  T phi = T(0);
+  if constexpr (Features::has_rotation) {
+    const Vec3<T> wi{gather<T>(b.wx, ii), gather<T>(b.wy, ii), gather<T>(b.wz, ii)};
+    const Vec3<T> wj{gather<T>(b.wx, jj), gather<T>(b.wy, jj), gather<T>(b.wz, jj)};
+    const Vec3<T> w_sum{l_i * wi.x + l_j * wj.x, l_i * wi.y + l_j * wj.y, l_i * wi.z + l_j * wj.z};
+    v = v - cross(w_sum, n);  // wj x (-l_j n) - wi x (l_i n) = -(l_i wi + l_j wj) x n
+    phi = T(0.5) * dot(wi + wj, n) * T(dt);
+  }
+  const T v_n = dot(v, n);
+  const Vec3<T> v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
+
+  // Shear history into the new plane, then the increment (force on j opposes j's slip).
+  Vec3<T> fs{load<T>(p.fs_x + c), load<T>(p.fs_y + c), load<T>(p.fs_z + c)};
+  const Vec3<T> n_old{load<T>(p.n_x + c), load<T>(p.n_y + c), load<T>(p.n_z + c)};
+  rotate_shear(fs, n_old, n, phi);
+  const T kdt = k_s * T(dt);
+  fs = Vec3<T>{fs.x - kdt * v_s.x, fs.y - kdt * v_s.y, fs.z - kdt * v_s.z};
+
+  const T fn_spring = k_n * u_n;
+  const T e_slip = coulomb_limit(fs, mu * vmax(fn_spring, T(0)), k_s);
+
+  T fn = fn_spring;
+  Vec3<T> f_visc{T(0), T(0), T(0)};
+  T e_visc = T(0);
+  if constexpr (Features::has_viscous) {
+    const T c_n = load<T>(p.c_n + c);
+    const T c_s = load<T>(p.c_s + c);
+    T fn_d = -c_n * v_n;
+    // No-tension mode: the spring+dashpot normal force is clipped at zero.
+    if (no_tension) fn_d = vmax(fn_d, -fn_spring);
+    fn = fn_spring + fn_d;
+    f_visc = Vec3<T>{-c_s * v_s.x, -c_s * v_s.y, -c_s * v_s.z};
+    e_visc = -(fn_d * v_n + dot(f_visc, v_s)) * T(dt);
+  }
+  const T zero(0);
+  // Inactive pairs carry nothing and forget their history (physics.md §4.1: history deleted).
+  fs = Vec3<T>{select(active, fs.x, zero), select(active, fs.y, zero), select(active, fs.z, zero)};
+  store<T>(p.fs_x + c, fs.x);
+  store<T>(p.fs_y + c, fs.y);
+  store<T>(p.fs_z + c, fs.z);
+  store<T>(p.n_x + c, select(active, n.x, zero));
+  store<T>(p.n_y + c, select(active, n.y, zero));
+  store<T>(p.n_z + c, select(active, n.z, zero));
+
+  const Vec3<T> ft{fs.x + f_visc.x, fs.y + f_visc.y, fs.z + f_visc.z};
+  const T fn_a = select(active, fn, zero);
+  store<T>(p.f_x + c, select(active, fn_a * n.x + ft.x, zero));
+  store<T>(p.f_y + c, select(active, fn_a * n.y + ft.y, zero));
+  store<T>(p.f_z + c, select(active, fn_a * n.z + ft.z, zero));
+  if constexpr (Features::has_rotation) {
+    const Vec3<T> nxf = cross(n, ft);  // moment of the force on j about its centre is -l_j n x F
+    store<T>(p.ti_x + c, select(active, -l_i * nxf.x, zero));
+    store<T>(p.ti_y + c, select(active, -l_i * nxf.y, zero));
+    store<T>(p.ti_z + c, select(active, -l_i * nxf.z, zero));
+    store<T>(p.tj_x + c, select(active, -l_j * nxf.x, zero));
+    store<T>(p.tj_y + c, select(active, -l_j * nxf.y, zero));
+    store<T>(p.tj_z + c, select(active, -l_j * nxf.z, zero));
+  }
+  if constexpr (Features::has_energy) {
+    const auto ks_pos = k_s > zero;
+    const auto kn_pos = k_n > zero;
+    const T e_n = select(kn_pos, T(0.5) * fn_spring * fn_spring / select(kn_pos, k_n, T(1)), zero);
+    const T e_s = select(ks_pos, T(0.5) * dot(fs, fs) / select(ks_pos, k_s, T(1)), zero);
+    store<T>(p.e_elastic + c, select(active, e_n + e_s, zero));
+    store<T>(p.e_slip + c, select(active, e_slip, zero));
+    if constexpr (Features::has_viscous) store<T>(p.e_visc + c, select(active, e_visc, zero));
+  }
+}
+
+}  // namespace detail
+
+/// Computes lanes [r.begin, r.end) of the pair list: SIMD batches plus a scalar tail.
+/// `Path` is SimdTag or ScalarTag. dt [s]. no_tension: clip viscous normal force (viscous only).
+template <class Features, class Path = SimdTag>
+inline void compute_contact_forces(BlockRange r, const BodyView& b, const PairView& p, Real dt,
+                                   bool no_tension = false) noexcept {
+  std::size_t c = r.begin;
+  if constexpr (std::is_same_v<Path, SimdTag>) {
+    for (; c + kBatch <= r.end; c += kBatch)
+      detail::linear_pair_lanes<Features, RealBatch>(c, b, p, dt, no_tension);
+  }
+  for (; c < r.end; ++c) detail::linear_pair_lanes<Features, Real>(c, b, p, dt, no_tension);
+}
+
+}  // namespace dem::kernels

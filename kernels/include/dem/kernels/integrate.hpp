@@ -1,0 +1,127 @@
+// Leap-frog (central difference) integration with PFC local damping (physics.md §4.3, §4.6).
+#pragma once
+#include "dem/kernels/exec.hpp"
+#include "dem/kernels/simd.hpp"
+
+namespace dem::kernels {
+
+/// State advanced by the integrator. Velocities are at half steps: v(t - dt/2) in, v(t + dt/2) out.
+struct IntegrateView {
+  Real *x, *y, *z, *vx, *vy, *vz;
+  Real *wx, *wy, *wz;            // spin [rad/s]
+  Real *rot_x, *rot_y, *rot_z;   // accumulated rotation vector sum(omega dt) [rad]
+  const Real *fx, *fy, *fz;      // resultant force F(t) [N] (gravity and applied included)
+  const Real *tx, *ty, *tz;      // resultant moment [N m]
+  const Real *inv_m, *inv_i;     // 1/m [1/kg], 1/I [1/(kg m^2)]
+  const Real *free_t, *free_r;   // 1 = free, 0 = fixed (velocity kept as prescribed)
+  const Real *x0, *y0, *z0;      // positions at the last neighbour rebuild
+  // Body forces, read only for the energy ledger: gravity m g and applied forces (may be null).
+  const Real* mass = nullptr;
+  const Real *ax = nullptr, *ay = nullptr, *az = nullptr;
+  Real gx = 0, gy = 0, gz = 0;
+};
+
+/// Per-block outputs, combined serially in block order by the caller.
+struct IntegrateStats {
+  Real max_disp2 = 0;       // max squared displacement since the last rebuild [m^2]
+  Real work_damping = 0;    // work done by local damping forces this step [J] (<= 0), if Energy
+  Real kinetic = 0;         // kinetic energy at t from mid-step velocities [J], if Energy
+  Real work_body = 0;       // work of gravity and applied forces this step [J], if Energy
+};
+
+namespace detail {
+template <bool Rotation, bool Energy, class T>
+inline void integrate_lanes(std::size_t i, const IntegrateView& s, Real dt, Real alpha, T& max_d2,
+                            T& w_damp, T& ke, T& w_body) noexcept {
+  const T h(dt), a(alpha), half(0.5);
+  const T ft = load<T>(s.free_t + i);
+  const T im = load<T>(s.inv_m + i);
+  auto step_axis = [&](Real* xp, Real* vp, const Real* fp, const Real* x0p, const Real* ap, Real g) {
+    const T v_old = load<T>(vp + i);
+    const T f = load<T>(fp + i);
+    const T f_damp = -a * vabs(f) * vsign(v_old);  // Eq. local damping, sign of v(t - dt/2)
+    const T v_new = select(ft > T(0), v_old + (f + f_damp) * im * h, v_old);
+    const T x_new = load<T>(xp + i) + v_new * h;
+    store<T>(vp + i, v_new);
+    store<T>(xp + i, x_new);
+    const T d = x_new - load<T>(x0p + i);
+    if constexpr (Energy) {
+      const T v_mid = half * (v_old + v_new);
+      const T m = select(im > T(0), T(1) / select(im > T(0), im, T(1)), T(0));
+      w_damp += select(ft > T(0), f_damp * v_mid * h, T(0));
+      ke += half * m * v_mid * v_mid;
+      T f_body = load<T>(s.mass + i) * T(g);
+      if (ap) f_body += load<T>(ap + i);
+      w_body += select(ft > T(0), f_body * v_mid * h, T(0));
+    }
+    return d * d;
+  };
+  max_d2 = vmax(max_d2, step_axis(s.x, s.vx, s.fx, s.x0, s.ax, s.gx) +
+                            step_axis(s.y, s.vy, s.fy, s.y0, s.ay, s.gy) +
+                            step_axis(s.z, s.vz, s.fz, s.z0, s.az, s.gz));
+  if constexpr (Rotation) {
+    const T fr = load<T>(s.free_r + i);
+    const T ii = load<T>(s.inv_i + i);
+    auto spin_axis = [&](Real* wp, Real* rp, const Real* tp) {
+      const T w_old = load<T>(wp + i);
+      const T t = load<T>(tp + i);
+      const T t_damp = -a * vabs(t) * vsign(w_old);
+      const T w_new = select(fr > T(0), w_old + (t + t_damp) * ii * h, w_old);
+      store<T>(wp + i, w_new);
+      store<T>(rp + i, load<T>(rp + i) + w_new * h);
+      if constexpr (Energy) {
+        const T w_mid = half * (w_old + w_new);
+        const T inertia = select(ii > T(0), T(1) / select(ii > T(0), ii, T(1)), T(0));
+        w_damp += select(fr > T(0), t_damp * w_mid * h, T(0));
+        ke += half * inertia * w_mid * w_mid;
+      }
+    };
+    spin_axis(s.wx, s.rot_x, s.tx);
+    spin_axis(s.wy, s.rot_y, s.ty);
+    spin_axis(s.wz, s.rot_z, s.tz);
+  }
+}
+
+template <class T> inline Real hmax(const T& v) {
+  if constexpr (is_batch<T>::value) {
+    alignas(64) Real lanes[T::size];
+    v.store_aligned(lanes);
+    Real m = lanes[0];
+    for (std::size_t l = 1; l < T::size; ++l) m = m > lanes[l] ? m : lanes[l];
+    return m;
+  } else {
+    return v;
+  }
+}
+template <class T> inline Real hsum(const T& v) {
+  if constexpr (is_batch<T>::value) return xsimd::hadd(v);
+  else return v;
+}
+}  // namespace detail
+
+/// Advances particles [r.begin, r.end) by one step: v += (F + F_damp)/m dt, x += v dt, and the same
+/// for spin, with F_damp = -alpha |F| sign(v) per component. Fixed components keep their velocity.
+template <bool Rotation, bool Energy, class Path = SimdTag>
+inline IntegrateStats integrate(BlockRange r, const IntegrateView& s, Real dt, Real alpha) noexcept {
+  std::size_t i = r.begin;
+  IntegrateStats out;
+  if constexpr (std::is_same_v<Path, SimdTag>) {
+    RealBatch max_d2(0), w_damp(0), ke(0), w_body(0);
+    for (; i + kBatch <= r.end; i += kBatch)
+      detail::integrate_lanes<Rotation, Energy>(i, s, dt, alpha, max_d2, w_damp, ke, w_body);
+    out.max_disp2 = detail::hmax(max_d2);
+    out.work_damping = detail::hsum(w_damp);
+    out.kinetic = detail::hsum(ke);
+    out.work_body = detail::hsum(w_body);
+  }
+  Real max_d2 = 0, w_damp = 0, ke = 0, w_body = 0;
+  for (; i < r.end; ++i)
+    detail::integrate_lanes<Rotation, Energy>(i, s, dt, alpha, max_d2, w_damp, ke, w_body);
+  out.max_disp2 = vmax(out.max_disp2, max_d2);
+  out.work_damping += w_damp;
+  out.kinetic += ke;
+  out.work_body += w_body;
+  return out;
+}
+
+}  // namespace dem::kernels

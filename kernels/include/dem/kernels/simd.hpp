@@ -1,0 +1,111 @@
+// SIMD plumbing: the Real type, the batch type of the build's widest ISA, and math helpers that
+// serve scalar code (Real) and xsimd batches with the same expression (LAMMPS-style T templates).
+#pragma once
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <type_traits>
+#include <xsimd/xsimd.hpp>
+
+namespace dem {
+
+using Real = double;
+using Index = std::uint32_t;
+
+namespace kernels {
+
+/// The widest ISA this translation unit was compiled for (AVX-512 with -march=native here).
+using Arch = xsimd::default_arch;
+using RealBatch = xsimd::batch<Real, Arch>;
+using IndexBatch = xsimd::batch<std::int64_t, Arch>;  // gather index type (same lane count)
+inline constexpr std::size_t kBatch = RealBatch::size;
+
+/// Tag selecting the scalar path of a kernel (used by tests to compare lanes, and for tails).
+struct ScalarTag {};
+/// Tag selecting the SIMD path of a kernel.
+struct SimdTag {};
+
+template <class T> struct is_batch : std::false_type {};
+template <class T, class A> struct is_batch<xsimd::batch<T, A>> : std::true_type {};
+
+// --- helpers that work for T = Real and T = RealBatch -------------------------------------------
+template <class T> struct Mask { using type = bool; };
+template <class A> struct Mask<xsimd::batch<Real, A>> { using type = xsimd::batch_bool<Real, A>; };
+template <class T> using mask_t = typename Mask<T>::type;
+
+inline Real select(bool c, Real a, Real b) noexcept { return c ? a : b; }
+template <class A>
+inline xsimd::batch<Real, A> select(const xsimd::batch_bool<Real, A>& c, const xsimd::batch<Real, A>& a,
+                                    const xsimd::batch<Real, A>& b) noexcept {
+  return xsimd::select(c, a, b);
+}
+inline Real vsqrt(Real a) noexcept { return std::sqrt(a); }
+template <class A> inline xsimd::batch<Real, A> vsqrt(const xsimd::batch<Real, A>& a) noexcept {
+  return xsimd::sqrt(a);
+}
+inline Real vabs(Real a) noexcept { return std::fabs(a); }
+template <class A> inline xsimd::batch<Real, A> vabs(const xsimd::batch<Real, A>& a) noexcept {
+  return xsimd::abs(a);
+}
+inline Real vmax(Real a, Real b) noexcept { return a > b ? a : b; }
+template <class A>
+inline xsimd::batch<Real, A> vmax(const xsimd::batch<Real, A>& a, const xsimd::batch<Real, A>& b) noexcept {
+  return xsimd::max(a, b);
+}
+inline Real vmin(Real a, Real b) noexcept { return a < b ? a : b; }
+template <class A>
+inline xsimd::batch<Real, A> vmin(const xsimd::batch<Real, A>& a, const xsimd::batch<Real, A>& b) noexcept {
+  return xsimd::min(a, b);
+}
+inline void vsincos(Real a, Real& s, Real& c) noexcept {
+  s = std::sin(a);
+  c = std::cos(a);
+}
+template <class A>
+inline void vsincos(const xsimd::batch<Real, A>& a, xsimd::batch<Real, A>& s, xsimd::batch<Real, A>& c) noexcept {
+  auto sc = xsimd::sincos(a);
+  s = sc.first;
+  c = sc.second;
+}
+/// sign(v) with sign(0) = 0, as PFC's local damping uses it.
+inline Real vsign(Real v) noexcept { return v > 0 ? Real(1) : (v < 0 ? Real(-1) : Real(0)); }
+template <class A> inline xsimd::batch<Real, A> vsign(const xsimd::batch<Real, A>& v) noexcept {
+  using B = xsimd::batch<Real, A>;
+  return xsimd::select(v > B(0), B(1), xsimd::select(v < B(0), B(-1), B(0)));
+}
+
+// --- loads and stores -----------------------------------------------------------------------------
+template <class T> inline T load(const Real* p) noexcept {
+  if constexpr (is_batch<T>::value) return T::load_unaligned(p);
+  else return *p;
+}
+template <class T> inline void store(Real* p, const T& v) noexcept {
+  if constexpr (is_batch<T>::value) v.store_unaligned(p);
+  else *p = v;
+}
+/// Gather p[idx[0..lanes)] for batch T, or p[*idx] for scalar T.
+template <class T> inline T gather(const Real* p, const Index* idx) noexcept {
+  if constexpr (is_batch<T>::value) {
+    alignas(64) std::int64_t tmp_idx[T::size];  // widen 32-bit indices to the gather lane width
+    for (std::size_t l = 0; l < T::size; ++l) tmp_idx[l] = static_cast<std::int64_t>(idx[l]);
+    const auto ib = xsimd::batch<std::int64_t, typename T::arch_type>::load_aligned(tmp_idx);
+    return T::gather(p, ib);
+  } else {
+    return p[*idx];
+  }
+}
+
+/// Minimal 3-vector over T for contact maths (SIMD-friendly, no Eigen in hot loops).
+template <class T> struct Vec3 {
+  T x, y, z;
+};
+template <class T> inline Vec3<T> operator+(const Vec3<T>& a, const Vec3<T>& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+template <class T> inline Vec3<T> operator-(const Vec3<T>& a, const Vec3<T>& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+template <class T> inline Vec3<T> operator*(const T& s, const Vec3<T>& a) { return {s * a.x, s * a.y, s * a.z}; }
+template <class T> inline T dot(const Vec3<T>& a, const Vec3<T>& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+template <class T> inline Vec3<T> cross(const Vec3<T>& a, const Vec3<T>& b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+
+}  // namespace kernels
+}  // namespace dem

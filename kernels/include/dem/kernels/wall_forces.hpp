@@ -1,0 +1,147 @@
+// Ball-wall linear contacts for rigid walls (physics.md §4.2): infinite planes, platen discs,
+// the inner surface of a rigid cylinder. Same law as ball-ball, with the wall as body A.
+#pragma once
+#include <cstdint>
+#include "dem/kernels/contact_models.hpp"
+#include "dem/kernels/exec.hpp"
+
+namespace dem::kernels {
+
+enum class WallKind : std::uint8_t {
+  plane,     ///< infinite plane through `point` with unit `normal` pointing to the ball side
+  disc,      ///< disc face of radius `radius` centred at `point`, `normal` to the ball side; edge contacts too
+  cylinder,  ///< inner surface of an infinite cylinder, axis through `point` along unit `normal`
+};
+
+/// Geometry and motion of one rigid wall, SI. Plain data, copied into kernels.
+struct WallGeom {
+  WallKind kind = WallKind::plane;
+  Real px = 0, py = 0, pz = 0;  // reference point [m]
+  Real nx = 0, ny = 0, nz = 1;  // unit normal (plane, disc) or axis (cylinder)
+  Real radius = 0;              // disc or cylinder radius [m]
+  Real vx = 0, vy = 0, vz = 0;  // translational velocity [m/s]
+};
+
+/// Signed gap geometry of a ball against a wall: returns the distance from the ball centre to the
+/// closest wall point and the unit direction from that point to the centre (the contact normal,
+/// pushing the ball away). Returns false if the wall has no defined closest point (ball on the axis).
+inline bool wall_closest(const WallGeom& w, Real x, Real y, Real z, Real& dist, Real& nx, Real& ny,
+                         Real& nz) noexcept {
+  const Real rx = x - w.px, ry = y - w.py, rz = z - w.pz;
+  const Real h = rx * w.nx + ry * w.ny + rz * w.nz;  // height along the normal / axis
+  switch (w.kind) {
+    case WallKind::plane:
+      dist = h;
+      nx = w.nx, ny = w.ny, nz = w.nz;
+      return true;
+    case WallKind::disc: {
+      const Real qx = rx - h * w.nx, qy = ry - h * w.ny, qz = rz - h * w.nz;  // in-plane offset
+      const Real q = std::sqrt(qx * qx + qy * qy + qz * qz);
+      if (q <= w.radius) {
+        dist = h;
+        nx = w.nx, ny = w.ny, nz = w.nz;
+        return true;
+      }
+      // Closest point on the rim circle.
+      const Real s = w.radius / q;
+      const Real ex = rx - s * qx, ey = ry - s * qy, ez = rz - s * qz;
+      dist = std::sqrt(ex * ex + ey * ey + ez * ez);
+      if (!(dist > 0)) return false;
+      nx = ex / dist, ny = ey / dist, nz = ez / dist;
+      return true;
+    }
+    case WallKind::cylinder: {
+      const Real qx = rx - h * w.nx, qy = ry - h * w.ny, qz = rz - h * w.nz;
+      const Real q = std::sqrt(qx * qx + qy * qy + qz * qz);
+      if (!(q > 0)) return false;
+      dist = w.radius - q;
+      nx = -qx / q, ny = -qy / q, nz = -qz / q;  // inward: from the surface towards the axis
+      return true;
+    }
+  }
+  return false;
+}
+
+/// Ball-wall contact list (CSR by particle, built at neighbour rebuilds) with history and outputs.
+struct WallContactView {
+  std::size_t n_entries = 0;
+  const Index* p;        // particle index
+  const Index* w;        // wall index
+  const Real *k_n, *k_s, *mu, *c_n, *c_s;
+  Real *fs_x, *fs_y, *fs_z, *n_x, *n_y, *n_z;  // history (force on the ball)
+  Real *f_x, *f_y, *f_z;                       // output: force on the ball [N]
+  Real *t_x, *t_y, *t_z;                       // output: moment on the ball [N m]
+  Real* overlap;                               // output [m]
+  Real *e_elastic, *e_slip, *e_visc;           // energy outputs (only if Energy)
+};
+
+/// Computes entries [r.begin, r.end). Scalar: wall contacts are few and branchy.
+template <class Features>
+inline void compute_wall_forces(BlockRange r, const BodyView& b, const WallGeom* walls,
+                                const WallContactView& q, Real dt, bool no_tension = false) noexcept {
+  for (std::size_t c = r.begin; c < r.end; ++c) {
+    const Index i = q.p[c];
+    const WallGeom& w = walls[q.w[c]];
+    Real dist = 0;
+    Vec3<Real> n{0, 0, 0};
+    const bool has = wall_closest(w, b.x[i], b.y[i], b.z[i], dist, n.x, n.y, n.z);
+    const Real u_n = has ? b.r[i] - dist : Real(-1);
+    const bool active = has && u_n >= 0;
+    q.overlap[c] = u_n;
+    if (!active) {
+      q.fs_x[c] = q.fs_y[c] = q.fs_z[c] = 0;
+      q.n_x[c] = q.n_y[c] = q.n_z[c] = 0;
+      q.f_x[c] = q.f_y[c] = q.f_z[c] = 0;
+      if constexpr (Features::has_rotation) q.t_x[c] = q.t_y[c] = q.t_z[c] = 0;
+      if constexpr (Features::has_energy) {
+        q.e_elastic[c] = q.e_slip[c] = 0;
+        if constexpr (Features::has_viscous) q.e_visc[c] = 0;
+      }
+      continue;
+    }
+    const Real l = b.r[i] - 0.5 * u_n;  // x_c - x_ball = -l n
+    Vec3<Real> v{b.vx[i] - w.vx, b.vy[i] - w.vy, b.vz[i] - w.vz};
+    Real phi = 0;
+    if constexpr (Features::has_rotation) {
+      const Vec3<Real> om{b.wx[i], b.wy[i], b.wz[i]};
+      v = v - l * cross(om, n);  // omega x (-l n)
+      phi = 0.5 * dot(om, n) * dt;
+    }
+    const Real v_n = dot(v, n);
+    const Vec3<Real> v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
+    Vec3<Real> fs{q.fs_x[c], q.fs_y[c], q.fs_z[c]};
+    rotate_shear(fs, Vec3<Real>{q.n_x[c], q.n_y[c], q.n_z[c]}, n, phi);
+    const Real kdt = q.k_s[c] * dt;
+    fs = Vec3<Real>{fs.x - kdt * v_s.x, fs.y - kdt * v_s.y, fs.z - kdt * v_s.z};
+    const Real fn_spring = q.k_n[c] * u_n;
+    const Real e_slip = coulomb_limit(fs, q.mu[c] * fn_spring, q.k_s[c]);
+    Real fn = fn_spring;
+    Vec3<Real> f_visc{0, 0, 0};
+    Real e_visc = 0;
+    if constexpr (Features::has_viscous) {
+      Real fn_d = -q.c_n[c] * v_n;
+      if (no_tension) fn_d = vmax(fn_d, -fn_spring);
+      fn += fn_d;
+      f_visc = Vec3<Real>{-q.c_s[c] * v_s.x, -q.c_s[c] * v_s.y, -q.c_s[c] * v_s.z};
+      e_visc = -(fn_d * v_n + dot(f_visc, v_s)) * dt;
+    }
+    q.fs_x[c] = fs.x, q.fs_y[c] = fs.y, q.fs_z[c] = fs.z;
+    q.n_x[c] = n.x, q.n_y[c] = n.y, q.n_z[c] = n.z;
+    const Vec3<Real> ft = fs + f_visc;
+    q.f_x[c] = fn * n.x + ft.x;
+    q.f_y[c] = fn * n.y + ft.y;
+    q.f_z[c] = fn * n.z + ft.z;
+    if constexpr (Features::has_rotation) {
+      const Vec3<Real> nxf = cross(n, ft);
+      q.t_x[c] = -l * nxf.x, q.t_y[c] = -l * nxf.y, q.t_z[c] = -l * nxf.z;
+    }
+    if constexpr (Features::has_energy) {
+      const Real kn = q.k_n[c], ks = q.k_s[c];
+      q.e_elastic[c] = (kn > 0 ? 0.5 * fn_spring * fn_spring / kn : 0.0) + (ks > 0 ? 0.5 * dot(fs, fs) / ks : 0.0);
+      q.e_slip[c] = e_slip;
+      if constexpr (Features::has_viscous) q.e_visc[c] = e_visc;
+    }
+  }
+}
+
+}  // namespace dem::kernels

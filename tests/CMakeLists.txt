@@ -1,0 +1,22 @@
+# Catch2 2.13 test suite, registered with ctest (labels: unit, validation, regression).
+find_package(Catch2 2 REQUIRED)
+add_library(dem_test_main OBJECT test_main.cpp)
+target_link_libraries(dem_test_main PUBLIC Catch2::Catch2 dem::core)
+
+function(dem_add_test name label)
+  add_executable(${name} ${ARGN} $<TARGET_OBJECTS:dem_test_main>)
+  target_link_libraries(${name} PRIVATE dem::core dem::membrane Catch2::Catch2 dem_warnings Eigen3::Eigen)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES LABELS ${label})
+endfunction()
+
+dem_add_test(test_contact_models unit unit/kernels/test_contact_models.cpp)
+dem_add_test(test_simd_scalar unit unit/kernels/test_simd_scalar.cpp)
+dem_add_test(test_particle_store unit unit/core/test_particle_store.cpp)
+dem_add_test(test_neighbor_list unit unit/core/test_neighbor_list.cpp)
+dem_add_test(test_api_misuse unit unit/core/test_api_misuse.cpp)
+dem_add_test(test_contact_validation validation validation/test_contact_validation.cpp)
+dem_add_test(test_stability validation validation/test_stability.cpp)
+dem_add_test(test_energy validation validation/test_energy.cpp)
+dem_add_test(test_thread_invariance regression regression/test_thread_invariance.cpp)

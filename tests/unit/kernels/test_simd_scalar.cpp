@@ -1,0 +1,96 @@
+// The SIMD and scalar paths of the contact and integration kernels agree lane by lane.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include "dem/kernels/integrate.hpp"
+#include "support/scenes.hpp"
+
+using namespace dem;
+using namespace dem::test;
+namespace k = dem::kernels;
+
+namespace {
+// Tolerance: the paths differ only in xsimd's vs libm's sin/cos (a few ulp) in the twist rotation;
+// FP contraction is off in ISO C++ mode, so everything else is identical. 1e-12 relative bounds it;
+// entries that are sums of cancelling terms (e.g. dashpot power) are compared against the field's
+// largest magnitude instead, since their own value can be near zero.
+void check_close(const std::vector<Real>& a, const std::vector<Real>& b, const char* what) {
+  REQUIRE(a.size() == b.size());
+  Real field = 0;
+  for (Real v : a) field = std::max(field, std::fabs(v));
+  std::size_t bad = 0;
+  for (std::size_t c = 0; c < a.size(); ++c) {
+    const Real scale = std::max({std::fabs(a[c]), std::fabs(b[c]), 1e-6 * field});
+    if (std::fabs(a[c] - b[c]) > 1e-12 * scale) ++bad;
+  }
+  INFO(what);
+  CHECK(bad == 0);
+}
+}  // namespace
+
+TEST_CASE("compute_contact_forces: scalar == SIMD lane by lane", "[unit][simd]") {
+  INFO("batch width " << k::kBatch);
+  SimParams p;
+  p.dt = 2e-6;
+  p.skin = 5e-4;
+  p.gravity = {0, 0, -1000};
+  p.has_viscous = true;
+  p.beta_n = 0.2;
+  p.beta_s = 0.1;
+  p.check_timestep = false;
+  Simulation sim(p);
+  add_random_packing(sim, 600, 0.002, 0.003, 7);
+  sim.run(3000);  // settle into contact so history, spins and slip are all non-trivial
+  REQUIRE(sim.count_contacts() > 300);
+
+  using F = k::ContactFeatures<true, true, true>;
+  PairList a = sim.pairs(), b = sim.pairs();
+  const auto& ps = sim.particles();
+  const k::BodyView body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
+                         ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
+  const k::BlockRange all{0, a.size()};
+  k::compute_contact_forces<F, k::ScalarTag>(all, body, a.view(), p.dt);
+  k::compute_contact_forces<F, k::SimdTag>(all, body, b.view(), p.dt);
+  check_close(a.f_x, b.f_x, "f_x");
+  check_close(a.f_y, b.f_y, "f_y");
+  check_close(a.f_z, b.f_z, "f_z");
+  check_close(a.ti_x, b.ti_x, "ti_x");
+  check_close(a.tj_z, b.tj_z, "tj_z");
+  check_close(a.fs_x, b.fs_x, "fs_x");
+  check_close(a.n_y, b.n_y, "n_y");
+  check_close(a.overlap, b.overlap, "overlap");
+  check_close(a.e_elastic, b.e_elastic, "e_elastic");
+  check_close(a.e_slip, b.e_slip, "e_slip");
+  check_close(a.e_visc, b.e_visc, "e_visc");
+}
+
+TEST_CASE("integrate: scalar == SIMD bitwise", "[unit][simd]") {
+  const std::size_t n = 37;  // not a multiple of the batch width: exercises the tail
+  std::vector<Real> x(n), y(n), z(n), vx(n), vy(n), vz(n), wx(n), wy(n), wz(n), rx(n), ry(n), rz(n), fx(n),
+      fy(n), fz(n), tx(n), ty(n), tz(n), im(n), ii(n), ft(n), fr(n), x0(n, 0), y0(n, 0), z0(n, 0), m(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Real s = static_cast<Real>(i) + 1;
+    x[i] = 0.01 * s, y[i] = -0.02 * s, z[i] = 0.003 * s;
+    vx[i] = std::sin(s), vy[i] = std::cos(s), vz[i] = (i % 3 == 0) ? 0.0 : -0.5;
+    wx[i] = 0.1 * s, wy[i] = -0.2, wz[i] = 0;
+    fx[i] = std::cos(2 * s), fy[i] = -1e-3 * s, fz[i] = 0.5, tx[i] = 1e-4, ty[i] = -2e-4 * s, tz[i] = 0;
+    m[i] = 1e-5 * s, im[i] = 1 / m[i], ii[i] = 1e8 / s, ft[i] = (i % 5 == 0) ? 0 : 1, fr[i] = (i % 7 == 0) ? 0 : 1;
+  }
+  auto run = [&](auto path) {
+    auto X = x, Y = y, Z = z, VX = vx, VY = vy, VZ = vz, WX = wx, WY = wy, WZ = wz, RX = rx, RY = ry, RZ = rz;
+    k::IntegrateView v{X.data(), Y.data(), Z.data(), VX.data(), VY.data(), VZ.data(), WX.data(), WY.data(),
+                       WZ.data(), RX.data(), RY.data(), RZ.data(), fx.data(), fy.data(), fz.data(), tx.data(),
+                       ty.data(), tz.data(), im.data(), ii.data(), ft.data(), fr.data(), x0.data(), y0.data(),
+                       z0.data()};
+    v.mass = m.data();
+    v.gz = -9.81;
+    const auto st = k::integrate<true, true, decltype(path)>(k::BlockRange{0, n}, v, 1e-4, 0.7);
+    return std::make_tuple(X, VY, WZ, RX, st.max_disp2);
+  };
+  const auto s = run(k::ScalarTag{});
+  const auto v = run(k::SimdTag{});
+  CHECK(std::get<0>(s) == std::get<0>(v));
+  CHECK(std::get<1>(s) == std::get<1>(v));
+  CHECK(std::get<2>(s) == std::get<2>(v));
+  CHECK(std::get<3>(s) == std::get<3>(v));
+  CHECK(std::get<4>(s) == std::get<4>(v));
+}
