@@ -14,19 +14,27 @@ int run_demo(const DemoOptions& opt) {
   const Real r_cyl = 0.025, d_min = 0.002, d_max = 0.004;
   SimParams prm;
   prm.skin = 2e-4;
-  prm.gravity = {0, 0, -100.0};  // scaled gravity: settles in a few thousand steps
   prm.local_damping = 0.7;
   prm.track_energy = true;
   Simulation sim(prm);
   ParticleSpec mat;
   mat.density = 2650, mat.k_n = 1e7, mat.k_s = 1e7, mat.mu = 0.5;
-  const Real z_top0 = 0.25;
-  auto specs = lattice_spheres_in_cylinder(opt.n_particles, d_min, d_max, r_cyl, 0.0, z_top0, 1.05, opt.seed, mat);
+  // Radius expansion (physics.md §4.13): spheres start on a lattice at 70 % of their final radius,
+  // sized so the final packing fills the cylinder to porosity ~0.4, then grow to full size.
+  const Real mean_d3 = (std::pow(d_max, 4) - std::pow(d_min, 4)) / (4 * (d_max - d_min));
+  const Real solid = static_cast<Real>(opt.n_particles) * std::numbers::pi / 6 * mean_d3;
+  const Real height = solid / (0.6 * std::numbers::pi * r_cyl * r_cyl);
+  const Real spacing = std::cbrt(std::numbers::pi * r_cyl * r_cyl * height / static_cast<Real>(opt.n_particles));
+  const Real s0 = 0.7;
+  auto specs = lattice_spheres_in_cylinder(opt.n_particles, s0 * d_min, s0 * d_max, r_cyl, 0.0, 1.5 * height,
+                                           spacing / (s0 * d_max), opt.seed, mat);
   sim.add_particles(specs);
   const std::size_t bottom = sim.add_disc({0, 0, 0}, {0, 0, 1}, r_cyl, 1e8, 1e8, 0.0, "bottom platen");
+  Real z_top0 = 0;
+  for (const auto& sp : specs) z_top0 = std::max(z_top0, sp.z + sp.radius / s0);
   const std::size_t top = sim.add_disc({0, 0, z_top0}, {0, 0, -1}, r_cyl, 1e8, 1e8, 0.0, "top platen");
   sim.add_cylinder({0, 0, 0}, {0, 0, 1}, r_cyl, 1e8, 1e8, 0.0, "cylinder");
-  const Real dt = 0.8 * sim.nominal_timestep(6);
+  Real dt = 0.8 * sim.nominal_timestep(6);
   sim.set_timestep(dt);
   const Real area = std::numbers::pi * r_cyl * r_cyl;
   if (!opt.quiet)
@@ -35,29 +43,43 @@ int run_demo(const DemoOptions& opt) {
   const auto t0 = std::chrono::steady_clock::now();
   auto report = [&](const char* stage) {
     const auto& e = sim.energy();
+    const Real h = sim.wall(top).pz;
     const auto& tp = sim.wall_props(top);
     const auto& bp = sim.wall_props(bottom);
     if (!opt.quiet)
-      std::printf("  %-9s step %7llu  t = %.4f s  contacts %6zu  KE = %.3e J  sigma_top = %9.1f Pa  "
+      std::printf("  %-9s step %7llu  t = %.4f s  H = %.2f mm  contacts %6zu  KE = %.3e J  sigma_top = %9.1f Pa  "
                   "sigma_bot = %9.1f Pa\n",
-                  stage, static_cast<unsigned long long>(sim.step_count()), sim.time(), sim.count_contacts(),
-                  e.kinetic, tp.force[2] / area, -bp.force[2] / area);
+                  stage, static_cast<unsigned long long>(sim.step_count()), sim.time(), h * 1e3,
+                  sim.count_contacts(), e.kinetic, tp.force[2] / area, -bp.force[2] / area);
   };
   try {
-    // Settle: bring the top platen down to the packing, then let it come to rest.
-    const std::uint64_t settle_steps = 20000;
-    for (std::uint64_t s = 0; s < settle_steps; s += 2000) {
-      sim.run(2000);
-      report("settling");
+    // Grow radii in 50 increments to full size, relaxing 400 steps after each (radius expansion).
+    const int n_growth = 50;
+    const Real f = std::pow(1.0 / s0, 1.0 / n_growth);
+    for (int g = 0; g < n_growth; ++g) {
+      grow_radii(sim, f);
+      sim.run(400);
+      if ((g + 1) % 10 == 0) report("expanding");
     }
-    // Find the top of the packing; put the top platen just above it and compress.
-    Real z_max = 0;
+    // Relax until the packing is at rest (kinetic energy per sphere < 1e-10 J) or 60k steps.
+    for (int s = 0; s < 30; ++s) {
+      sim.run(2000);
+      if (sim.energy().kinetic < 1e-10 * static_cast<Real>(sim.particles().size())) break;
+    }
+    report("relaxed");
+    // Consolidate: bring the top platen down until the bottom platen carries 20 kPa.
+    dt = 0.8 * std::min(sim.nominal_timestep(6), sim.critical_timestep());
+    sim.set_timestep(dt);
+    const std::size_t top2 = top;
+    sim.set_wall_velocity(top2, {0, 0, -0.2});
+    for (int s = 0; s < 400 && -sim.wall_props(bottom).force[2] / area < 2e4; ++s) {
+      sim.run(500);
+      if (s % 40 == 39) report("consolid.");
+    }
+    report("consolid.");
+    const Real h0 = sim.wall(top2).pz;
     const auto& ps = sim.particles();
-    for (std::size_t i = 0; i < ps.size(); ++i) z_max = std::max(z_max, ps.z[i] + ps.radius[i]);
-    sim.remove_wall(top);
-    const std::size_t top2 = sim.add_disc({0, 0, z_max}, {0, 0, -1}, r_cyl, 1e8, 1e8, 0.0, "top platen");
-    const Real h0 = z_max;
-    const Real v = -0.05;
+    const Real v = -0.2;
     sim.set_wall_velocity(top2, {0, 0, v});
     const auto n_comp = static_cast<std::uint64_t>(opt.compress_strain * h0 / (std::fabs(v) * dt));
     for (std::uint64_t s = 0; s < n_comp; s += n_comp / 5 + 1) {
@@ -70,11 +92,13 @@ int run_demo(const DemoOptions& opt) {
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const double pss = static_cast<double>(sim.step_count()) * static_cast<double>(ps.size()) / wall;
-    std::printf("demo summary: %llu steps, %llu neighbour rebuilds, %.2f s wall, %.3g particle-steps/s, "
-                "final sigma_zz = %.1f Pa, max overlap/r = %.4f, energy ledger residual = %.3e J\n",
-                static_cast<unsigned long long>(sim.step_count()), static_cast<unsigned long long>(sim.n_rebuilds()),
-                wall, pss, sim.wall_props(top2).force[2] / area, sim.max_relative_overlap(),
-                sim.energy().total());
+    std::printf("demo summary: %zu spheres, %llu steps, %llu neighbour rebuilds, %.2f s wall, %.3g particle-steps/s, "
+                "final sigma_zz = %.1f Pa, contacts %zu (Z = %.2f), max overlap/r = %.4f\n",
+                ps.size(), static_cast<unsigned long long>(sim.step_count()),
+                static_cast<unsigned long long>(sim.n_rebuilds()), wall, pss,
+                sim.wall_props(top2).force[2] / area, sim.count_contacts(),
+                2.0 * static_cast<double>(sim.count_contacts()) / static_cast<double>(ps.size()),
+                sim.max_relative_overlap());
   } catch (const NumericalError& e) {
     std::fprintf(stderr, "triax demo: numerical failure: %s\n", e.what());
     return 3;

@@ -42,4 +42,15 @@ std::vector<ParticleSpec> lattice_spheres_in_cylinder(std::size_t n, Real d_min,
   return out;
 }
 
+void grow_radii(Simulation& sim, Real factor) {
+  if (!(factor > 0) || !std::isfinite(factor)) throw InvalidInput("grow_radii: factor must be finite, > 0");
+  ParticleStore& ps = sim.particles();
+  for (const Block& b : ps.blocks()) {
+    if (!b.is_sortable) continue;
+    for (std::size_t i = b.begin; i < b.end; ++i)
+      if (ps.free_t[i] > 0) ps.set_radius_keep_momentum(i, ps.radius[i] * factor);
+  }
+  sim.request_rebuild();
+}
+
 }  // namespace dem::core

@@ -71,6 +71,31 @@ void Simulation::exclude_group_pair(std::uint8_t a, std::uint8_t b) {
   needs_rebuild_ = true;
 }
 
+void Simulation::exclude_pairs(std::span<const std::uint64_t> id_pair_keys) {
+  if (id_pair_keys.empty()) return;
+  for (std::uint64_t key : id_pair_keys) {
+    const auto lo_id = static_cast<Index>(key >> 32), hi_id = static_cast<Index>(key & 0xFFFFFFFFu);
+    require(lo_id < hi_id && hi_id < particles_.size(), "exclude_pairs: key " + std::to_string(key) +
+                                                           " is not (min id << 32) | max id of existing particles");
+  }
+  if (id_pair_keys.size() < 16) {  // a few keys (one bond at a time): sorted inserts, O(E) each
+    for (std::uint64_t key : id_pair_keys) {
+      auto it = std::lower_bound(excluded_pairs_.begin(), excluded_pairs_.end(), key);
+      if (it == excluded_pairs_.end() || *it != key) excluded_pairs_.insert(it, key);
+    }
+  } else {
+    excluded_pairs_.insert(excluded_pairs_.end(), id_pair_keys.begin(), id_pair_keys.end());
+    std::sort(excluded_pairs_.begin(), excluded_pairs_.end());
+    excluded_pairs_.erase(std::unique(excluded_pairs_.begin(), excluded_pairs_.end()), excluded_pairs_.end());
+  }
+  has_pair_exclusion_.resize(particles_.size(), 0);
+  for (std::uint64_t key : id_pair_keys) {
+    has_pair_exclusion_[key >> 32] = 1;
+    has_pair_exclusion_[key & 0xFFFFFFFFu] = 1;
+  }
+  needs_rebuild_ = true;
+}
+
 // --- walls ------------------------------------------------------------------------------------------
 namespace {
 void check_wall_material(Real k_n, Real k_s, Real mu, const std::string& name) {
@@ -249,6 +274,7 @@ void Simulation::build_pair_list(const std::vector<Index>& cell_start, const std
   std::vector<std::vector<Index>> block_j(n_blocks);
   std::vector<Index> count(n, 0);
   const Real skin = params_.skin;
+  const bool has_pair_excl = !excluded_pairs_.empty();
   k::for_each_block(n, grain, [&](k::BlockRange r) {
     std::vector<Index>& out = block_j[r.begin / grain];
     std::vector<Index> cand;
@@ -259,6 +285,7 @@ void Simulation::build_pair_list(const std::vector<Index>& cell_start, const std
       const int cz = static_cast<int>(c / static_cast<std::uint32_t>(dims[0] * dims[1]));
       cand.clear();
       const std::uint16_t excl = exclude_[ps.group[i] & 0xFF];
+      const bool i_excl = has_pair_excl && ps.id[i] < has_pair_exclusion_.size() && has_pair_exclusion_[ps.id[i]];
       for (int dz = -1; dz <= 1; ++dz) {
         const int z = cz + dz;
         if (z < 0 || z >= dims[2]) continue;
@@ -273,6 +300,9 @@ void Simulation::build_pair_list(const std::vector<Index>& cell_start, const std
               const Index j = cell_items[s];
               if (j <= i) continue;
               if (ps.group[j] < 16 && (excl >> ps.group[j]) & 1u) continue;
+              if (i_excl && ps.id[j] < has_pair_exclusion_.size() && has_pair_exclusion_[ps.id[j]] &&
+                  std::binary_search(excluded_pairs_.begin(), excluded_pairs_.end(), pair_key(ps.id[i], ps.id[j])))
+                continue;
               const Real ddx = ps.x[j] - ps.x[i], ddy = ps.y[j] - ps.y[i], ddz = ps.z[j] - ps.z[i];
               const Real cut = ps.radius[i] + ps.radius[j] + skin;
               if (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) cand.push_back(j);
@@ -419,6 +449,7 @@ template <class Features> void step_phases(Simulation& s) {
   const k::ResultantView out{ps.fx.data(), ps.fy.data(), ps.fz.data(), ps.tx.data(), ps.ty.data(), ps.tz.data(),
                              ps.mass.data(),
                              prm.has_applied_forces ? ps.ax.data() : nullptr, ps.ay.data(), ps.az.data(),
+                             prm.has_applied_forces ? ps.atx.data() : nullptr, ps.aty.data(), ps.atz.data(),
                              prm.gravity[0], prm.gravity[1], prm.gravity[2]};
   const k::PairAdjacency adj = s.pairs_.adjacency();
   const k::PairForces pf = s.pairs_.forces();
@@ -498,7 +529,12 @@ template <class Features> void step_phases(Simulation& s) {
                       ps.tx.data(),    ps.ty.data(),     ps.tz.data(),     ps.inv_mass.data(), ps.inv_inertia.data(),
                       ps.free_t.data(), ps.free_r.data(), ps.x0.data(),    ps.y0.data(),    ps.z0.data()};
   iv.mass = ps.mass.data();
-  if (prm.has_applied_forces) iv.ax = ps.ax.data(), iv.ay = ps.ay.data(), iv.az = ps.az.data();
+  if (prm.has_applied_forces) {
+    iv.ax = ps.ax.data(), iv.ay = ps.ay.data(), iv.az = ps.az.data();
+    iv.atx = ps.atx.data(), iv.aty = ps.aty.data(), iv.atz = ps.atz.data();
+    const auto& ia = s.internal_applied_;
+    iv.ix = ia[0], iv.iy = ia[1], iv.iz = ia[2], iv.itx = ia[3], iv.ity = ia[4], iv.itz = ia[5];
+  }
   iv.gx = prm.gravity[0], iv.gy = prm.gravity[1], iv.gz = prm.gravity[2];
   const Real alpha = prm.local_damping;
   const k::IntegrateStats st = k::reduce_blocks(
@@ -506,12 +542,13 @@ template <class Features> void step_phases(Simulation& s) {
       [&](k::BlockRange r) { return k::integrate<kRot, kEnergy>(r, iv, dt, alpha); },
       [](k::IntegrateStats a, const k::IntegrateStats& b) {
         return k::IntegrateStats{std::max(a.max_disp2, b.max_disp2), a.work_damping + b.work_damping,
-                                 a.kinetic + b.kinetic, a.work_body + b.work_body};
+                                 a.kinetic + b.kinetic, a.work_body + b.work_body,
+                                 a.work_internal + b.work_internal};
       });
   if constexpr (kEnergy) {
     s.ledger_.kinetic = st.kinetic;
     s.ledger_.dissipated_damping -= st.work_damping;
-    s.ledger_.work_body += st.work_body;
+    s.ledger_.work_body += st.work_body - st.work_internal;  // internal (bond) work is strain energy
   }
   // move_walls
   Real wall_moved = 0;
@@ -583,6 +620,7 @@ Real Simulation::critical_timestep() const {
     const Real la = ps.radius[a] - 0.5 * wl.overlap[c];
     k_rot[a] += wl.k_s[c] * la * la;
   }
+  if (stiffness_hook_) stiffness_hook_(*this, stiffness_hook_user_, k_tr, k_rot);
   Real dt = std::numeric_limits<Real>::infinity();
   for (std::size_t i = 0; i < n; ++i) {
     if (k_tr[i] > 0 && ps.free_t[i] > 0) dt = std::min(dt, std::sqrt(ps.mass[i] / k_tr[i]));

@@ -16,4 +16,8 @@ std::vector<ParticleSpec> lattice_spheres_in_cylinder(std::size_t n, Real d_min,
                                                       Real z_lo, Real z_hi, Real gap, std::uint64_t seed,
                                                       const ParticleSpec& material);
 
+/// Multiplies the radius of every free sample particle of sortable blocks by `factor` (radius
+/// expansion), at constant density and momentum, and requests a neighbour rebuild.
+void grow_radii(Simulation& sim, Real factor);
+
 }  // namespace dem::core

@@ -5,6 +5,7 @@
 #include <array>
 #include <cstdint>
 #include <limits>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -24,7 +25,7 @@ struct SimParams {
   bool has_viscous = false;         ///< linear dashpots in parallel with the springs (§4.3)
   Real beta_n = 0, beta_s = 0;      ///< dashpot fractions of critical damping, in [0, 1)
   bool viscous_no_tension = false;  ///< clip spring + dashpot normal force at 0
-  bool has_applied_forces = false;  ///< add the store's applied force arrays (ax, ay, az)
+  bool has_applied_forces = false;  ///< add the store's applied force/moment arrays (ax.., atx..)
   bool track_energy = false;        ///< keep the energy ledger (costs a few reductions per step)
   int sort_every_rebuilds = 4;      ///< spatial re-sort of sortable blocks every k rebuilds (0 = never)
   bool check_timestep = true;       ///< throw if dt exceeds the critical estimate (§4.7)
@@ -41,10 +42,12 @@ struct EnergyLedger {
   Real dissipated_damping = 0;   ///< accumulated local-damping losses
   Real dissipated_viscous = 0;   ///< accumulated dashpot losses
   Real work_walls = 0;           ///< accumulated work done by walls on the particles
-  Real work_body = 0;            ///< accumulated work of gravity and applied forces
+  Real work_body = 0;            ///< accumulated work of gravity and external applied forces/moments
+  Real elastic_bonds = 0;        ///< strain energy of the springs owned by the bond list, at t (BondStore)
+  Real released_bonds = 0;       ///< accumulated strain energy removed instantly by bond breakage
   Real total() const noexcept {
-    return kinetic + elastic + dissipated_friction + dissipated_damping + dissipated_viscous - work_walls -
-           work_body;
+    return kinetic + elastic + elastic_bonds + released_bonds + dissipated_friction + dissipated_damping +
+           dissipated_viscous - work_walls - work_body;
   }
 };
 
@@ -79,6 +82,14 @@ class Simulation {
   Block add_particles(std::span<const ParticleSpec> specs, bool is_sortable = true);
   /// Forbids neighbour-list pairs between groups a and b (e.g. membrane-membrane, bonded by topology).
   void exclude_group_pair(std::uint8_t a, std::uint8_t b);
+  /// Forbids neighbour-list pairs of individual particles, given by stable ids as keys
+  /// (min(id_a, id_b) << 32) | max(id_a, id_b), any order, duplicates allowed (merged here). Used by
+  /// contact bonds, which own their pair for life. Costs nothing for particles without an exclusion;
+  /// the others pay one binary search per candidate pair at rebuild.
+  void exclude_pairs(std::span<const std::uint64_t> id_pair_keys);
+  static std::uint64_t id_pair_key(Index id_a, Index id_b) noexcept {
+    return (static_cast<std::uint64_t>(id_a < id_b ? id_a : id_b) << 32) | (id_a < id_b ? id_b : id_a);
+  }
 
   // --- walls (geometry as in kernels::WallGeom; normals are normalised here) ---
   std::size_t add_plane(std::array<Real, 3> point, std::array<Real, 3> normal, Real k_n, Real k_s, Real mu,
@@ -119,9 +130,25 @@ class Simulation {
   Real max_relative_overlap() const;
 
   /// Hook for extra forces (membrane, bonds): called after contacts, before gather; it may write the
-  /// store's applied force arrays (enable has_applied_forces). Runs serially in the step's order.
+  /// store's applied force and moment arrays (enable has_applied_forces). Called once per step from
+  /// the stepping thread, in the step's fixed phase order; it may use kernels::for_each_block inside.
   using ForceHook = void (*)(Simulation&, void* user);
   void set_force_hook(ForceHook fn, void* user) { hook_ = fn, hook_user_ = user; }
+
+  /// Hook adding the stiffness of force modules (bonds) to the critical-timestep estimate (§4.7):
+  /// it adds per-particle (store index) translational [N/m] and rotational [N m/rad] stiffness.
+  using StiffnessHook = void (*)(const Simulation&, const void* user, std::span<Real> k_tr, std::span<Real> k_rot);
+  void set_stiffness_hook(StiffnessHook fn, const void* user) { stiffness_hook_ = fn, stiffness_hook_user_ = user; }
+
+  /// Declares arrays (store-indexed, may be null) holding the part of the applied force/moment arrays
+  /// that are internal forces (bonds). With track_energy, their work is kept out of work_body, since
+  /// the module books it as strain energy (EnergyLedger::elastic_bonds, released_bonds).
+  void set_internal_applied(const Real* fx, const Real* fy, const Real* fz, const Real* tx, const Real* ty,
+                            const Real* tz) {
+    internal_applied_ = {fx, fy, fz, tx, ty, tz};
+  }
+  /// Mutable ledger for force modules that own energy terms (called from a force hook).
+  EnergyLedger& energy_ledger() noexcept { return ledger_; }
 
  private:
   using StepFn = void (*)(Simulation&);
@@ -146,10 +173,15 @@ class Simulation {
   WallContactList wall_contacts_;
   std::vector<HistoryRecord> pair_history_, wall_history_;
   std::array<std::uint16_t, 256> exclude_{};  // bit b of exclude_[a]: no pairs between groups a, b (a, b < 16)
+  std::vector<std::uint64_t> excluded_pairs_;  // sorted id-pair keys (exclude_pairs)
+  std::vector<std::uint8_t> has_pair_exclusion_;  // by particle id: 1 if it appears in excluded_pairs_
   EnergyLedger ledger_;
   StepFn step_fn_ = nullptr;
   ForceHook hook_ = nullptr;
   void* hook_user_ = nullptr;
+  StiffnessHook stiffness_hook_ = nullptr;
+  const void* stiffness_hook_user_ = nullptr;
+  std::array<const Real*, 6> internal_applied_{};
   bool needs_rebuild_ = true;
   std::uint64_t step_ = 0, n_rebuilds_ = 0;
   Real time_ = 0;

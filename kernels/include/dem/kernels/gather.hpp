@@ -22,6 +22,7 @@ struct ResultantView {
   Real *fx, *fy, *fz, *tx, *ty, *tz;
   const Real* mass;          // for gravity
   const Real *ax, *ay, *az;  // applied external force [N] (nullptr if the scene has none)
+  const Real *atx = nullptr, *aty = nullptr, *atz = nullptr;  // applied moment [N m] (may be null)
   Real gx = 0, gy = 0, gz = 0;
 };
 
@@ -35,6 +36,8 @@ inline void gather_forces(BlockRange r, const PairAdjacency& a, const PairForces
     Real fx = out.mass[i] * out.gx, fy = out.mass[i] * out.gy, fz = out.mass[i] * out.gz;
     if (out.ax) fx += out.ax[i], fy += out.ay[i], fz += out.az[i];
     Real tx = 0, ty = 0, tz = 0;
+    if constexpr (Rotation)
+      if (out.atx) tx = out.atx[i], ty = out.aty[i], tz = out.atz[i];
     for (Index c = a.row[i]; c < a.row[i + 1]; ++c) {
       fx -= pf.f_x[c], fy -= pf.f_y[c], fz -= pf.f_z[c];
       if constexpr (Rotation) tx += pf.ti_x[c], ty += pf.ti_y[c], tz += pf.ti_z[c];

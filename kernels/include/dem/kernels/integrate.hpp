@@ -19,6 +19,11 @@ struct IntegrateView {
   const Real* mass = nullptr;
   const Real *ax = nullptr, *ay = nullptr, *az = nullptr;
   Real gx = 0, gy = 0, gz = 0;
+  // Applied moments (may be null), read only for the energy ledger.
+  const Real *atx = nullptr, *aty = nullptr, *atz = nullptr;
+  // The internal part of the applied arrays (bond forces/moments, may be null): their work is
+  // reported separately (work_internal) because it is accounted as bond strain energy instead.
+  const Real *ix = nullptr, *iy = nullptr, *iz = nullptr, *itx = nullptr, *ity = nullptr, *itz = nullptr;
 };
 
 /// Per-block outputs, combined serially in block order by the caller.
@@ -26,17 +31,19 @@ struct IntegrateStats {
   Real max_disp2 = 0;       // max squared displacement since the last rebuild [m^2]
   Real work_damping = 0;    // work done by local damping forces this step [J] (<= 0), if Energy
   Real kinetic = 0;         // kinetic energy at t from mid-step velocities [J], if Energy
-  Real work_body = 0;       // work of gravity and applied forces this step [J], if Energy
+  Real work_body = 0;       // work of gravity and applied forces/moments this step [J], if Energy
+  Real work_internal = 0;   // the part of work_body done by internal (bond) applied loads [J], if Energy
 };
 
 namespace detail {
 template <bool Rotation, bool Energy, class T>
 inline void integrate_lanes(std::size_t i, const IntegrateView& s, Real dt, Real alpha, T& max_d2,
-                            T& w_damp, T& ke, T& w_body) noexcept {
+                            T& w_damp, T& ke, T& w_body, T& w_int) noexcept {
   const T h(dt), a(alpha), half(0.5);
   const T ft = load<T>(s.free_t + i);
   const T im = load<T>(s.inv_m + i);
-  auto step_axis = [&](Real* xp, Real* vp, const Real* fp, const Real* x0p, const Real* ap, Real g) {
+  auto step_axis = [&](Real* xp, Real* vp, const Real* fp, const Real* x0p, const Real* ap, const Real* ip,
+                       Real g) {
     const T v_old = load<T>(vp + i);
     const T f = load<T>(fp + i);
     const T f_damp = -a * vabs(f) * vsign(v_old);  // Eq. local damping, sign of v(t - dt/2)
@@ -53,16 +60,17 @@ inline void integrate_lanes(std::size_t i, const IntegrateView& s, Real dt, Real
       T f_body = load<T>(s.mass + i) * T(g);
       if (ap) f_body += load<T>(ap + i);
       w_body += select(ft > T(0), f_body * v_mid * h, T(0));
+      if (ip) w_int += select(ft > T(0), load<T>(ip + i) * v_mid * h, T(0));
     }
     return d * d;
   };
-  max_d2 = vmax(max_d2, step_axis(s.x, s.vx, s.fx, s.x0, s.ax, s.gx) +
-                            step_axis(s.y, s.vy, s.fy, s.y0, s.ay, s.gy) +
-                            step_axis(s.z, s.vz, s.fz, s.z0, s.az, s.gz));
+  max_d2 = vmax(max_d2, step_axis(s.x, s.vx, s.fx, s.x0, s.ax, s.ix, s.gx) +
+                            step_axis(s.y, s.vy, s.fy, s.y0, s.ay, s.iy, s.gy) +
+                            step_axis(s.z, s.vz, s.fz, s.z0, s.az, s.iz, s.gz));
   if constexpr (Rotation) {
     const T fr = load<T>(s.free_r + i);
     const T ii = load<T>(s.inv_i + i);
-    auto spin_axis = [&](Real* wp, Real* rp, const Real* tp) {
+    auto spin_axis = [&](Real* wp, Real* rp, const Real* tp, const Real* atp, const Real* itp) {
       const T w_old = load<T>(wp + i);
       const T t = load<T>(tp + i);
       const T t_damp = -a * vabs(t) * vsign(w_old);
@@ -74,11 +82,13 @@ inline void integrate_lanes(std::size_t i, const IntegrateView& s, Real dt, Real
         const T inertia = select(ii > T(0), T(1) / select(ii > T(0), ii, T(1)), T(0));
         w_damp += select(fr > T(0), t_damp * w_mid * h, T(0));
         ke += half * inertia * w_mid * w_mid;
+        if (atp) w_body += select(fr > T(0), load<T>(atp + i) * w_mid * h, T(0));
+        if (itp) w_int += select(fr > T(0), load<T>(itp + i) * w_mid * h, T(0));
       }
     };
-    spin_axis(s.wx, s.rot_x, s.tx);
-    spin_axis(s.wy, s.rot_y, s.ty);
-    spin_axis(s.wz, s.rot_z, s.tz);
+    spin_axis(s.wx, s.rot_x, s.tx, s.atx, s.itx);
+    spin_axis(s.wy, s.rot_y, s.ty, s.aty, s.ity);
+    spin_axis(s.wz, s.rot_z, s.tz, s.atz, s.itz);
   }
 }
 
@@ -106,21 +116,23 @@ inline IntegrateStats integrate(BlockRange r, const IntegrateView& s, Real dt, R
   std::size_t i = r.begin;
   IntegrateStats out;
   if constexpr (std::is_same_v<Path, SimdTag>) {
-    RealBatch max_d2(0), w_damp(0), ke(0), w_body(0);
+    RealBatch max_d2(0), w_damp(0), ke(0), w_body(0), w_int(0);
     for (; i + kBatch <= r.end; i += kBatch)
-      detail::integrate_lanes<Rotation, Energy>(i, s, dt, alpha, max_d2, w_damp, ke, w_body);
+      detail::integrate_lanes<Rotation, Energy>(i, s, dt, alpha, max_d2, w_damp, ke, w_body, w_int);
     out.max_disp2 = detail::hmax(max_d2);
     out.work_damping = detail::hsum(w_damp);
     out.kinetic = detail::hsum(ke);
     out.work_body = detail::hsum(w_body);
+    out.work_internal = detail::hsum(w_int);
   }
-  Real max_d2 = 0, w_damp = 0, ke = 0, w_body = 0;
+  Real max_d2 = 0, w_damp = 0, ke = 0, w_body = 0, w_int = 0;
   for (; i < r.end; ++i)
-    detail::integrate_lanes<Rotation, Energy>(i, s, dt, alpha, max_d2, w_damp, ke, w_body);
+    detail::integrate_lanes<Rotation, Energy>(i, s, dt, alpha, max_d2, w_damp, ke, w_body, w_int);
   out.max_disp2 = vmax(out.max_disp2, max_d2);
   out.work_damping += w_damp;
   out.kinetic += ke;
   out.work_body += w_body;
+  out.work_internal += w_int;
   return out;
 }
 

@@ -1,0 +1,210 @@
+// Bond force laws over a bond list: contact bonds (physics.md §4.4) and Potyondy & Cundall (2004)
+// parallel bonds (§4.5), with the breakage test. Scalar kernels (bonds are few next to contacts).
+// One pass writes per-bond force and moments; a per-particle gather over a CSR-by-particle index
+// sums them in a fixed order, so no atomics are needed and results do not depend on the thread count.
+#pragma once
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include "dem/kernels/contact_forces.hpp"
+#include "dem/kernels/contact_models.hpp"
+#include "dem/kernels/exec.hpp"
+
+namespace dem::kernels {
+
+/// Bond kinds. A contact bond owns its pair for life (the pair is excluded from the neighbour list);
+/// a parallel bond acts in parallel with the ordinary linear contact of the pair list.
+enum class BondKind : std::uint8_t { contact = 0, parallel = 1 };
+/// Breakage modes (dominant stress term at failure).
+enum class BreakMode : std::uint8_t { none = 0, tension = 1, shear = 2, bending = 3, twisting = 4 };
+
+/// A bond list (SoA), A = i, B = j (current store indices), n from i to j; outputs act like PairView:
+/// force on j (i receives the negative), moment on i, moment on j. SI units.
+/// Contact bond: k_n, k_s are the contact stiffnesses K_n, K_s [N/m]; strength_n, strength_s are
+/// forces F_n^c, F_s^c [N]; mu is the friction used after breakage.
+/// Parallel bond: k_n, k_s are k̄_n, k̄_s [Pa/m]; r_bar [m]; strength_n, strength_s are σ̄_c, τ̄_c [Pa].
+struct BondView {
+  std::size_t n_bonds = 0;
+  const Index *i, *j;
+  const BondKind* kind;
+  std::uint8_t* is_intact;       // 1 intact, 0 broken (contact bond: now a frictional contact)
+  const Real *k_n, *k_s, *mu, *r_bar, *strength_n, *strength_s;
+  Real* fn_bar;                  // history: parallel bond normal force F̄_n [N] (compression > 0)
+  Real *fs_x, *fs_y, *fs_z;      // history: shear force on j [N] (contact bond F_s, or F̄_s)
+  Real* mn_bar;                  // history: twisting moment M̄_n on j [N m]
+  Real *ms_x, *ms_y, *ms_z;      // history: bending moment M̄_s on j [N m]
+  Real *n_x, *n_y, *n_z;         // history: normal of the previous step (0 before the first step)
+  Real *f_x, *f_y, *f_z;         // output: force on j [N]
+  Real *ti_x, *ti_y, *ti_z;      // output: moment on i [N m]
+  Real *tj_x, *tj_y, *tj_z;      // output: moment on j [N m]
+  Real* overlap;                 // output: U_n [m]
+  Real* e_elastic;               // output: strain energy [J]
+  Real* e_slip;                  // output: friction dissipation of this step [J] (broken contact bonds)
+  BreakMode* mode;               // output of check_bond_breakage (none if it holds)
+};
+
+/// Disc-section properties of a parallel bond of radius r_bar: A = pi r², I = pi r⁴/4, J = pi r⁴/2.
+struct BondSection {
+  Real area, inertia, polar;
+};
+inline BondSection bond_section(Real r_bar) noexcept {
+  constexpr Real pi = 3.14159265358979323846;
+  const Real r2 = r_bar * r_bar;
+  return {pi * r2, 0.25 * pi * r2 * r2, 0.5 * pi * r2 * r2};
+}
+
+namespace detail {
+inline Real safe_half_sq_over(Real f2, Real k) noexcept { return k > 0 ? 0.5 * f2 / k : Real(0); }
+}  // namespace detail
+
+/// Force update of bonds [r.begin, r.end) at time t from positions at t and velocities at t - dt/2.
+/// Contact bond, intact: F_n = K_n U_n (tension allowed), F_s incremental (rotate_shear, then
+/// -K_s V_s dt), no Coulomb limit, no moment beyond the lever arm of F at x_c. Broken: the linear
+/// contact of §4.1 (compression only, Coulomb slip at mu F_n, nothing when U_n < 0).
+/// Parallel bond, intact: ΔF̄_n = -k̄_n A V_n dt, ΔF̄_s = -k̄_s A V_s dt, ΔM̄_n = -k̄_s J Δθ_n,
+/// ΔM̄_s = -k̄_n I Δθ_s after rotating F̄_s and M̄_s into the new plane. Broken: carries nothing.
+/// Cost per bond: ~14 loads, ~250 flops, 2-3 sqrt, 1-2 sincos.
+template <bool Rotation>
+inline void compute_bond_forces(BlockRange r, const BodyView& b, const BondView& p, Real dt) noexcept {
+  using V3 = Vec3<Real>;
+  for (std::size_t c = r.begin; c < r.end; ++c) {
+    const Index a = p.i[c], q = p.j[c];
+    const V3 dx{b.x[q] - b.x[a], b.y[q] - b.y[a], b.z[q] - b.z[a]};
+    const Real d = std::sqrt(dot(dx, dx));
+    const Real inv_d = d > 0 ? 1 / d : Real(0);
+    const V3 n{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
+    const Real u_n = b.r[a] + b.r[q] - d;
+    p.overlap[c] = u_n;
+    const Real l_i = b.r[a] - 0.5 * u_n, l_j = b.r[q] - 0.5 * u_n;  // x_c - x_i = l_i n, x_c - x_j = -l_j n
+    V3 v{b.vx[q] - b.vx[a], b.vy[q] - b.vy[a], b.vz[q] - b.vz[a]};
+    V3 wi{0, 0, 0}, wj{0, 0, 0};
+    Real phi = 0;
+    if constexpr (Rotation) {
+      wi = V3{b.wx[a], b.wy[a], b.wz[a]};
+      wj = V3{b.wx[q], b.wy[q], b.wz[q]};
+      const V3 w_sum{l_i * wi.x + l_j * wj.x, l_i * wi.y + l_j * wj.y, l_i * wi.z + l_j * wj.z};
+      v = v - cross(w_sum, n);
+      phi = 0.5 * dot(wi + wj, n) * dt;
+    }
+    const Real v_n = dot(v, n);
+    const V3 v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
+    const V3 n_old{p.n_x[c], p.n_y[c], p.n_z[c]};
+    const bool intact = p.is_intact[c] != 0;
+    V3 fs{p.fs_x[c], p.fs_y[c], p.fs_z[c]};
+    Real fn = 0, e_el = 0, e_slip = 0;
+    V3 m{0, 0, 0};  // bond moment on j (parallel bond)
+    bool active = true;
+    if (p.kind[c] == BondKind::contact) {
+      const Real k_n = p.k_n[c], k_s = p.k_s[c];
+      active = intact || u_n >= 0;
+      rotate_shear(fs, n_old, n, phi);
+      fs = V3{fs.x - k_s * dt * v_s.x, fs.y - k_s * dt * v_s.y, fs.z - k_s * dt * v_s.z};
+      fn = k_n * u_n;
+      if (!intact) e_slip = coulomb_limit(fs, p.mu[c] * (fn > 0 ? fn : Real(0)), k_s);
+      if (!active) fs = V3{0, 0, 0}, fn = 0, e_slip = 0;
+      e_el = detail::safe_half_sq_over(fn * fn, k_n) + detail::safe_half_sq_over(dot(fs, fs), k_s);
+    } else if (intact) {
+      const BondSection sec = bond_section(p.r_bar[c]);
+      const Real kn_a = p.k_n[c] * sec.area, ks_a = p.k_s[c] * sec.area;
+      const Real kn_i = p.k_n[c] * sec.inertia, ks_j = p.k_s[c] * sec.polar;
+      rotate_shear(fs, n_old, n, phi);
+      fn = p.fn_bar[c] - kn_a * v_n * dt;
+      fs = V3{fs.x - ks_a * dt * v_s.x, fs.y - ks_a * dt * v_s.y, fs.z - ks_a * dt * v_s.z};
+      Real mn = 0;
+      V3 ms{0, 0, 0};
+      if constexpr (Rotation) {
+        ms = V3{p.ms_x[c], p.ms_y[c], p.ms_z[c]};
+        rotate_shear(ms, n_old, n, phi);
+        const V3 dth{(wj.x - wi.x) * dt, (wj.y - wi.y) * dt, (wj.z - wi.z) * dt};
+        const Real dth_n = dot(dth, n);
+        const V3 dth_s{dth.x - dth_n * n.x, dth.y - dth_n * n.y, dth.z - dth_n * n.z};
+        mn = p.mn_bar[c] - ks_j * dth_n;
+        ms = V3{ms.x - kn_i * dth_s.x, ms.y - kn_i * dth_s.y, ms.z - kn_i * dth_s.z};
+        p.mn_bar[c] = mn;
+        p.ms_x[c] = ms.x, p.ms_y[c] = ms.y, p.ms_z[c] = ms.z;
+        m = V3{mn * n.x + ms.x, mn * n.y + ms.y, mn * n.z + ms.z};
+      }
+      p.fn_bar[c] = fn;
+      e_el = detail::safe_half_sq_over(fn * fn, kn_a) + detail::safe_half_sq_over(dot(fs, fs), ks_a) +
+             detail::safe_half_sq_over(mn * mn, ks_j) + detail::safe_half_sq_over(dot(ms, ms), kn_i);
+    } else {
+      active = false;
+    }
+    if (!active) fs = V3{0, 0, 0}, fn = 0;
+    p.fs_x[c] = fs.x, p.fs_y[c] = fs.y, p.fs_z[c] = fs.z;
+    p.n_x[c] = active ? n.x : 0, p.n_y[c] = active ? n.y : 0, p.n_z[c] = active ? n.z : 0;
+    p.f_x[c] = fn * n.x + fs.x, p.f_y[c] = fn * n.y + fs.y, p.f_z[c] = fn * n.z + fs.z;
+    if constexpr (Rotation) {
+      const V3 nxf = cross(n, fs);  // lever-arm moments, as in contact_forces.hpp
+      p.ti_x[c] = -l_i * nxf.x - m.x, p.ti_y[c] = -l_i * nxf.y - m.y, p.ti_z[c] = -l_i * nxf.z - m.z;
+      p.tj_x[c] = -l_j * nxf.x + m.x, p.tj_y[c] = -l_j * nxf.y + m.y, p.tj_z[c] = -l_j * nxf.z + m.z;
+    }
+    p.e_elastic[c] = active ? e_el : 0;
+    p.e_slip[c] = e_slip;
+  }
+}
+
+/// Breakage test of bonds [r.begin, r.end) on the forces of this step (reads the state written by
+/// compute_bond_forces, writes only p.mode[c]). Contact bond: tension if -F_n >= F_n^c, else shear if
+/// |F_s| >= F_s^c. Parallel bond (P&C 2004): σ_max = -F̄_n/A + |M̄_s| R̄/I >= σ̄_c or
+/// τ_max = |F̄_s|/A + |M̄_n| R̄/J >= τ̄_c; the mode is the dominant term of the failing (or, if both
+/// fail, the more over-stressed) criterion: tension/bending, shear/twisting.
+inline void check_bond_breakage(BlockRange r, const BondView& p) noexcept {
+  for (std::size_t c = r.begin; c < r.end; ++c) {
+    p.mode[c] = BreakMode::none;
+    if (!p.is_intact[c]) continue;
+    const Real fs = std::sqrt(p.fs_x[c] * p.fs_x[c] + p.fs_y[c] * p.fs_y[c] + p.fs_z[c] * p.fs_z[c]);
+    if (p.kind[c] == BondKind::contact) {
+      const Real fn = p.k_n[c] * p.overlap[c];
+      if (-fn >= p.strength_n[c]) p.mode[c] = BreakMode::tension;
+      else if (fs >= p.strength_s[c]) p.mode[c] = BreakMode::shear;
+      continue;
+    }
+    const Real rb = p.r_bar[c];
+    const BondSection sec = bond_section(rb);
+    const Real ms = std::sqrt(p.ms_x[c] * p.ms_x[c] + p.ms_y[c] * p.ms_y[c] + p.ms_z[c] * p.ms_z[c]);
+    const Real s_tension = -p.fn_bar[c] / sec.area, s_bending = ms * rb / sec.inertia;
+    const Real t_shear = fs / sec.area, t_twist = std::fabs(p.mn_bar[c]) * rb / sec.polar;
+    const Real sigma = s_tension + s_bending, tau = t_shear + t_twist;
+    const bool fails_s = sigma >= p.strength_n[c], fails_t = tau >= p.strength_s[c];
+    if (!fails_s && !fails_t) continue;
+    const bool by_sigma = fails_s && (!fails_t || sigma * p.strength_s[c] >= tau * p.strength_n[c]);
+    if (by_sigma) p.mode[c] = s_tension >= s_bending ? BreakMode::tension : BreakMode::bending;
+    else p.mode[c] = t_shear >= t_twist ? BreakMode::shear : BreakMode::twisting;
+  }
+}
+
+/// CSR of bonds by particle: entries [row[k], row[k+1]) of particle k, in bond order, as A then as B
+/// (entry = bond index * 2 + (1 if the particle is B)).
+struct BondAdjacency {
+  const Index* row;
+  const Index* entry;
+};
+/// Per-particle bond resultants (store-indexed).
+struct BondResultantView {
+  Real *fx, *fy, *fz, *tx, *ty, *tz;
+};
+
+/// Sums per-bond outputs per particle for particles [r.begin, r.end) in a fixed order and writes
+/// them to `out` (assign). Thread-safe for disjoint ranges.
+template <bool Rotation>
+inline void gather_bond_forces(BlockRange r, const BondAdjacency& a, const BondView& p,
+                               const BondResultantView& out) noexcept {
+  for (std::size_t k = r.begin; k < r.end; ++k) {
+    Real fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
+    for (Index e = a.row[k]; e < a.row[k + 1]; ++e) {
+      const Index c = a.entry[e] >> 1;
+      if (a.entry[e] & 1u) {
+        fx += p.f_x[c], fy += p.f_y[c], fz += p.f_z[c];
+        if constexpr (Rotation) tx += p.tj_x[c], ty += p.tj_y[c], tz += p.tj_z[c];
+      } else {
+        fx -= p.f_x[c], fy -= p.f_y[c], fz -= p.f_z[c];
+        if constexpr (Rotation) tx += p.ti_x[c], ty += p.ti_y[c], tz += p.ti_z[c];
+      }
+    }
+    out.fx[k] = fx, out.fy[k] = fy, out.fz[k] = fz;
+    out.tx[k] = tx, out.ty[k] = ty, out.tz[k] = tz;
+  }
+}
+
+}  // namespace dem::kernels
