@@ -12,6 +12,7 @@
 #include <optional>
 #include <sstream>
 #include <stdexcept>
+#include "dem/core/rng.hpp"
 #include "dem/core/scenes.hpp"
 
 #ifndef DEM_BENCH_CACHE_DIR
@@ -61,11 +62,22 @@ constexpr Real kMixDmin = 2e-3, kMixDmax = 4e-3, kMixDsmall = 1.33e-3, kMixR = 0
 constexpr Real kMixGap = 1.05;
 constexpr std::uint64_t kMixSeed = 777;
 
-// Settling: local damping 0.7, frictionless, until KE < kKeTol * M |g| d_mean (checked every
-// kSettleChunk steps, at least kSettleMin, at most kSettleMax steps).
+// Settling, frictionless, in two stages (checked every kSettleChunk steps):
+//  1. fall: Galilean-invariant normal dashpots (beta_n = 0.47, no local damping), as the LAMMPS
+//     preparation, for kFallTime of simulated time. Local damping is avoided here: it damps absolute velocities, so
+//     every collision in flight stops the fall of both spheres and a loose lattice then descends at
+//     ~1.5 m/s (measured: >150k steps to settle with local damping 0.7 throughout).
+//  2. quench: local damping 0.7, no dashpots, until KE < kKeTol * M |g| d_mean (at least
+//     kQuenchMinTime, at most kQuenchMaxTime of simulated time).
 constexpr Real kSettleDamping = 0.7;
-constexpr Real kKeTol = 1e-6;
-constexpr std::uint64_t kSettleChunk = 1000, kSettleMin = 20000, kSettleMax = 200000;
+constexpr Real kKeTol = 1e-5;
+constexpr std::uint64_t kSettleChunk = 1000;
+constexpr Real kFallTime = 0.03, kQuenchMinTime = 0.005, kQuenchMaxTime = 0.1;  // [s] simulated
+// Seeded random initial velocities (uniform in +-kShake per component). lattice_spheres jitters only
+// x and y (+-2.5% of the spacing) and stacks spheres vertically; the random velocities break the
+// vertical columns in flight.
+constexpr Real kShake = 0.5;
+constexpr std::uint64_t kShakeSeed = 4242;
 
 core::ParticleSpec material(Real mu) {
   core::ParticleSpec m;
@@ -165,6 +177,15 @@ Real top_z(const core::ParticleStore& ps) {
   return t;
 }
 
+void shake(core::ParticleStore& ps) {
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const std::uint64_t id = ps.id[i];
+    ps.vx[i] = kShake * (2 * core::uniform01(kShakeSeed, 1, id) - 1);
+    ps.vy[i] = kShake * (2 * core::uniform01(kShakeSeed, 2, id) - 1);
+    ps.vz[i] = kShake * (2 * core::uniform01(kShakeSeed, 3, id) - 1);
+  }
+}
+
 /// Runs the settling loop; returns the packing in store order. Verifies the timestep against the
 /// engine's critical estimate along the way (check_timestep is off; the check is done here).
 Packing settle(core::Simulation& sim, const char* name) {
@@ -180,7 +201,7 @@ Packing settle(core::Simulation& sim, const char* name) {
   Real crit_min = std::numeric_limits<Real>::infinity();
   Real ke = 0;
   std::uint64_t steps = 0;
-  while (steps < kSettleMax) {
+  auto run_chunk = [&](const char* stage) {
     sim.run(kSettleChunk);
     steps += kSettleChunk;
     ke = kinetic_energy(ps);
@@ -190,11 +211,23 @@ Packing settle(core::Simulation& sim, const char* name) {
       crit_min = std::min(crit_min, crit);
       if (steps % 10000 == 0)
         std::fprintf(stderr,
-                     "[bench]   step %6llu  t=%6.1fs  KE=%.3e J  top=%.4f m  contacts=%zu  rebuilds=%llu  crit_dt=%.3g\n",
-                     static_cast<unsigned long long>(steps), seconds_since(t0), ke, top_z(ps), sim.count_contacts(),
-                     static_cast<unsigned long long>(sim.n_rebuilds()), crit);
+                     "[bench]   %s step %6llu  t=%6.1fs  KE=%.3e J  top=%.4f m  contacts=%zu  rebuilds=%llu  "
+                     "crit_dt=%.3g\n",
+                     stage, static_cast<unsigned long long>(steps), seconds_since(t0), ke, top_z(ps),
+                     sim.count_contacts(), static_cast<unsigned long long>(sim.n_rebuilds()), crit);
     }
-    if (steps >= kSettleMin && ke < ke_tol) break;
+  };
+  core::SimParams prm = sim.params();
+  prm.local_damping = 0, prm.has_viscous = true, prm.beta_n = kBetaN, prm.beta_s = 0;
+  sim.set_params(prm);
+  const auto steps_for = [&](Real t) { return static_cast<std::uint64_t>(std::llround(t / sim.params().dt)); };
+  while (steps < steps_for(kFallTime)) run_chunk("fall  ");
+  prm.local_damping = kSettleDamping, prm.has_viscous = false, prm.beta_n = 0;
+  sim.set_params(prm);
+  const std::uint64_t quench0 = steps;
+  while (steps - quench0 < steps_for(kQuenchMaxTime)) {
+    run_chunk("quench");
+    if (steps - quench0 >= steps_for(kQuenchMinTime) && ke < ke_tol) break;
   }
   const Real crit = sim.critical_timestep();
   crit_min = std::min(crit_min, crit);
@@ -214,12 +247,15 @@ Packing settle(core::Simulation& sim, const char* name) {
   return p;
 }
 
-std::string describe(const char* scene, std::initializer_list<double> values) {
+/// Cache key text: every parameter that shapes the packing (settling lengths in steps of `dt`).
+std::string describe(const char* scene, Real dt, std::initializer_list<double> values) {
+  const auto steps = [&](Real t) { return std::llround(t / dt); };
   std::ostringstream os;
   os.precision(17);
-  os << scene << "|v1|kd=" << kSettleDamping << "|ketol=" << kKeTol << "|min=" << kSettleMin << "|max=" << kSettleMax
-     << "|chunk=" << kSettleChunk << "|rho=" << kDensity << "|kb=" << kBallK << "|kw=" << kWallK << "|g=" << kGravity
-     << "|skin=" << kSkin;
+  os << scene << "|v2|kd=" << kSettleDamping << "|ketol=" << kKeTol << "|fall=" << steps(kFallTime)
+     << "|qmin=" << steps(kQuenchMinTime) << "|qmax=" << steps(kQuenchMaxTime) << "|beta=" << kBetaN
+     << "|chunk=" << kSettleChunk << "|rho=" << kDensity << "|kb=" << kBallK << "|kw=" << kWallK
+     << "|g=" << kGravity << "|skin=" << kSkin << "|shake=" << kShake << "|shakeseed=" << kShakeSeed;
   for (double v : values) os << '|' << v;
   return os.str();
 }
@@ -228,7 +264,7 @@ std::string describe(const char* scene, std::initializer_list<double> values) {
 const Packing& peer_packing() {
   static std::optional<Packing> cached;
   if (cached) return *cached;
-  const std::uint64_t key = fnv1a(describe("peer", {static_cast<double>(kPeerN), kPeerDmin, kPeerDmax, kPeerL,
+  const std::uint64_t key = fnv1a(describe("peer", kPeerDt, {static_cast<double>(kPeerN), kPeerDmin, kPeerDmax, kPeerL,
                                                     kPeerDt, kPeerGap, static_cast<double>(kPeerSeed)}));
   const std::string path = cache_path("peer_packing.bin");
   if (auto p = load_packing(path, key)) {
@@ -249,6 +285,7 @@ const Packing& peer_packing() {
   core::Simulation sim(prm);
   sim.add_particles(specs);
   add_peer_walls(sim, 0);
+  shake(sim.particles());
   Packing p = settle(sim, "peer");
   p.path = path;
   save_packing(path, key, p);
@@ -285,7 +322,7 @@ const Packing& mixed_packing() {
   static std::optional<Packing> cached;
   if (cached) return *cached;
   const std::uint64_t key =
-      fnv1a(describe("mixed", {static_cast<double>(kMixLarge), static_cast<double>(kMixSmall), kMixDmin, kMixDmax,
+      fnv1a(describe("mixed", kMixDt, {static_cast<double>(kMixLarge), static_cast<double>(kMixSmall), kMixDmin, kMixDmax,
                                kMixDsmall, kMixR, kMixDt, kMixGap, static_cast<double>(kMixSeed)}));
   const std::string path = cache_path("mixed_packing.bin");
   if (auto p = load_packing(path, key)) {
@@ -304,6 +341,7 @@ const Packing& mixed_packing() {
   core::Simulation sim(prm);
   sim.add_particles(specs);
   add_mixed_walls(sim, 0);
+  shake(sim.particles());
   Packing p = settle(sim, "mixed");
   p.path = path;
   save_packing(path, key, p);

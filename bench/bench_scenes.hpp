@@ -5,13 +5,20 @@
 //    box (floor + 4 side planes, no top), kn = ks = 1e6 N/m per contact (series rule: 2e6 per ball and
 //    per wall), mu = 0.5, dt = 1e-6 s, skin 0.3 mm, gravity 1000 m/s^2 downwards.
 //  * mixed scene: 10,000 spheres with d uniform in [2, 4] mm mixed with 5,000 spheres of 1.33 mm
-//    (membrane-like size ratio) in a rigid cylinder (R = 35 mm) on a disc platen.
+//    (membrane-like size ratio) in a rigid cylinder (R = 35 mm) on a disc platen, same materials,
+//    dt = 4e-7 s (the 1.33 mm spheres put the engine's critical estimate at ~4.7e-7 s), timed with
+//    PFC-like local damping 0.7.
 //
-// Preparation (untimed, like the peers): a loose seeded lattice (dem::core lattice builders) settles
-// frictionless under gravity with local damping 0.7 until the kinetic energy is small. The settled
-// packing (x, y, z, r per sphere) is cached in the build tree so later runs skip the settling. The timed
-// scene is then a fresh Simulation on that packing with friction switched on and the timed-phase
-// damping, followed by an untimed warm-up (2000 steps, as LAMMPS/LIGGGHTS).
+// Preparation (untimed, like the peers): a loose seeded lattice (dem::core lattice builders) with small
+// random initial velocities settles frictionless under gravity, first with normal dashpots only
+// (like the LAMMPS preparation), then quenched with local damping 0.7 until the kinetic energy is
+// small. The settled packing (x, y, z, r per sphere) is cached in the build tree (DEM_BENCH_CACHE_DIR,
+// default build/bench; env DEM_BENCH_CACHE_DIR overrides, DEM_BENCH_REGEN=1 forces a re-settle) so
+// later runs skip the settling; a key over all preparation parameters invalidates stale files. The
+// timed scene is then a fresh Simulation on that packing (zero velocities, no shear history) with
+// friction switched on and the timed-phase damping, followed by an untimed warm-up of 2000 steps (as
+// LAMMPS/LIGGGHTS). The engine's timestep check is off in all phases; the builders print the
+// engine's critical-timestep estimate instead and warn if dt exceeds it.
 #pragma once
 #include <cstdint>
 #include <memory>

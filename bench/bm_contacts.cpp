@@ -118,9 +118,12 @@ void BM_gather_forces(benchmark::State& state) {
   const core::Simulation& sim = *sc.sim;
   core::ParticleStore ps = sim.particles();  // private copy: gather writes the resultants
   const auto& prm = sim.params();
-  const k::ResultantView out{ps.fx.data(), ps.fy.data(), ps.fz.data(), ps.tx.data(), ps.ty.data(), ps.tz.data(),
-                             ps.mass.data(), nullptr, nullptr, nullptr,
-                             prm.gravity[0], prm.gravity[1], prm.gravity[2]};
+  // Field by field (robust to fields added to the view); no applied forces, as in the timed scenes.
+  k::ResultantView out{};
+  out.fx = ps.fx.data(), out.fy = ps.fy.data(), out.fz = ps.fz.data();
+  out.tx = ps.tx.data(), out.ty = ps.ty.data(), out.tz = ps.tz.data();
+  out.mass = ps.mass.data();
+  out.gx = prm.gravity[0], out.gy = prm.gravity[1], out.gz = prm.gravity[2];
   const k::PairAdjacency adj = sim.pairs().adjacency();
   const k::PairForces pf = sim.pairs().forces();
   const k::WallAdjacency wadj = sim.wall_contacts().adjacency();
@@ -143,11 +146,16 @@ void BM_integrate(benchmark::State& state) {
   const core::Simulation& sim = *sc.sim;
   core::ParticleStore ps = sim.particles();  // private copy: the integrator moves the particles
   const auto& prm = sim.params();
-  k::IntegrateView iv{ps.x.data(),     ps.y.data(),      ps.z.data(),      ps.vx.data(),       ps.vy.data(),
-                      ps.vz.data(),    ps.wx.data(),     ps.wy.data(),     ps.wz.data(),       ps.rot_x.data(),
-                      ps.rot_y.data(), ps.rot_z.data(),  ps.fx.data(),     ps.fy.data(),       ps.fz.data(),
-                      ps.tx.data(),    ps.ty.data(),     ps.tz.data(),     ps.inv_mass.data(), ps.inv_inertia.data(),
-                      ps.free_t.data(), ps.free_r.data(), ps.x0.data(),    ps.y0.data(),       ps.z0.data()};
+  k::IntegrateView iv{};  // field by field, as Simulation::step fills it
+  iv.x = ps.x.data(), iv.y = ps.y.data(), iv.z = ps.z.data();
+  iv.vx = ps.vx.data(), iv.vy = ps.vy.data(), iv.vz = ps.vz.data();
+  iv.wx = ps.wx.data(), iv.wy = ps.wy.data(), iv.wz = ps.wz.data();
+  iv.rot_x = ps.rot_x.data(), iv.rot_y = ps.rot_y.data(), iv.rot_z = ps.rot_z.data();
+  iv.fx = ps.fx.data(), iv.fy = ps.fy.data(), iv.fz = ps.fz.data();
+  iv.tx = ps.tx.data(), iv.ty = ps.ty.data(), iv.tz = ps.tz.data();
+  iv.inv_m = ps.inv_mass.data(), iv.inv_i = ps.inv_inertia.data();
+  iv.free_t = ps.free_t.data(), iv.free_r = ps.free_r.data();
+  iv.x0 = ps.x0.data(), iv.y0 = ps.y0.data(), iv.z0 = ps.z0.data();
   iv.mass = ps.mass.data();
   iv.gx = prm.gravity[0], iv.gy = prm.gravity[1], iv.gz = prm.gravity[2];
   const Real dt = prm.dt, alpha = prm.local_damping;

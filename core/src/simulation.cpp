@@ -138,6 +138,17 @@ std::size_t Simulation::add_cylinder(std::array<Real, 3> point, std::array<Real,
   return w;
 }
 
+std::size_t Simulation::add_cylinder_outer(std::array<Real, 3> point, std::array<Real, 3> axis, Real radius,
+                                           Real length, Real k_n, Real k_s, Real mu, std::string name) {
+  require(radius > 0 && std::isfinite(radius), "outer cylinder '" + name + "': radius = " + num(radius) + " (allowed: > 0)");
+  require(std::isfinite(length), "outer cylinder '" + name + "': length must be finite");
+  const std::size_t w = add_plane(point, axis, k_n, k_s, mu, std::move(name));
+  walls_[w].kind = k::WallKind::cylinder_outer;
+  walls_[w].radius = radius;
+  walls_[w].length = length;
+  return w;
+}
+
 void Simulation::set_wall_velocity(std::size_t w, std::array<Real, 3> v) {
   require(w < walls_.size(), "set_wall_velocity: no wall " + std::to_string(w));
   for (Real c : v) require(std::isfinite(c), "wall velocity must be finite");

@@ -16,6 +16,30 @@ std::vector<ParticleSpec> lattice_spheres_in_cylinder(std::size_t n, Real d_min,
                                                       Real z_lo, Real z_hi, Real gap, std::uint64_t seed,
                                                       const ParticleSpec& material);
 
+/// A cylindrical sample between two platen discs inside a rigid cylinder (physics.md §4.13 stage 1).
+struct CylinderSampleSpec {
+  std::size_t n_particles = 1000;
+  Real d_min = 0.002, d_max = 0.004;  ///< diameters uniform by number [m]
+  Real radius = 0.025;                ///< cylinder / sample radius R0 [m]
+  Real porosity = 0.4;                ///< target porosity used to size the initial height
+  Real density = 2650, k_n = 1e7, k_s = 1e7, mu = 0.5;
+  Real mu_generation = 0.1;           ///< friction while packing (physics.md §4.13: 0.1)
+  Real wall_k = 1e8;                  ///< platen and cylinder stiffness [N/m], frictionless
+  Real target_stress = 5e4;           ///< isotropic consolidation stress [Pa]
+  std::uint64_t max_consolidation_steps = 300000;  ///< cap on the servo stage (a loose packing creeps)
+  std::uint64_t seed = 1;
+  std::uint8_t group = 0;
+};
+struct CylinderSample {
+  std::size_t bottom = 0, top = 0, cylinder = 0;  ///< wall indices
+  Real height = 0;                                 ///< platen separation at the end [m]
+  std::uint64_t steps = 0;                         ///< steps the preparation took
+};
+/// Generates the sample by radius expansion from 70 % radii on a lattice, relaxes it, then moves the
+/// top platen down until both platens carry `target_stress`, and finally sets mu to its value.
+/// The simulation's parameters (dt, damping) are set by this function: 0.8 of the critical estimate.
+CylinderSample prepare_cylinder_sample(Simulation& sim, const CylinderSampleSpec& spec);
+
 /// Multiplies the radius of every free sample particle of sortable blocks by `factor` (radius
 /// expansion), at constant density and momentum, and requests a neighbour rebuild.
 void grow_radii(Simulation& sim, Real factor);

@@ -98,6 +98,10 @@ class Simulation {
                        Real k_s, Real mu, std::string name = "disc");
   std::size_t add_cylinder(std::array<Real, 3> point, std::array<Real, 3> axis, Real radius, Real k_n,
                            Real k_s, Real mu, std::string name = "cylinder");
+  /// Outer surface of a cylinder (platen skirt, rigid core), covering axial heights [0, length]
+  /// from `point` along `axis` (length <= 0: infinite). Balls outside it are pushed outward.
+  std::size_t add_cylinder_outer(std::array<Real, 3> point, std::array<Real, 3> axis, Real radius, Real length,
+                                 Real k_n, Real k_s, Real mu, std::string name = "outer cylinder");
   void set_wall_velocity(std::size_t w, std::array<Real, 3> v);
   void set_wall_radius(std::size_t w, Real radius);
   void remove_wall(std::size_t w);  ///< disables it (keeps indices stable)

@@ -61,7 +61,7 @@ inline Real safe_half_sq_over(Real f2, Real k) noexcept { return k > 0 ? 0.5 * f
 /// Contact bond, intact: F_n = K_n U_n (tension allowed), F_s incremental (rotate_shear, then
 /// -K_s V_s dt), no Coulomb limit, no moment beyond the lever arm of F at x_c. Broken: the linear
 /// contact of §4.1 (compression only, Coulomb slip at mu F_n, nothing when U_n < 0).
-/// Parallel bond, intact: ΔF̄_n = -k̄_n A V_n dt, ΔF̄_s = -k̄_s A V_s dt, ΔM̄_n = -k̄_s J Δθ_n,
+/// Parallel bond, intact: ΔF̄_n = -k̄_n A V_n dt (V_n on the mid-step normal, see below), ΔF̄_s = -k̄_s A V_s dt, ΔM̄_n = -k̄_s J Δθ_n,
 /// ΔM̄_s = -k̄_n I Δθ_s after rotating F̄_s and M̄_s into the new plane. Broken: carries nothing.
 /// Cost per bond: ~14 loads, ~250 flops, 2-3 sqrt, 1-2 sincos.
 template <bool Rotation>
@@ -76,7 +76,8 @@ inline void compute_bond_forces(BlockRange r, const BodyView& b, const BondView&
     const Real u_n = b.r[a] + b.r[q] - d;
     p.overlap[c] = u_n;
     const Real l_i = b.r[a] - 0.5 * u_n, l_j = b.r[q] - 0.5 * u_n;  // x_c - x_i = l_i n, x_c - x_j = -l_j n
-    V3 v{b.vx[q] - b.vx[a], b.vy[q] - b.vy[a], b.vz[q] - b.vz[a]};
+    const V3 v_tr{b.vx[q] - b.vx[a], b.vy[q] - b.vy[a], b.vz[q] - b.vz[a]};
+    V3 v = v_tr;
     V3 wi{0, 0, 0}, wj{0, 0, 0};
     Real phi = 0;
     if constexpr (Rotation) {
@@ -107,14 +108,24 @@ inline void compute_bond_forces(BlockRange r, const BodyView& b, const BondView&
       const BondSection sec = bond_section(p.r_bar[c]);
       const Real kn_a = p.k_n[c] * sec.area, ks_a = p.k_s[c] * sec.area;
       const Real kn_i = p.k_n[c] * sec.inertia, ks_j = p.k_s[c] * sec.polar;
-      rotate_shear(fs, n_old, n, phi);
-      fn = p.fn_bar[c] - kn_a * v_n * dt;
+      Real s_phi, c_phi;
+      vsincos(phi, s_phi, c_phi);
+      rotate_shear(fs, n_old, n, s_phi, c_phi);
+      // Normal increment from the centres' relative velocity on the mid-step normal (n_old + n)/|.|:
+      // a rigid rotation by theta per step then adds exactly no separation (the chord is perpendicular
+      // to the bisector), whereas v.n_new would add d (1 - cos theta) per step (spins add none: their
+      // surface velocity is perpendicular to n).
+      V3 n_mid = n;
+      const V3 n_sum = n_old + n;
+      const Real n_sum2 = dot(n_sum, n_sum);
+      if (dot(n_old, n_old) > 0 && n_sum2 > 0) n_mid = (1 / std::sqrt(n_sum2)) * n_sum;
+      fn = p.fn_bar[c] - kn_a * dot(v_tr, n_mid) * dt;
       fs = V3{fs.x - ks_a * dt * v_s.x, fs.y - ks_a * dt * v_s.y, fs.z - ks_a * dt * v_s.z};
       Real mn = 0;
       V3 ms{0, 0, 0};
       if constexpr (Rotation) {
         ms = V3{p.ms_x[c], p.ms_y[c], p.ms_z[c]};
-        rotate_shear(ms, n_old, n, phi);
+        rotate_shear(ms, n_old, n, s_phi, c_phi);
         const V3 dth{(wj.x - wi.x) * dt, (wj.y - wi.y) * dt, (wj.z - wi.z) * dt};
         const Real dth_n = dot(dth, n);
         const V3 dth_s{dth.x - dth_n * n.x, dth.y - dth_n * n.y, dth.z - dth_n * n.z};

@@ -16,9 +16,18 @@ inline Real series_stiffness(Real ka, Real kb) noexcept {
 /// steps 1-3): the exact rotation taking n_old to n_new (Rodrigues without trigonometry), then a
 /// rotation about n_new by angle phi (mean spin of the pair times dt), then removal of any
 /// residual normal component with the pre-projection magnitude restored.
-/// Costs ~45 flops, 2 sqrt, 1 sincos.
+/// Costs ~45 flops, 2 sqrt, 1 sincos. The overload below takes sin(phi), cos(phi) precomputed (bonds
+/// rotate two vectors with the same phi); both give bitwise the same result.
+template <class T>
+inline void rotate_shear(Vec3<T>& fs, const Vec3<T>& n_old, const Vec3<T>& n, const T& s_phi, const T& c_phi) noexcept;
 template <class T>
 inline void rotate_shear(Vec3<T>& fs, const Vec3<T>& n_old, const Vec3<T>& n, const T& phi) noexcept {
+  T s_phi, c_phi;
+  vsincos(phi, s_phi, c_phi);
+  rotate_shear(fs, n_old, n, s_phi, c_phi);
+}
+template <class T>
+inline void rotate_shear(Vec3<T>& fs, const Vec3<T>& n_old, const Vec3<T>& n, const T& s_phi, const T& c_phi) noexcept {
   // Step 1: rotation taking n_old to n. k = n_old x n (|k| = sin a), c = cos a.
   const Vec3<T> k = cross(n_old, n);
   const T c = dot(n_old, n);
@@ -34,8 +43,6 @@ inline void rotate_shear(Vec3<T>& fs, const Vec3<T>& n_old, const Vec3<T>& n, co
   r.y = select(ok, r.y, fs.y);
   r.z = select(ok, r.z, fs.z);
   // Step 2: rotation about n by phi (r is perpendicular to n up to round-off).
-  T s_phi, c_phi;
-  vsincos(phi, s_phi, c_phi);
   const Vec3<T> nxr = cross(n, r);
   r = Vec3<T>{c_phi * r.x + s_phi * nxr.x, c_phi * r.y + s_phi * nxr.y, c_phi * r.z + s_phi * nxr.z};
   // Step 3: project into the plane and restore the magnitude (prevents drift over millions of steps).

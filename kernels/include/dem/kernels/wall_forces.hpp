@@ -11,6 +11,10 @@ enum class WallKind : std::uint8_t {
   plane,     ///< infinite plane through `point` with unit `normal` pointing to the ball side
   disc,      ///< disc face of radius `radius` centred at `point`, `normal` to the ball side; edge contacts too
   cylinder,  ///< inner surface of an infinite cylinder, axis through `point` along unit `normal`
+  /// Outer surface of a cylinder of radius `radius` about the axis through `point` along `normal`,
+  /// covering heights h in [0, length] along the axis (infinite if length <= 0): a platen skirt, or a
+  /// rigid "sample" core for membrane tests. Balls outside it are pushed outward.
+  cylinder_outer,
 };
 
 /// Geometry and motion of one rigid wall, SI. Plain data, copied into kernels.
@@ -19,6 +23,7 @@ struct WallGeom {
   Real px = 0, py = 0, pz = 0;  // reference point [m]
   Real nx = 0, ny = 0, nz = 1;  // unit normal (plane, disc) or axis (cylinder)
   Real radius = 0;              // disc or cylinder radius [m]
+  Real length = 0;              // axial extent of cylinder_outer [m] (<= 0: infinite)
   Real vx = 0, vy = 0, vz = 0;  // translational velocity [m/s]
 };
 
@@ -56,6 +61,15 @@ inline bool wall_closest(const WallGeom& w, Real x, Real y, Real z, Real& dist, 
       if (!(q > 0)) return false;
       dist = w.radius - q;
       nx = -qx / q, ny = -qy / q, nz = -qz / q;  // inward: from the surface towards the axis
+      return true;
+    }
+    case WallKind::cylinder_outer: {
+      if (w.length > 0 && (h < 0 || h > w.length)) return false;
+      const Real qx = rx - h * w.nx, qy = ry - h * w.ny, qz = rz - h * w.nz;
+      const Real q = std::sqrt(qx * qx + qy * qy + qz * qz);
+      if (!(q > 0)) return false;
+      dist = q - w.radius;
+      nx = qx / q, ny = qy / q, nz = qz / q;  // outward: from the surface away from the axis
       return true;
     }
   }

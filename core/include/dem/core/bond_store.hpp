@@ -1,0 +1,129 @@
+// Bond storage and the compute_bonds phase: contact bonds (physics.md §4.4) and Potyondy & Cundall
+// (2004) parallel bonds (§4.5), keyed by stable particle ids, with a breakage log and energy terms.
+#pragma once
+#include <cstdint>
+#include <vector>
+#include "dem/core/simulation.hpp"
+#include "dem/kernels/bond_forces.hpp"
+
+namespace dem::core {
+
+using kernels::BondKind;
+using kernels::BreakMode;
+
+/// Parallel-bond material (§4.5), SI. R̄ = r_bar if > 0, else lambda_bar * min(R_A, R_B).
+struct ParallelBondParams {
+  Real r_bar = 1e-3;        ///< bond radius [m]
+  Real lambda_bar = 0;      ///< radius multiplier (used when r_bar <= 0)
+  Real k_n_bar = 0;         ///< normal stiffness per area [Pa/m]
+  Real k_s_bar = 0;         ///< shear stiffness per area [Pa/m]
+  Real sigma_c = 1e100;     ///< tensile strength [Pa]
+  Real tau_c = 1e100;       ///< shear strength [Pa]
+};
+/// Contact-bond strengths (§4.4), forces [N]. The membrane uses 1e100 (never breaks).
+struct ContactBondStrength {
+  Real f_n_c = 1e100;  ///< normal (tensile) strength [N]
+  Real f_s_c = 1e100;  ///< shear strength [N]
+};
+/// Contact-bond springs [N/m] and the friction used after breakage. Negative = from the two balls
+/// (series rule K = k_A k_B / (k_A + k_B), mu = min(mu_A, mu_B)), as for an ordinary contact.
+struct ContactBondStiffness {
+  Real k_n = -1, k_s = -1, mu = -1;
+};
+
+/// One entry of the breakage log.
+struct BreakRecord {
+  std::uint64_t step = 0;    ///< Simulation::step_count() of the step whose forces broke it
+  Real x = 0, y = 0, z = 0;  ///< contact point x_c at breakage [m]
+  BreakMode mode = BreakMode::none;
+  std::size_t bond = 0;      ///< bond index (stable: bonds are never reordered)
+  Index id_a = 0, id_b = 0;  ///< particle ids (A, B)
+  Real energy = 0;           ///< strain energy released at breakage [J]
+};
+
+/// SoA bond list + per-particle bond resultants. The first added bond attaches the store to the
+/// simulation (force hook, timestep stiffness hook, internal-work arrays, has_applied_forces); a
+/// simulation with no bonds is untouched. Per step, compute() runs: re-index ids -> store indices
+/// (after rebuilds/re-sorts), all bond forces (parallel, fixed blocks), all breakage checks
+/// (parallel), all removals (serial, bond order), then a per-particle gather (CSR, fixed order) into
+/// ps.ax/ay/az and ps.atx/aty/atz.
+/// Ownership of the applied arrays: by default the store ASSIGNS them (it owns them). With
+/// `accumulate_applied = true` it ADDS to them instead; the caller must then reset/write them every
+/// step before compute() (e.g. a combined hook: membrane pressure first, then bonds).
+/// Lifetime: the store must outlive the stepping of its simulation; its destructor detaches it (clears
+/// the simulation's force hook, stiffness hook and internal-work arrays, whoever set the force hook).
+/// Not thread-safe for mutation; compute() is called from the stepping thread.
+class BondStore {
+ public:
+  explicit BondStore(Simulation& sim) : sim_(&sim) {}
+  BondStore(const BondStore&) = delete;
+  BondStore& operator=(const BondStore&) = delete;
+  ~BondStore();
+
+  /// Adds a contact bond between particles id_a (A) and id_b (B); the pair is removed from the
+  /// neighbour list for good (the bond list owns it, also after breakage). Returns the bond index.
+  std::size_t add_contact_bond(Index id_a, Index id_b, ContactBondStrength strength = {},
+                               ContactBondStiffness stiffness = {});
+  /// Adds a parallel bond (state zero: stress-free in the current configuration).
+  std::size_t add_parallel_bond(Index id_a, Index id_b, const ParallelBondParams& params);
+  /// Bonds every pair of particles of groups (group_a, group_b) (either order) whose gap
+  /// d - R_A - R_B <= gap_tolerance, i.e. overlap >= -gap_tolerance, that has no bond yet. Bonds are
+  /// added in ascending (min id, max id) order, A = lower id. Returns the number added.
+  std::size_t install_parallel_bonds(std::uint8_t group_a, std::uint8_t group_b, Real gap_tolerance,
+                                     const ParallelBondParams& params);
+
+  /// The compute_bonds phase (the attached hook calls it; a combined hook may call it directly).
+  void compute();
+  /// Adds bond stiffness to per-particle k_tr/k_rot (§4.7); used by the timestep hook.
+  void add_stiffness(std::span<Real> k_tr, std::span<Real> k_rot) const;
+
+  bool accumulate_applied = false;  ///< see the class comment
+  std::size_t grain_bonds = 512;    ///< fixed block size of the bond loops (results never depend on threads)
+
+  std::size_t size() const noexcept { return id_a.size(); }
+  std::size_t n_intact() const noexcept { return n_intact_; }
+  std::size_t n_broken() const noexcept { return size() - n_intact_; }
+  std::size_t n_intact(BondKind k) const noexcept { return n_intact_kind_[static_cast<int>(k)]; }
+  const std::vector<BreakRecord>& breakage_log() const noexcept { return log_; }
+  /// Strain energy of all bonds at the last compute() [J].
+  Real elastic_energy() const noexcept { return elastic_; }
+
+  // --- SoA bond components (public by design, like ParticleStore) ---
+  std::vector<Index> id_a, id_b;  ///< stable particle ids
+  std::vector<Index> i, j;        ///< current store indices (refreshed by compute())
+  std::vector<BondKind> kind;
+  std::vector<std::uint8_t> is_intact;
+  std::vector<Real> k_n, k_s, mu, r_bar, strength_n, strength_s;
+  std::vector<Real> fn_bar, fs_x, fs_y, fs_z, mn_bar, ms_x, ms_y, ms_z, n_x, n_y, n_z;
+  std::vector<Real> f_x, f_y, f_z, ti_x, ti_y, ti_z, tj_x, tj_y, tj_z, overlap, e_elastic, e_slip;
+  std::vector<BreakMode> mode;
+  // per-particle (store index) bond resultants of the last compute()
+  std::vector<Real> bfx, bfy, bfz, btx, bty, btz;
+
+  kernels::BondView view();
+
+ private:
+  std::size_t push_bond(Index a, Index b, BondKind k);
+  void attach();
+  void reindex();
+  Simulation* sim_;
+  bool attached_ = false, dirty_ = true;
+  std::uint64_t indexed_rebuilds_ = ~std::uint64_t(0);
+  std::size_t indexed_n_ = 0;
+  std::vector<Index> adj_row_, adj_entry_;
+  std::vector<std::uint64_t> keys_sorted_;  // id-pair keys of all bonds (sorted), for duplicate checks
+  std::vector<BreakRecord> log_;
+  std::size_t n_intact_ = 0;
+  std::size_t n_intact_kind_[2] = {0, 0};
+  Real elastic_ = 0;
+};
+
+/// Free-function form of BondStore::install_parallel_bonds (physics.md §4.13 cementation step).
+inline std::size_t install_parallel_bonds(BondStore& bonds, std::uint8_t group_a, std::uint8_t group_b,
+                                          Real gap_tolerance, const ParallelBondParams& params) {
+  return bonds.install_parallel_bonds(group_a, group_b, gap_tolerance, params);
+}
+
+const char* to_string(BreakMode m) noexcept;
+
+}  // namespace dem::core

@@ -1,0 +1,135 @@
+// The flexible membrane of bonded spheres (de Bono et al. 2012; physics.md §4.11-4.12): a
+// rows x cols hexagonal ring array stored as one contiguous, non-sortable block of the particle
+// store (index = begin + row * cols + col), with row-wise confining pressure, its vertical
+// component, hoop-tension relief, sample volume, platen skirts and health monitors.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+#include "dem/core/bond_store.hpp"
+#include "dem/core/simulation.hpp"
+#include "dem/membrane/ring_grid.hpp"
+#include "dem/membrane/row_reductions.hpp"
+
+namespace dem::membrane {
+
+using dem::Index;
+using core::Simulation;
+
+enum class AreaConvention : std::uint8_t {
+  centre,  ///< polygon through the ball centres (the paper's)
+  inner,   ///< polygon offset inward by the ball radius (the sample surface): exact p on the sample
+};
+
+/// Membrane settings, SI (physics.md §2.1; defaults are the project's reference values).
+struct MembraneParams {
+  Real diameter_ratio = 2.0 / 3.0;  ///< d_m / d_min of the sample
+  Real extension = 0.2;             ///< membrane length beyond the platens, fraction of H, in total (D4)
+  Real k_n = 1e6, k_s = 1e6;        ///< ball stiffness [N/m] (series rule per contact)
+  Real density = 1000;              ///< [kg/m^3]
+  Real friction = 0;                ///< membrane-sample and membrane-platen friction
+  Real bond_strength = 1e100;       ///< contact-bond normal and shear strength [N]
+  bool vertical_pressure = true;    ///< D8: apply F_z = p [A(z+) - A(z-)]
+  AreaConvention area_convention = AreaConvention::centre;  ///< D2 (both are always reported)
+  bool tributary_split = false;     ///< D11: split a row's force by tributary length, not equally
+  bool hoop_relief = true;          ///< grow a row's radii when its mean extension exceeds the threshold
+  Real hoop_threshold = 0.01;       ///< fraction of the row's mean radius
+  Real hoop_growth = 0.005;         ///< relative radius increment per event
+  int hoop_interval = 100;          ///< at most one event per row per this many steps
+  bool hoop_shrink = false;         ///< D7: symmetric shrink when the row is compressed (off)
+  bool top_ring_follows_platen = true;  ///< D10: top O-ring moves with the top platen
+  bool has_skirts = true;           ///< platen skirts (outer cylinders moving with the platens)
+  Real skirt_length = 0;            ///< [m]; 0 = membrane overhang + 20 % of H (travel)
+};
+
+/// Where the membrane goes: the sample's outer radius and the current platen walls.
+struct MembraneGeometry {
+  Real r_sample = 0.025;   ///< R0 [m]
+  Real d_min = 0.002;      ///< smallest sample diameter [m]
+  std::size_t bottom_wall = 0, top_wall = 1;  ///< Simulation wall indices of the platen discs
+};
+
+/// Per-row state of the last update (contiguous per row).
+struct RowState {
+  RowGeom geom;
+  Real area_inner = 0, perimeter_inner = 0;
+  Real z_lo = 0, z_hi = 0, thickness = 0;   ///< clipped band
+  Real f_h = 0, f_z = 0;                    ///< row totals applied this step [N]
+  std::uint64_t last_growth_step = 0;
+  int n_growth = 0;
+  bool uses_fallback = false;
+};
+
+/// A health-monitor finding (physics.md §7 case 5; the paper's Fig. 4 failure modes).
+struct MonitorEvent {
+  enum Kind : std::uint8_t { penetration, radial_scatter, gap, self_intersection } kind;
+  std::uint64_t step = 0;
+  std::size_t row = 0;
+  Index particle_id = 0;  ///< the sample sphere (penetration) or membrane ball (gap) concerned
+  Real value = 0;         ///< the measured quantity [m]
+  Real limit = 0;         ///< the threshold it exceeded [m]
+  std::string describe() const;
+};
+
+class Membrane {
+ public:
+  /// Generates the membrane around the sample (tangent to r_sample), adds its balls to the store
+  /// as a non-sortable block of group `group`, bonds the ring-array neighbours with contact bonds
+  /// (via `bonds`), excludes membrane-membrane pairs from the neighbour search, fixes the end rings,
+  /// adds the platen skirts and installs the membrane's force hook (pressure, then bonds).
+  Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeometry& geom, const MembraneParams& params,
+           std::uint8_t group = 1);
+  Membrane(const Membrane&) = delete;
+  Membrane& operator=(const Membrane&) = delete;
+
+  void set_pressure(Real p);  ///< confining pressure [Pa], >= 0
+  Real pressure() const noexcept { return p_; }
+
+  /// The per-step phase (called by the force hook): row reductions, bands, pressure forces,
+  /// end-ring and skirt kinematics, hoop relief. Public for tests and benchmarks.
+  void update();
+  /// Row reductions and bands only (no forces).
+  void update_geometry();
+
+  /// Volume enclosed between the platens, sum over loaded rows of A_k t_k [m^3].
+  Real volume(AreaConvention c) const;
+  /// Mean cross-section V / H between the platens [m^2] (physics.md §4.12, D5).
+  Real mean_area(AreaConvention c) const;
+
+  /// Runs the monitors now and returns new findings (does not stop anything: the caller decides).
+  std::vector<MonitorEvent> check_health();
+
+  const RingGrid& grid() const noexcept { return grid_; }
+  std::size_t begin() const noexcept { return begin_; }
+  std::size_t n_balls() const noexcept { return grid_.size(); }
+  const std::vector<RowState>& rows() const noexcept { return rows_; }
+  const MembraneParams& params() const noexcept { return prm_; }
+  Real ball_radius0() const noexcept { return r_m_; }
+  Real centre_radius() const noexcept { return r_c_; }
+  Real z_bottom() const;  ///< current bottom platen face [m]
+  Real z_top() const;     ///< current top platen face [m]
+  std::size_t n_growth_events() const noexcept { return n_growth_total_; }
+  std::size_t skirt_wall(int which) const noexcept { return skirt_[which]; }
+
+ private:
+  void apply_forces();
+  void relieve_hoop_tension();
+  Real area_at(Real z, AreaConvention c) const;
+
+  Simulation* sim_;
+  core::BondStore* bonds_;
+  MembraneGeometry geom_;
+  MembraneParams prm_;
+  RingGrid grid_;
+  std::size_t begin_ = 0;
+  Real r_m_ = 0, r_c_ = 0, dz_ = 0;
+  Real p_ = 0;
+  std::vector<RowState> rows_;
+  std::size_t skirt_[2] = {0, 0};
+  Real skirt_offset_[2] = {0, 0};
+  std::size_t n_growth_total_ = 0;
+  std::pair<Membrane*, core::BondStore*> hook_state_{nullptr, nullptr};
+};
+
+}  // namespace dem::membrane

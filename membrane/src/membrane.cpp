@@ -1,0 +1,380 @@
+// Membrane generation, per-row reductions, confining pressure, hoop relief and health monitors.
+#include "dem/membrane/membrane.hpp"
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <numeric>
+#include <sstream>
+#include "dem/kernels/exec.hpp"
+
+namespace dem::membrane {
+
+namespace k = dem::kernels;
+using core::InvalidInput;
+
+std::vector<std::size_t> azimuth_order(const Real* x, const Real* y, std::size_t n, Real cx, Real cy) {
+  std::vector<std::size_t> order(n);
+  std::iota(order.begin(), order.end(), std::size_t(0));
+  std::vector<Real> ang(n);
+  for (std::size_t j = 0; j < n; ++j) ang[j] = std::atan2(y[j] - cy, x[j] - cx);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return ang[a] < ang[b]; });
+  return order;
+}
+
+std::string MonitorEvent::describe() const {
+  static const char* names[] = {"membrane penetration (membrane ball inside the sample, or sample sphere outside the membrane)",
+                                "row radial scatter above the membrane ball radius",
+                                "in-row gap above a membrane ball diameter (balls sliding apart)",
+                                "self-intersecting row polygon"};
+  std::ostringstream os;
+  os << "step " << step << ": " << names[kind] << " at row " << row << ", particle id " << particle_id
+     << ": " << value << " m (limit " << limit << " m)";
+  return os.str();
+}
+
+namespace {
+void membrane_hook(Simulation& sim, void* user) {
+  auto* m = static_cast<std::pair<Membrane*, core::BondStore*>*>(user);
+  // The applied arrays are rebuilt every step: zero, membrane pressure, then bond resultants (+=).
+  auto& ps = sim.particles();
+  k::for_each_block(ps.size(), 4096, [&](k::BlockRange r) {
+    for (std::size_t i = r.begin; i < r.end; ++i) ps.ax[i] = ps.ay[i] = ps.az[i] = ps.atx[i] = ps.aty[i] = ps.atz[i] = 0;
+  });
+  m->first->update();
+  if (m->second->size() > 0) {
+    m->second->accumulate_applied = true;
+    m->second->compute();
+  }
+}
+}  // namespace
+
+Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeometry& geom, const MembraneParams& prm,
+                   std::uint8_t group)
+    : sim_(&sim), bonds_(&bonds), geom_(geom), prm_(prm) {
+  auto need = [](bool ok, const std::string& what) {
+    if (!ok) throw InvalidInput("membrane: " + what);
+  };
+  need(geom.r_sample > 0, "r_sample must be > 0");
+  need(geom.d_min > 0, "d_min must be > 0");
+  need(prm.diameter_ratio > 0 && prm.diameter_ratio <= 4, "diameter_ratio must be in (0, 4]");
+  need(prm.extension >= 0 && prm.extension <= 2, "extension must be in [0, 2]");
+  need(prm.k_n > 0 && prm.k_s >= 0, "k_n must be > 0 and k_s >= 0");
+  need(prm.density > 0, "density must be > 0");
+  need(prm.hoop_threshold > 0 && prm.hoop_growth > 0 && prm.hoop_interval > 0, "hoop settings must be > 0");
+  need(geom.bottom_wall < sim.n_walls() && geom.top_wall < sim.n_walls(), "platen wall index out of range");
+  const Real z_bot = sim.wall(geom.bottom_wall).pz, z_top = sim.wall(geom.top_wall).pz;
+  need(z_top > z_bot, "top platen must be above the bottom platen");
+  const Real h = z_top - z_bot;
+  // N from the nominal diameter, then the diameter trimmed (by 0.05 % for the reference) so that a
+  // ring of N touching balls is exactly tangent to the sample: d = 2 R0 s / (1 - s), s = sin(pi/N).
+  // The ring then starts stress-free; rounding N up with the nominal diameter would instead leave a
+  // hoop pre-compression (0.04 % overlap) that carries ~1 % of the confining load.
+  const Real d_nom = prm.diameter_ratio * geom.d_min;
+  const auto cols = static_cast<std::size_t>(std::ceil(2 * std::numbers::pi * (geom.r_sample + 0.5 * d_nom) / d_nom));
+  const Real sn = std::sin(std::numbers::pi / static_cast<Real>(cols));
+  const Real d_m = 2 * geom.r_sample * sn / (1 - sn);
+  r_m_ = 0.5 * d_m;
+  r_c_ = geom.r_sample + r_m_;
+  const Real chord = 2 * r_c_ * std::sin(std::numbers::pi / (2.0 * static_cast<Real>(cols)));
+  dz_ = std::sqrt(d_m * d_m - chord * chord);  // diagonal neighbours just touch (physics.md §2.1)
+  const Real length = (1 + prm.extension) * h;
+  const auto rows = static_cast<std::size_t>(std::ceil(length / dz_ - 1e-9)) + 1;
+  grid_ = RingGrid{rows, cols};
+  const Real z0 = 0.5 * (z_bot + z_top) - 0.5 * static_cast<Real>(rows - 1) * dz_;
+
+  std::vector<core::ParticleSpec> specs;
+  specs.reserve(grid_.size());
+  for (std::size_t r = 0; r < rows; ++r)
+    for (std::size_t c = 0; c < cols; ++c) {
+      core::ParticleSpec s;
+      const Real th = 2 * std::numbers::pi * (static_cast<Real>(c) + 0.5 * static_cast<Real>(r % 2)) /
+                      static_cast<Real>(cols);
+      s.x = r_c_ * std::cos(th), s.y = r_c_ * std::sin(th), s.z = z0 + static_cast<Real>(r) * dz_;
+      s.radius = r_m_, s.density = prm.density, s.k_n = prm.k_n, s.k_s = prm.k_s, s.mu = prm.friction;
+      s.group = group;
+      if (r == 0 || r + 1 == rows) s.flags = core::kFixedTranslation | core::kFixedRotation;  // O-rings
+      specs.push_back(s);
+    }
+  const core::Block blk = sim.add_particles(specs, /*is_sortable=*/false);
+  begin_ = blk.begin;
+  sim.exclude_group_pair(group, group);  // topology gives the membrane-membrane bonds
+  const auto& ps = sim.particles();
+  const core::ContactBondStrength strength{prm.bond_strength, prm.bond_strength};
+  for (std::size_t r = 0; r < rows; ++r)
+    for (std::size_t c = 0; c < cols; ++c) {
+      const Index a = ps.id[begin_ + grid_.index(r, static_cast<std::ptrdiff_t>(c))];
+      bonds.add_contact_bond(a, ps.id[begin_ + grid_.index(r, static_cast<std::ptrdiff_t>(c) + 1)], strength);
+      if (r + 1 < rows) {
+        std::size_t up_a = 0, up_b = 0;
+        grid_.up_neighbours(r, c, up_a, up_b);
+        bonds.add_contact_bond(a, ps.id[begin_ + up_a], strength);
+        bonds.add_contact_bond(a, ps.id[begin_ + up_b], strength);
+      }
+    }
+  // Platen skirts: outer cylinders of the sample radius on the far side of each platen face.
+  if (prm.has_skirts) {
+    const Real overhang = std::max(Real(0), 0.5 * (length - h));
+    const Real ls = prm.skirt_length > 0 ? prm.skirt_length : overhang + 0.2 * h + 2 * d_m;
+    const auto& bp = sim.wall_props(geom.bottom_wall);
+    const auto& tp = sim.wall_props(geom.top_wall);
+    skirt_[0] = sim.add_cylinder_outer({0, 0, z_bot}, {0, 0, -1}, geom.r_sample, ls, bp.k_n, bp.k_s, prm.friction,
+                                       "bottom skirt");
+    skirt_[1] = sim.add_cylinder_outer({0, 0, z_top}, {0, 0, 1}, geom.r_sample, ls, tp.k_n, tp.k_s, prm.friction,
+                                       "top skirt");
+  }
+  rows_.assign(rows, RowState{});
+  core::SimParams sp = sim.params();
+  sp.has_applied_forces = true;
+  sim.set_params(sp);
+  hook_state_ = {this, &bonds};
+  sim.set_force_hook(&membrane_hook, &hook_state_);
+  update_geometry();
+}
+
+Real Membrane::z_bottom() const { return sim_->wall(geom_.bottom_wall).pz; }
+Real Membrane::z_top() const { return sim_->wall(geom_.top_wall).pz; }
+
+void Membrane::set_pressure(Real p) {
+  if (!(p >= 0) || !std::isfinite(p)) {
+    std::ostringstream os;
+    os << "membrane: pressure = " << p << " Pa is invalid (allowed: finite, >= 0)";
+    throw InvalidInput(os.str());
+  }
+  p_ = p;
+}
+
+void Membrane::update_geometry() {
+  const auto& ps = sim_->particles();
+  const std::size_t n = grid_.cols;
+  // Rows in parallel; each row summed serially in index order (deterministic).
+  k::for_each_block(grid_.rows, 8, [&](k::BlockRange r) {
+    for (std::size_t row = r.begin; row < r.end; ++row) {
+      const std::size_t o = begin_ + row * n;
+      RowState& st = rows_[row];
+      st.geom = reduce_row(ps.x.data() + o, ps.y.data() + o, ps.z.data() + o, ps.radius.data() + o, n);
+      st.uses_fallback = st.geom.is_self_intersecting;
+      if (st.uses_fallback) {
+        // Sorted-azimuth polygon keeps area and normals sane (physics.md §7 case 6).
+        const auto ord = azimuth_order(ps.x.data() + o, ps.y.data() + o, n, st.geom.cx, st.geom.cy);
+        std::vector<Real> xs(n), ys(n);
+        for (std::size_t j = 0; j < n; ++j) xs[j] = ps.x[o + ord[j]], ys[j] = ps.y[o + ord[j]];
+        st.geom.area = shoelace_area(xs.data(), ys.data(), n);
+        Real per = 0;
+        for (std::size_t j = 0; j < n; ++j) {
+          const std::size_t q = j + 1 == n ? 0 : j + 1;
+          per += std::hypot(xs[q] - xs[j], ys[q] - ys[j]);
+        }
+        st.geom.perimeter = per;
+      }
+      const Real rm = st.geom.r_mean;
+      const Real a = std::fabs(st.geom.area);
+      // Inward offset by the ball radius (exact for a circle), physics.md §4.11 step 1.
+      st.area_inner = a - st.geom.perimeter * rm + std::numbers::pi * rm * rm;
+      st.perimeter_inner = st.geom.perimeter - 2 * std::numbers::pi * rm;
+    }
+  });
+  // Bands clipped to the platen faces (D3); end rows are never loaded.
+  const Real zb = z_bottom(), zt = z_top();
+  const std::size_t K = grid_.rows;
+  for (std::size_t row = 0; row < K; ++row) {
+    RowState& st = rows_[row];
+    st.z_lo = st.z_hi = st.geom.z_mean;
+    st.thickness = 0;
+    if (row == 0 || row + 1 == K) continue;
+    const Real lo = 0.5 * (rows_[row - 1].geom.z_mean + st.geom.z_mean);
+    const Real hi = 0.5 * (st.geom.z_mean + rows_[row + 1].geom.z_mean);
+    st.z_lo = std::max(lo, zb);
+    st.z_hi = std::min(hi, zt);
+    st.thickness = std::max(Real(0), st.z_hi - st.z_lo);
+  }
+}
+
+Real Membrane::area_at(Real z, AreaConvention c) const {
+  // Piecewise-linear in the rows' mean heights (rows are ordered in z).
+  const std::size_t K = grid_.rows;
+  auto area = [&](std::size_t r) {
+    return c == AreaConvention::centre ? std::fabs(rows_[r].geom.area) : rows_[r].area_inner;
+  };
+  std::size_t lo = 0, hi = K - 1;
+  if (z <= rows_[0].geom.z_mean) return area(0);
+  if (z >= rows_[K - 1].geom.z_mean) return area(K - 1);
+  while (hi - lo > 1) {
+    const std::size_t mid = (lo + hi) / 2;
+    (rows_[mid].geom.z_mean <= z ? lo : hi) = mid;
+  }
+  const Real z0 = rows_[lo].geom.z_mean, z1 = rows_[hi].geom.z_mean;
+  const Real t = z1 > z0 ? (z - z0) / (z1 - z0) : 0;
+  return area(lo) + t * (area(hi) - area(lo));
+}
+
+Real Membrane::volume(AreaConvention c) const {
+  Real v = 0;
+  for (const RowState& st : rows_) {
+    if (st.thickness <= 0) continue;
+    v += (c == AreaConvention::centre ? std::fabs(st.geom.area) : st.area_inner) * st.thickness;
+  }
+  return v;
+}
+
+Real Membrane::mean_area(AreaConvention c) const {
+  const Real h = z_top() - z_bottom();
+  return h > 0 ? volume(c) / h : 0;
+}
+
+void Membrane::apply_forces() {
+  auto& ps = sim_->particles();
+  const std::size_t n = grid_.cols;
+  const AreaConvention conv = prm_.area_convention;
+  const Real d_m = 2 * r_m_;
+  k::for_each_block(grid_.rows, 8, [&](k::BlockRange r) {
+    std::vector<std::size_t> ord, pos;
+    for (std::size_t row = r.begin; row < r.end; ++row) {
+      RowState& st = rows_[row];
+      st.f_h = st.f_z = 0;
+      if (st.thickness <= 0 || p_ <= 0) continue;
+      const std::size_t o = begin_ + row * n;
+      const Real perim = conv == AreaConvention::centre ? st.geom.perimeter : st.perimeter_inner;
+      st.f_h = p_ * perim * st.thickness;  // radial force = p x perimeter x vertical thickness
+      if (prm_.vertical_pressure) st.f_z = p_ * (area_at(st.z_hi, conv) - area_at(st.z_lo, conv));
+      const Real fh_each = st.f_h / static_cast<Real>(n);
+      const Real fz_each = st.f_z / static_cast<Real>(n);
+      // Neighbour order: ring order, or sorted azimuth for a self-intersecting row.
+      if (st.uses_fallback) {
+        ord = azimuth_order(ps.x.data() + o, ps.y.data() + o, n, st.geom.cx, st.geom.cy);
+        pos.assign(n, 0);
+        for (std::size_t q = 0; q < n; ++q) pos[ord[q]] = q;
+      }
+      const Real orient = st.geom.area >= 0 || st.uses_fallback ? 1.0 : -1.0;
+      for (std::size_t j = 0; j < n; ++j) {
+        std::size_t jp = j + 1 == n ? 0 : j + 1, jm = j == 0 ? n - 1 : j - 1;
+        if (st.uses_fallback) {
+          const std::size_t q = pos[j];
+          jp = ord[q + 1 == n ? 0 : q + 1], jm = ord[q == 0 ? n - 1 : q - 1];
+        }
+        const Real cx = ps.x[o + jp] - ps.x[o + jm], cy = ps.y[o + jp] - ps.y[o + jm];
+        const Real cl = std::hypot(cx, cy);
+        Real nx, ny;  // outward normal of the row at ball j
+        if (cl > 1e-3 * d_m) {
+          nx = orient * cy / cl, ny = -orient * cx / cl;
+        } else {  // degenerate chord: radial from the row centroid
+          const Real rx = ps.x[o + j] - st.geom.cx, ry = ps.y[o + j] - st.geom.cy;
+          const Real rl = std::hypot(rx, ry);
+          nx = rl > 0 ? rx / rl : 0, ny = rl > 0 ? ry / rl : 0;
+        }
+        const Real f = prm_.tributary_split ? p_ * st.thickness * 0.5 * cl *
+                                                  (conv == AreaConvention::centre ? 1.0 : perim / st.geom.perimeter)
+                                            : fh_each;
+        ps.ax[o + j] -= f * nx;
+        ps.ay[o + j] -= f * ny;
+        ps.az[o + j] += fz_each;
+      }
+    }
+  });
+}
+
+void Membrane::relieve_hoop_tension() {
+  if (!prm_.hoop_relief) return;
+  auto& ps = sim_->particles();
+  const std::uint64_t step = sim_->step_count();
+  const std::size_t n = grid_.cols;
+  bool grew = false;
+  for (std::size_t row = 1; row + 1 < grid_.rows; ++row) {
+    RowState& st = rows_[row];
+    if (st.n_growth > 0 && step - st.last_growth_step < static_cast<std::uint64_t>(prm_.hoop_interval)) continue;
+    const Real g = st.geom.mean_gap, thr = prm_.hoop_threshold * st.geom.r_mean;
+    Real factor = 1;
+    if (g > thr) factor = 1 + prm_.hoop_growth;
+    else if (prm_.hoop_shrink && g < -thr) factor = 1 / (1 + prm_.hoop_growth);
+    if (factor == 1) continue;
+    const std::size_t o = begin_ + row * n;
+    for (std::size_t j = 0; j < n; ++j) ps.set_radius_keep_momentum(o + j, ps.radius[o + j] * factor);
+    st.last_growth_step = step;
+    ++st.n_growth;
+    ++n_growth_total_;
+    grew = true;
+  }
+  if (grew) sim_->request_rebuild();  // radii changed: neighbour cut-offs and wall candidates
+}
+
+void Membrane::update() {
+  auto& ps = sim_->particles();
+  // End rings clamped to the platens (D10), skirts moving with them.
+  const auto& wb = sim_->wall(geom_.bottom_wall);
+  const auto& wt = sim_->wall(geom_.top_wall);
+  const std::size_t n = grid_.cols, last = begin_ + (grid_.rows - 1) * n;
+  const Real vt = prm_.top_ring_follows_platen ? wt.vz : 0.0;
+  for (std::size_t j = 0; j < n; ++j) {
+    ps.vx[begin_ + j] = ps.vy[begin_ + j] = 0, ps.vz[begin_ + j] = wb.vz;
+    ps.vx[last + j] = ps.vy[last + j] = 0, ps.vz[last + j] = vt;
+  }
+  if (prm_.has_skirts) {
+    sim_->set_wall_velocity(skirt_[0], {0, 0, wb.vz});
+    sim_->set_wall_velocity(skirt_[1], {0, 0, wt.vz});
+  }
+  update_geometry();
+  apply_forces();
+  relieve_hoop_tension();
+}
+
+std::vector<MonitorEvent> Membrane::check_health() {
+  std::vector<MonitorEvent> out;
+  const auto& ps = sim_->particles();
+  const std::uint64_t step = sim_->step_count();
+  const std::size_t n = grid_.cols, K = grid_.rows;
+  for (std::size_t row = 0; row < K; ++row) {
+    const RowState& st = rows_[row];
+    const Real rm = st.geom.r_mean;
+    if (st.geom.radial_scatter > rm)
+      out.push_back({MonitorEvent::radial_scatter, step, row, ps.id[begin_ + row * n], st.geom.radial_scatter, rm});
+    if (st.geom.max_gap > 2 * rm)
+      out.push_back({MonitorEvent::gap, step, row, ps.id[begin_ + row * n + st.geom.max_gap_col], st.geom.max_gap, 2 * rm});
+    if (st.geom.is_self_intersecting)
+      out.push_back({MonitorEvent::self_intersection, step, row, ps.id[begin_ + row * n], 0, 0});
+  }
+  // Penetration (Fig. 4a): a membrane ball that has entered the sample, i.e. whose centre is nearer
+  // the axis than the centre of a sample sphere it touches (a healthy membrane ball always lies
+  // radially outside the spheres it confines).
+  {
+    const auto& pl = sim_->pairs();
+    const std::size_t m0 = begin_, m1 = begin_ + grid_.size();
+    for (std::size_t c = 0; c < pl.size(); ++c) {
+      if (pl.overlap[c] < 0) continue;
+      const std::size_t a = pl.i[c], b = pl.j[c];
+      const bool a_mem = a >= m0 && a < m1, b_mem = b >= m0 && b < m1;
+      if (a_mem == b_mem) continue;
+      const std::size_t mb = a_mem ? a : b, sb = a_mem ? b : a;
+      const std::size_t row = (mb - begin_) / n;
+      const Real rho_m = std::hypot(ps.x[mb] - rows_[row].geom.cx, ps.y[mb] - rows_[row].geom.cy);
+      const Real rho_s = std::hypot(ps.x[sb] - rows_[row].geom.cx, ps.y[sb] - rows_[row].geom.cy);
+      if (rho_m < rho_s) out.push_back({MonitorEvent::penetration, step, row, ps.id[mb], rho_s - rho_m, 0});
+    }
+  }
+  // Penetration (sample side): a sample sphere centre outside the polygon of the nearest row.
+  const Real zb = z_bottom(), zt = z_top();
+  const Real cos_half = std::cos(std::numbers::pi / static_cast<Real>(n));
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    if (i >= begin_ && i < begin_ + grid_.size()) continue;
+    if (ps.z[i] < zb || ps.z[i] > zt) continue;
+    std::size_t lo = 0, hi = K - 1;
+    while (hi - lo > 1) {
+      const std::size_t mid = (lo + hi) / 2;
+      (rows_[mid].geom.z_mean <= ps.z[i] ? lo : hi) = mid;
+    }
+    const std::size_t row =
+        std::fabs(rows_[lo].geom.z_mean - ps.z[i]) <= std::fabs(rows_[hi].geom.z_mean - ps.z[i]) ? lo : hi;
+    const RowState& st = rows_[row];
+    const Real dx = ps.x[i] - st.geom.cx, dy = ps.y[i] - st.geom.cy;
+    const Real rho = std::hypot(dx, dy);
+    if (rho < st.geom.radial_min * cos_half) continue;  // inside the inscribed circle: cheap reject
+    const std::size_t o = begin_ + row * n;
+    bool inside = false;
+    for (std::size_t j = 0, q = n - 1; j < n; q = j++) {
+      const Real yj = ps.y[o + j], yq = ps.y[o + q], xj = ps.x[o + j], xq = ps.x[o + q];
+      if ((yj > ps.y[i]) != (yq > ps.y[i]) && ps.x[i] < (xq - xj) * (ps.y[i] - yj) / (yq - yj) + xj) inside = !inside;
+    }
+    if (!inside) out.push_back({MonitorEvent::penetration, step, row, ps.id[i], rho - st.geom.radial_min, 0});
+  }
+  return out;
+}
+
+}  // namespace dem::membrane

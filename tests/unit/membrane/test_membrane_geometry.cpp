@@ -1,0 +1,192 @@
+// physics.md §6 case 14 (membrane geometry without dynamics), equal split and direction, dented
+// and self-intersecting rows.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <numbers>
+#include "support/membrane_scenes.hpp"
+
+using namespace dem;
+using namespace dem::test;
+using membrane::AreaConvention;
+
+namespace {
+membrane::MembraneParams static_params() {
+  membrane::MembraneParams mp;
+  mp.hoop_relief = false;  // geometry tests move balls by hand; relief would react to it
+  mp.has_skirts = false;
+  return mp;
+}
+// Puts every membrane ball at radius r(z) around the axis, keeping its azimuth and height.
+template <class F> void reshape(MembraneScene& s, F r_of_z) {
+  auto& ps = s.sim->particles();
+  for (std::size_t i = s.mem->begin(); i < s.mem->begin() + s.mem->n_balls(); ++i) {
+    const Real th = std::atan2(ps.y[i], ps.x[i]);
+    const Real r = r_of_z(ps.z[i]);
+    ps.x[i] = r * std::cos(th), ps.y[i] = r * std::sin(th);
+  }
+}
+Real polygon_area(Real r, std::size_t n) {
+  return 0.5 * static_cast<Real>(n) * r * r * std::sin(2 * std::numbers::pi / static_cast<Real>(n));
+}
+}  // namespace
+
+TEST_CASE("membrane generation: reference counts and hexagonal ring array", "[unit][membrane]") {
+  auto s = make_membrane_scene(static_params(), false);
+  const auto& m = *s.mem;
+  CHECK(m.grid().cols == 121);  // physics.md §2.1
+  CHECK(m.grid().rows == 105);
+  // Tangent to the sample and stress-free: neighbours in a row exactly touch; the diameter is 2/3 of
+  // d_min trimmed by < 0.1 % to close the ring.
+  CHECK(m.centre_radius() == Approx(0.025 + m.ball_radius0()).epsilon(1e-15));
+  CHECK(2 * m.centre_radius() * std::sin(std::numbers::pi / 121) == Approx(2 * m.ball_radius0()).epsilon(1e-14));
+  CHECK(2 * m.ball_radius0() == Approx(0.002 * 2 / 3).epsilon(1e-3));
+  CHECK(s.bonds->size() == 121 * 105 + 2 * 121 * 104);  // in-row + two hexagonal up-neighbours
+  // Contiguous row-major block: row r, col c at begin + r * cols + c, odd rows offset half a pitch.
+  const auto& ps = s.sim->particles();
+  const std::size_t b = m.begin();
+  const Real th0 = std::atan2(ps.y[b], ps.x[b]), th1 = std::atan2(ps.y[b + 121], ps.x[b + 121]);
+  CHECK(th1 - th0 == Approx(std::numbers::pi / 121).epsilon(1e-12));
+  CHECK(ps.z[b + 121] - ps.z[b] > 0);
+}
+
+TEST_CASE("case 14: perfect cylinder: perimeter and area to machine precision, volume = A H", "[unit][membrane]") {
+  auto s = make_membrane_scene(static_params(), false);
+  const auto& m = *s.mem;
+  const std::size_t n = m.grid().cols;
+  const Real rc = m.centre_radius();
+  const Real L = 2 * static_cast<Real>(n) * rc * std::sin(std::numbers::pi / static_cast<Real>(n));
+  const Real A = polygon_area(rc, n);
+  for (const auto& row : m.rows()) {
+    // Machine precision: 121 terms of O(1e-3) summed, so a few ulp times n.
+    CHECK(row.geom.perimeter == Approx(L).epsilon(1e-13));
+    CHECK(row.geom.area == Approx(A).epsilon(1e-13));
+  }
+  CHECK(m.volume(AreaConvention::centre) == Approx(A * 0.1).epsilon(1e-12));
+  CHECK(A == Approx(0.002).epsilon(0.04));  // the paper's "initial row area ~ 0.002 m^2"
+}
+
+TEST_CASE("case 14: barrel volume, row vertical forces p dA/dz dz, sum F_z = 0", "[unit][membrane]") {
+  auto mp = static_params();
+  auto s = make_membrane_scene(mp, false);
+  const Real R = s.mem->centre_radius(), a = 0.005, H = 0.1;
+  const std::size_t n = s.mem->grid().cols;
+  auto r_of_z = [&](Real z) { return R + a * std::sin(std::numbers::pi * z / H); };
+  reshape(s, r_of_z);
+  s.mem->set_pressure(1e6);
+  s.mem->update();
+  // Exact volume of the polygonal barrel: integral of (n/2) sin(2 pi/n) r(z)^2 over [0, H].
+  const Real c = polygon_area(1.0, n);
+  const Real v_exact = c * (R * R * H + 4 * R * a * H / std::numbers::pi + 0.5 * a * a * H);
+  CHECK(s.mem->volume(AreaConvention::centre) == Approx(v_exact).epsilon(1e-3));
+  Real sum_fz = 0, max_fz = 0, max_err = 0;
+  for (std::size_t k = 1; k + 1 < s.mem->rows().size(); ++k) {
+    const auto& row = s.mem->rows()[k];
+    if (row.thickness <= 0) continue;
+    const Real z = row.geom.z_mean;
+    const Real dAdz = c * 2 * r_of_z(z) * a * std::numbers::pi / H * std::cos(std::numbers::pi * z / H);
+    max_err = std::max(max_err, std::fabs(row.f_z - 1e6 * dAdz * row.thickness));
+    max_fz = std::max(max_fz, std::fabs(row.f_z));
+    sum_fz += row.f_z;
+  }
+  // Rows next to the platens have clipped bands; the central-difference error is O(dz^2).
+  CHECK(max_err < 0.01 * max_fz);
+  CHECK(std::fabs(sum_fz) < 1e-9 * max_fz);  // telescopes to p [A(z_top) - A(z_bot)] = 0
+}
+
+TEST_CASE("case 14: cone gives sum F_z = p (A_top - A_bot) exactly", "[unit][membrane]") {
+  auto s = make_membrane_scene(static_params(), false);
+  const Real R = s.mem->centre_radius(), H = 0.1, slope = 0.05;
+  const std::size_t n = s.mem->grid().cols;
+  reshape(s, [&](Real z) { return R + slope * z; });
+  s.mem->set_pressure(2e6);
+  s.mem->update();
+  Real sum_fz = 0;
+  for (const auto& row : s.mem->rows()) sum_fz += row.f_z;
+  // A(z) is quadratic in z, interpolated linearly between rows: exact at rows, so compare with the
+  // interpolated end areas the band construction uses (what "exactly" means here).
+  const auto& rows = s.mem->rows();
+  auto interp = [&](Real z) {
+    std::size_t k = 0;
+    while (rows[k + 1].geom.z_mean < z) ++k;
+    const Real t = (z - rows[k].geom.z_mean) / (rows[k + 1].geom.z_mean - rows[k].geom.z_mean);
+    return rows[k].geom.area + t * (rows[k + 1].geom.area - rows[k].geom.area);
+  };
+  CHECK(sum_fz == Approx(2e6 * (interp(H) - interp(0.0))).epsilon(1e-12));
+  CHECK(sum_fz == Approx(2e6 * (polygon_area(R + slope * H, n) - polygon_area(R, n))).epsilon(1e-3));
+}
+
+TEST_CASE("pressure: equal split, row total p L t exactly, radial directions on a circle", "[unit][membrane]") {
+  auto s = make_membrane_scene(static_params(), false);
+  const Real p = 1e6;
+  s.mem->set_pressure(p);
+  auto& ps = s.sim->particles();
+  for (std::size_t i = 0; i < ps.size(); ++i) ps.ax[i] = ps.ay[i] = ps.az[i] = 0;
+  s.mem->update();
+  const std::size_t n = s.mem->grid().cols;
+  Real max_angle = 0;
+  for (std::size_t k = 0; k < s.mem->rows().size(); ++k) {
+    const auto& row = s.mem->rows()[k];
+    if (row.thickness <= 0) continue;
+    const std::size_t o = s.mem->begin() + k * n;
+    Real total = 0;
+    const Real f0 = std::hypot(ps.ax[o], ps.ay[o]);
+    for (std::size_t j = 0; j < n; ++j) {
+      const Real f = std::hypot(ps.ax[o + j], ps.ay[o + j]);
+      CHECK(f == Approx(f0).epsilon(1e-12));
+      total += f;
+      // Direction: opposite to the radial unit vector.
+      const Real cosang = -(ps.ax[o + j] * ps.x[o + j] + ps.ay[o + j] * ps.y[o + j]) / (f * std::hypot(ps.x[o + j], ps.y[o + j]));
+      max_angle = std::max(max_angle, std::acos(std::min(Real(1), cosang)));
+      CHECK(ps.az[o + j] == Approx(0).margin(1e-12 * f0));
+    }
+    CHECK(total == Approx(p * row.geom.perimeter * row.thickness).epsilon(1e-12));
+  }
+  CHECK(max_angle < 1e-6);
+}
+
+TEST_CASE("dented (non-convex) row: sane area, inward normals", "[unit][membrane]") {
+  auto s = make_membrane_scene(static_params(), false);
+  auto& ps = s.sim->particles();
+  const std::size_t n = s.mem->grid().cols, k = 50, o = s.mem->begin() + k * n;
+  // Push 9 consecutive balls 3 mm inward.
+  for (std::size_t j = 20; j < 29; ++j) {
+    const Real r = std::hypot(ps.x[o + j], ps.y[o + j]);
+    ps.x[o + j] *= (r - 0.003) / r, ps.y[o + j] *= (r - 0.003) / r;
+  }
+  s.mem->set_pressure(1e6);
+  for (std::size_t i = 0; i < ps.size(); ++i) ps.ax[i] = ps.ay[i] = 0;
+  s.mem->update();
+  const auto& row = s.mem->rows()[k];
+  CHECK_FALSE(row.geom.is_convex);
+  CHECK_FALSE(row.geom.is_self_intersecting);
+  CHECK(row.geom.area > 0.95 * 0.00207);  // lost a small sliver only
+  CHECK(row.geom.area < 0.00207);
+  // Every force points into the polygon: a small step along it from the ball stays inside.
+  for (std::size_t j = 0; j < n; ++j) {
+    const Real f = std::hypot(ps.ax[o + j], ps.ay[o + j]);
+    const Real px = ps.x[o + j] + 1e-4 * ps.ax[o + j] / f, py = ps.y[o + j] + 1e-4 * ps.ay[o + j] / f;
+    bool inside = false;
+    for (std::size_t a = 0, b = n - 1; a < n; b = a++)
+      if ((ps.y[o + a] > py) != (ps.y[o + b] > py) &&
+          px < (ps.x[o + b] - ps.x[o + a]) * (py - ps.y[o + a]) / (ps.y[o + b] - ps.y[o + a]) + ps.x[o + a])
+        inside = !inside;
+    CHECK(inside);
+  }
+}
+
+TEST_CASE("self-intersecting row: detected, fallback polygon keeps the area sane", "[unit][membrane]") {
+  auto s = make_membrane_scene(static_params(), false);
+  auto& ps = s.sim->particles();
+  const std::size_t n = s.mem->grid().cols, k = 40, o = s.mem->begin() + k * n;
+  std::swap(ps.x[o + 10], ps.x[o + 14]);  // a bow tie in the ring order
+  std::swap(ps.y[o + 10], ps.y[o + 14]);
+  s.mem->update_geometry();
+  const auto& row = s.mem->rows()[k];
+  CHECK(row.geom.is_self_intersecting);
+  CHECK(row.uses_fallback);
+  CHECK(row.geom.area == Approx(polygon_area(s.mem->centre_radius(), n)).epsilon(1e-12));
+  const auto events = s.mem->check_health();
+  bool flagged = false;
+  for (const auto& e : events) flagged |= e.kind == membrane::MonitorEvent::self_intersection && e.row == k;
+  CHECK(flagged);
+}
