@@ -42,6 +42,8 @@ if(DEM_SANITIZER STREQUAL "asan_ubsan")
   target_link_options(dem_arch INTERFACE -fsanitize=address,undefined)
 elseif(DEM_SANITIZER STREQUAL "tsan")
   target_compile_options(dem_arch INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  # See kernels/exec.hpp: fixed blocks on std::threads, which TSan can see (libtbb is uninstrumented).
+  target_compile_definitions(dem_arch INTERFACE DEM_EXEC_STD_THREADS)
   target_link_options(dem_arch INTERFACE -fsanitize=thread)
 endif()
 

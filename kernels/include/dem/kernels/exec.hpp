@@ -3,6 +3,11 @@
 #include <algorithm>
 #include <cstddef>
 #include <vector>
+#if defined(DEM_EXEC_STD_THREADS)
+#include <atomic>
+#include <cstdlib>
+#include <thread>
+#endif
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/partitioner.h>
@@ -26,6 +31,22 @@ template <class Fn> void for_each_block(std::size_t n, std::size_t grain, Fn&& f
     fn(BlockRange{0, n});
     return;
   }
+#if defined(DEM_EXEC_STD_THREADS)
+  // ThreadSanitizer build: Debian's libtbb is not instrumented, so TSan cannot see the
+  // happens-before edges of TBB's scheduler and reports false races. Here the same fixed blocks
+  // run on plain std::threads (joins are visible to TSan), 2 or DEM_THREADS of them.
+  std::size_t n_threads = 2;
+  if (const char* t = std::getenv("DEM_THREADS")) n_threads = std::max<std::size_t>(1, std::strtoul(t, nullptr, 10));
+  std::atomic<std::size_t> next{0};
+  auto worker = [&] {
+    for (std::size_t b = next++; b < n_blocks; b = next++) fn(BlockRange{b * grain, std::min(n, (b + 1) * grain)});
+  };
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < n_threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& th : pool) th.join();
+  return;
+#endif
   tbb::parallel_for(
       tbb::blocked_range<std::size_t>(0, n_blocks, 1),
       [&](const tbb::blocked_range<std::size_t>& r) {
