@@ -47,10 +47,10 @@ template <class T> inline T load_or_gather(const Real* p, const Index* idx) { re
 
 /// Evaluates lanes [c, c + lanes(T)) of the pair list. Cost: 20 gathers, ~150 flops, 4 sqrt, 1 sincos.
 template <class Features, class T>
-inline void linear_pair_lanes(std::size_t c, const BodyView& b, const PairView& p, Real dt,
+[[gnu::flatten]] inline void linear_pair_lanes(std::size_t c, const BodyView& b, const PairView& p, Real dt,
                               bool no_tension) noexcept {
-  const Index* ii = p.i + c;
-  const Index* jj = p.j + c;
+  const auto ii = load_index<T>(p.i + c);  // widened once, reused by all 20 gathers
+  const auto jj = load_index<T>(p.j + c);
   const Vec3<T> xi{gather<T>(b.x, ii), gather<T>(b.y, ii), gather<T>(b.z, ii)};
   const Vec3<T> xj{gather<T>(b.x, jj), gather<T>(b.y, jj), gather<T>(b.z, jj)};
   const T ri = gather<T>(b.r, ii);

@@ -57,15 +57,31 @@ template <class A>
 inline xsimd::batch<Real, A> vmin(const xsimd::batch<Real, A>& a, const xsimd::batch<Real, A>& b) noexcept {
   return xsimd::min(a, b);
 }
+namespace detail {
+/// Taylor polynomials of sin and cos, exact to double precision for |a| <= 0.03 (the next term is
+/// below 1e-24 relative). Contact twist angles per step are ~1e-4, so this is the common path.
+template <class T> inline void sincos_small(const T& a, T& s, T& c) noexcept {
+  const T a2 = a * a;
+  s = a * (T(1) - a2 / T(6) * (T(1) - a2 / T(20) * (T(1) - a2 / T(42) * (T(1) - a2 / T(72)))));
+  c = T(1) - a2 / T(2) * (T(1) - a2 / T(12) * (T(1) - a2 / T(30) * (T(1) - a2 / T(56))));
+}
+inline constexpr Real kSmallAngle = 0.03;
+}  // namespace detail
 inline void vsincos(Real a, Real& s, Real& c) noexcept {
+  if (std::fabs(a) <= detail::kSmallAngle) return detail::sincos_small(a, s, c);
   s = std::sin(a);
   c = std::cos(a);
 }
 template <class A>
 inline void vsincos(const xsimd::batch<Real, A>& a, xsimd::batch<Real, A>& s, xsimd::batch<Real, A>& c) noexcept {
-  auto sc = xsimd::sincos(a);
-  s = sc.first;
-  c = sc.second;
+  using B = xsimd::batch<Real, A>;
+  detail::sincos_small(a, s, c);
+  const auto large = xsimd::abs(a) > B(detail::kSmallAngle);
+  if (xsimd::any(large)) {  // rare: fall back to the full sincos for those lanes
+    auto sc = xsimd::sincos(a);
+    s = xsimd::select(large, sc.first, s);
+    c = xsimd::select(large, sc.second, c);
+  }
 }
 /// sign(v) with sign(0) = 0, as PFC's local damping uses it.
 inline Real vsign(Real v) noexcept { return v > 0 ? Real(1) : (v < 0 ? Real(-1) : Real(0)); }
@@ -83,6 +99,65 @@ template <class T> inline void store(Real* p, const T& v) noexcept {
   if constexpr (is_batch<T>::value) v.store_unaligned(p);
   else *p = v;
 }
+/// Lane indices for gathers, loaded once per lane block and reused for every field: on AVX-512
+/// and AVX2 the 32-bit indices go straight into the hardware gather (vpgatherdpd); elsewhere they
+/// are widened for xsimd's generic gather. For a scalar, the index itself.
+template <class T, class Enable = void> struct LaneIndex {
+  using type = Index;
+};
+template <class A> struct LaneIndex<xsimd::batch<Real, A>> {
+  using type = xsimd::batch<std::int64_t, A>;
+};
+// Wrappers keep the vector types' alignment attributes out of template arguments.
+struct Index8 {
+  __m256i v;
+};
+struct Index4 {
+  __m128i v;
+};
+#if XSIMD_WITH_AVX512F
+template <> struct LaneIndex<xsimd::batch<Real, Arch>, std::enable_if_t<std::is_base_of_v<xsimd::avx512f, Arch>>> {
+  using type = Index8;
+};
+#elif XSIMD_WITH_AVX2
+template <> struct LaneIndex<xsimd::batch<Real, Arch>, std::enable_if_t<std::is_base_of_v<xsimd::avx2, Arch>>> {
+  using type = Index4;
+};
+#endif
+template <class T> inline typename LaneIndex<T>::type load_index(const Index* idx) noexcept {
+  using IT = typename LaneIndex<T>::type;
+  if constexpr (!is_batch<T>::value) {
+    return *idx;
+#if XSIMD_WITH_AVX512F
+  } else if constexpr (std::is_same_v<IT, Index8>) {
+    return Index8{_mm256_loadu_si256(reinterpret_cast<const __m256i*>(idx))};
+#elif XSIMD_WITH_AVX2
+  } else if constexpr (std::is_same_v<IT, Index4>) {
+    return Index4{_mm_loadu_si128(reinterpret_cast<const __m128i*>(idx))};
+#endif
+  } else {
+    alignas(64) std::int64_t wide[T::size];
+    for (std::size_t l = 0; l < T::size; ++l) wide[l] = static_cast<std::int64_t>(idx[l]);
+    return IT::load_aligned(wide);
+  }
+}
+/// Gather p[lanes] with precomputed lane indices (one instruction per field on AVX-512 / AVX2).
+template <class T> inline T gather(const Real* p, const typename LaneIndex<T>::type& idx) noexcept {
+  using IT = typename LaneIndex<T>::type;
+  if constexpr (!is_batch<T>::value) {
+    return p[idx];
+#if XSIMD_WITH_AVX512F
+  } else if constexpr (std::is_same_v<IT, Index8>) {
+    return T(_mm512_i32gather_pd(idx.v, p, 8));
+#elif XSIMD_WITH_AVX2
+  } else if constexpr (std::is_same_v<IT, Index4>) {
+    return T(_mm256_i32gather_pd(p, idx.v, 8));
+#endif
+  } else {
+    return T::gather(p, idx);
+  }
+}
+
 /// Gather p[idx[0..lanes)] for batch T, or p[*idx] for scalar T.
 template <class T> inline T gather(const Real* p, const Index* idx) noexcept {
   if constexpr (is_batch<T>::value) {
