@@ -15,3 +15,9 @@ target_link_libraries(bm_contacts PRIVATE dem_bench_scenes dem::core benchmark::
 
 add_executable(bm_step bm_step.cpp)
 target_link_libraries(bm_step PRIVATE dem_bench_scenes dem::core benchmark::benchmark dem_warnings)
+
+add_executable(bm_bonds bm_bonds.cpp)
+target_link_libraries(bm_bonds PRIVATE dem::core benchmark::benchmark dem_warnings)
+
+add_executable(bm_membrane bm_membrane.cpp)
+target_link_libraries(bm_membrane PRIVATE dem::membrane dem::core benchmark::benchmark dem_warnings)

@@ -1,5 +1,12 @@
 # The triax CLI (lands at build/<preset>/triax) and scenario executables: configuration only.
 find_package(CLI11 CONFIG REQUIRED)
+find_package(tomlplusplus REQUIRED)
+
+# Scenario files: parsing, --set overrides, validation, resolved TOML output (no engine dependency).
+add_library(triax_config STATIC config.cpp)
+target_include_directories(triax_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(triax_config PRIVATE tomlplusplus::tomlplusplus dem_warnings dem_arch)
+
 add_executable(triax triax.cpp demo.cpp)
-target_link_libraries(triax PRIVATE dem::core dem::membrane CLI11::CLI11 dem_warnings)
+target_link_libraries(triax PRIVATE dem::core dem::membrane triax_config CLI11::CLI11 dem_warnings)
 set_target_properties(triax PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

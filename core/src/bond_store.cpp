@@ -202,8 +202,8 @@ void BondStore::compute() {
   // 1. all bond forces, 2. all breakage checks, 3. all removals (serial, bond order): the outcome does
   // not depend on iteration order or thread count (physics.md §7.4).
   k::for_each_block(m, grain_bonds, [&](k::BlockRange r) {
-    if (rot) k::compute_bond_forces<true>(r, body, bv, dt);
-    else k::compute_bond_forces<false>(r, body, bv, dt);
+    if (rot) k::compute_bond_forces_simd<true>(r, body, bv, dt);
+    else k::compute_bond_forces_simd<false>(r, body, bv, dt);
   });
   k::for_each_block(m, grain_bonds, [&](k::BlockRange r) { k::check_bond_breakage(r, bv); });
   Real released = 0;

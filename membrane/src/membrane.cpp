@@ -115,8 +115,8 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   if (prm.has_skirts) {
     const Real overhang = std::max(Real(0), 0.5 * (length - h));
     const Real ls = prm.skirt_length > 0 ? prm.skirt_length : overhang + 0.2 * h + 2 * d_m;
-    const auto& bp = sim.wall_props(geom.bottom_wall);
-    const auto& tp = sim.wall_props(geom.top_wall);
+    const core::WallProps bp = sim.wall_props(geom.bottom_wall);  // copies: adding walls reallocates
+    const core::WallProps tp = sim.wall_props(geom.top_wall);
     skirt_[0] = sim.add_cylinder_outer({0, 0, z_bot}, {0, 0, -1}, geom.r_sample, ls, bp.k_n, bp.k_s, prm.friction,
                                        "bottom skirt");
     skirt_[1] = sim.add_cylinder_outer({0, 0, z_top}, {0, 0, 1}, geom.r_sample, ls, tp.k_n, tp.k_s, prm.friction,
@@ -162,7 +162,7 @@ void Membrane::update_geometry() {
         Real per = 0;
         for (std::size_t j = 0; j < n; ++j) {
           const std::size_t q = j + 1 == n ? 0 : j + 1;
-          per += std::hypot(xs[q] - xs[j], ys[q] - ys[j]);
+          per += norm2d(xs[q] - xs[j], ys[q] - ys[j]);
         }
         st.geom.perimeter = per;
       }
@@ -252,13 +252,13 @@ void Membrane::apply_forces() {
           jp = ord[q + 1 == n ? 0 : q + 1], jm = ord[q == 0 ? n - 1 : q - 1];
         }
         const Real cx = ps.x[o + jp] - ps.x[o + jm], cy = ps.y[o + jp] - ps.y[o + jm];
-        const Real cl = std::hypot(cx, cy);
+        const Real cl = norm2d(cx, cy);
         Real nx, ny;  // outward normal of the row at ball j
         if (cl > 1e-3 * d_m) {
           nx = orient * cy / cl, ny = -orient * cx / cl;
         } else {  // degenerate chord: radial from the row centroid
           const Real rx = ps.x[o + j] - st.geom.cx, ry = ps.y[o + j] - st.geom.cy;
-          const Real rl = std::hypot(rx, ry);
+          const Real rl = norm2d(rx, ry);
           nx = rl > 0 ? rx / rl : 0, ny = rl > 0 ? ry / rl : 0;
         }
         const Real f = prm_.tributary_split ? p_ * st.thickness * 0.5 * cl *
@@ -344,8 +344,8 @@ std::vector<MonitorEvent> Membrane::check_health() {
       if (a_mem == b_mem) continue;
       const std::size_t mb = a_mem ? a : b, sb = a_mem ? b : a;
       const std::size_t row = (mb - begin_) / n;
-      const Real rho_m = std::hypot(ps.x[mb] - rows_[row].geom.cx, ps.y[mb] - rows_[row].geom.cy);
-      const Real rho_s = std::hypot(ps.x[sb] - rows_[row].geom.cx, ps.y[sb] - rows_[row].geom.cy);
+      const Real rho_m = norm2d(ps.x[mb] - rows_[row].geom.cx, ps.y[mb] - rows_[row].geom.cy);
+      const Real rho_s = norm2d(ps.x[sb] - rows_[row].geom.cx, ps.y[sb] - rows_[row].geom.cy);
       if (rho_m < rho_s) out.push_back({MonitorEvent::penetration, step, row, ps.id[mb], rho_s - rho_m, 0});
     }
   }
@@ -364,7 +364,7 @@ std::vector<MonitorEvent> Membrane::check_health() {
         std::fabs(rows_[lo].geom.z_mean - ps.z[i]) <= std::fabs(rows_[hi].geom.z_mean - ps.z[i]) ? lo : hi;
     const RowState& st = rows_[row];
     const Real dx = ps.x[i] - st.geom.cx, dy = ps.y[i] - st.geom.cy;
-    const Real rho = std::hypot(dx, dy);
+    const Real rho = norm2d(dx, dy);
     if (rho < st.geom.radial_min * cos_half) continue;  // inside the inscribed circle: cheap reject
     const std::size_t o = begin_ + row * n;
     bool inside = false;

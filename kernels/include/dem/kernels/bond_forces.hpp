@@ -64,6 +64,79 @@ inline Real safe_half_sq_over(Real f2, Real k) noexcept { return k > 0 ? 0.5 * f
 /// Parallel bond, intact: ΔF̄_n = -k̄_n A V_n dt (V_n on the mid-step normal, see below), ΔF̄_s = -k̄_s A V_s dt, ΔM̄_n = -k̄_s J Δθ_n,
 /// ΔM̄_s = -k̄_n I Δθ_s after rotating F̄_s and M̄_s into the new plane. Broken: carries nothing.
 /// Cost per bond: ~14 loads, ~250 flops, 2-3 sqrt, 1-2 sincos.
+namespace detail {
+/// SIMD lanes [c, c + lanes) of intact contact bonds (the membrane's): the same arithmetic as the
+/// scalar intact-contact branch below, so a bond gives the same result on either path up to the
+/// order-independent lane evaluation. ~20 gathers, ~120 flops, 3 sqrt per lane.
+template <bool Rotation, class T>
+[[gnu::flatten]] inline void intact_contact_bond_lanes(std::size_t c, const BodyView& b, const BondView& p,
+                                                       Real dt) noexcept {
+  const auto ii = load_index<T>(p.i + c);
+  const auto jj = load_index<T>(p.j + c);
+  const Vec3<T> dx{gather<T>(b.x, jj) - gather<T>(b.x, ii), gather<T>(b.y, jj) - gather<T>(b.y, ii),
+                   gather<T>(b.z, jj) - gather<T>(b.z, ii)};
+  const T ri = gather<T>(b.r, ii), rj = gather<T>(b.r, jj);
+  const T d = vsqrt(dot(dx, dx));
+  const auto has_d = d > T(0);
+  const T inv_d = select(has_d, T(1) / select(has_d, d, T(1)), T(0));
+  const Vec3<T> n{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
+  const T u_n = ri + rj - d;
+  store<T>(p.overlap + c, u_n);
+  const T l_i = ri - T(0.5) * u_n, l_j = rj - T(0.5) * u_n;
+  Vec3<T> v{gather<T>(b.vx, jj) - gather<T>(b.vx, ii), gather<T>(b.vy, jj) - gather<T>(b.vy, ii),
+            gather<T>(b.vz, jj) - gather<T>(b.vz, ii)};
+  T phi(0);
+  if constexpr (Rotation) {
+    const Vec3<T> wi{gather<T>(b.wx, ii), gather<T>(b.wy, ii), gather<T>(b.wz, ii)};
+    const Vec3<T> wj{gather<T>(b.wx, jj), gather<T>(b.wy, jj), gather<T>(b.wz, jj)};
+    const Vec3<T> w_sum{l_i * wi.x + l_j * wj.x, l_i * wi.y + l_j * wj.y, l_i * wi.z + l_j * wj.z};
+    v = v - cross(w_sum, n);
+    phi = T(0.5) * dot(wi + wj, n) * T(dt);
+  }
+  const T v_n = dot(v, n);
+  const Vec3<T> v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
+  Vec3<T> fs{load<T>(p.fs_x + c), load<T>(p.fs_y + c), load<T>(p.fs_z + c)};
+  rotate_shear(fs, Vec3<T>{load<T>(p.n_x + c), load<T>(p.n_y + c), load<T>(p.n_z + c)}, n, phi);
+  const T k_n = load<T>(p.k_n + c), k_s = load<T>(p.k_s + c);
+  const T kdt = k_s * T(dt);
+  fs = Vec3<T>{fs.x - kdt * v_s.x, fs.y - kdt * v_s.y, fs.z - kdt * v_s.z};
+  const T fn = k_n * u_n;
+  const T zero(0);
+  const auto kn_pos = k_n > zero, ks_pos = k_s > zero;
+  const T e_el = select(kn_pos, T(0.5) * fn * fn / select(kn_pos, k_n, T(1)), zero) +
+                 select(ks_pos, T(0.5) * dot(fs, fs) / select(ks_pos, k_s, T(1)), zero);
+  store<T>(p.fs_x + c, fs.x), store<T>(p.fs_y + c, fs.y), store<T>(p.fs_z + c, fs.z);
+  store<T>(p.n_x + c, n.x), store<T>(p.n_y + c, n.y), store<T>(p.n_z + c, n.z);
+  store<T>(p.f_x + c, fn * n.x + fs.x), store<T>(p.f_y + c, fn * n.y + fs.y), store<T>(p.f_z + c, fn * n.z + fs.z);
+  if constexpr (Rotation) {
+    const Vec3<T> nxf = cross(n, fs);
+    store<T>(p.ti_x + c, -l_i * nxf.x), store<T>(p.ti_y + c, -l_i * nxf.y), store<T>(p.ti_z + c, -l_i * nxf.z);
+    store<T>(p.tj_x + c, -l_j * nxf.x), store<T>(p.tj_y + c, -l_j * nxf.y), store<T>(p.tj_z + c, -l_j * nxf.z);
+  }
+  store<T>(p.e_elastic + c, e_el);
+  store<T>(p.e_slip + c, zero);
+}
+}  // namespace detail
+
+template <bool Rotation>
+inline void compute_bond_forces(BlockRange r, const BodyView& b, const BondView& p, Real dt) noexcept;
+
+/// Bonds [r.begin, r.end): full SIMD batches of intact contact bonds take the vector path, all others
+/// (and tails) the scalar one. Which path a bond takes depends only on the bond list, never on threads.
+template <bool Rotation>
+inline void compute_bond_forces_simd(BlockRange r, const BodyView& b, const BondView& p, Real dt) noexcept {
+  std::size_t c = r.begin;
+  while (c + kBatch <= r.end) {
+    bool all = true;
+    for (std::size_t l = 0; l < kBatch; ++l)
+      all = all && p.kind[c + l] == BondKind::contact && p.is_intact[c + l] != 0;
+    if (all) detail::intact_contact_bond_lanes<Rotation, RealBatch>(c, b, p, dt);
+    else compute_bond_forces<Rotation>(BlockRange{c, c + kBatch}, b, p, dt);
+    c += kBatch;
+  }
+  compute_bond_forces<Rotation>(BlockRange{c, r.end}, b, p, dt);
+}
+
 template <bool Rotation>
 inline void compute_bond_forces(BlockRange r, const BodyView& b, const BondView& p, Real dt) noexcept {
   using V3 = Vec3<Real>;

@@ -27,6 +27,9 @@ struct RowGeom {
   bool is_self_intersecting = false;
 };
 
+/// |(x, y)| without std::hypot's overflow care (costly, and membrane coordinates are O(0.1 m)).
+inline Real norm2d(Real x, Real y) noexcept { return std::sqrt(x * x + y * y); }
+
 /// Signed shoelace area of a closed polygon (cyclic), counter-clockwise positive.
 inline Real shoelace_area(const Real* x, const Real* y, std::size_t n) noexcept {
   Real a = 0;
@@ -84,15 +87,23 @@ inline RowGeom reduce_row(const Real* x, const Real* y, const Real* z, const Rea
   g.mean_gap = gap_sum * inv_n;
   g.area = shoelace_area(x, y, n);
   Real s1 = 0, s2 = 0;
-  g.radial_min = std::hypot(x[0] - g.cx, y[0] - g.cy);
+  g.radial_min = norm2d(x[0] - g.cx, y[0] - g.cy);
+  bool azimuth_monotone = true;  // star-shaped about the centroid => simple polygon
+  const bool ccw = g.area >= 0;
   for (std::size_t j = 0; j < n; ++j) {
-    const Real d = std::hypot(x[j] - g.cx, y[j] - g.cy);
+    const std::size_t k = j + 1 == n ? 0 : j + 1;
+    const Real ux = x[j] - g.cx, uy = y[j] - g.cy;
+    const Real d = norm2d(ux, uy);
     s1 += d, s2 += d * d;
     g.radial_min = d < g.radial_min ? d : g.radial_min;
+    const Real turn = ux * (y[k] - g.cy) - uy * (x[k] - g.cx);
+    if (ccw ? turn <= 0 : turn >= 0) azimuth_monotone = false;
   }
   const Real mean = s1 * inv_n;
   g.radial_scatter = std::sqrt(std::max(Real(0), s2 * inv_n - mean * mean));
-  if (!g.is_convex) g.is_self_intersecting = polygon_self_intersects(x, y, n);
+  // A row whose azimuth about its centroid increases monotonically is star-shaped, hence simple;
+  // only the rare others pay the O(n^2) segment test (dented rows stay star-shaped).
+  if (!g.is_convex && !azimuth_monotone) g.is_self_intersecting = polygon_self_intersects(x, y, n);
   return g;
 }
 

@@ -1,0 +1,477 @@
+// Scenario parsing, overrides, validation and TOML output (see config.hpp for the rules).
+#include "config.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstddef>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <toml++/toml.h>
+
+namespace dem::scenarios {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr std::int64_t kIntMax = std::numeric_limits<std::int64_t>::max();
+
+enum class Kind : std::uint8_t { real, count, integer, boolean, text, area };
+
+/// One key of the scenario: where it lives in the struct, its type and its own range.
+struct Field {
+  const char* section;  ///< "" for the top level
+  const char* key;
+  Kind kind;
+  void* (*ptr)(Scenario&);
+  double lo = -kInf, hi = kInf;  ///< real range
+  bool lo_incl = true, hi_incl = true;
+  std::int64_t ilo = 0, ihi = kIntMax;  ///< integer range (inclusive)
+
+  std::string path() const { return *section ? std::string(section) + "." + key : std::string(key); }
+};
+
+#define DEM_PTR(member) [](Scenario& s) -> void* { return &s.member; }
+
+Field real(const char* sec, const char* key, void* (*p)(Scenario&), double lo, bool lo_incl, double hi = kInf,
+           bool hi_incl = true) {
+  Field f{sec, key, Kind::real, p};
+  f.lo = lo, f.lo_incl = lo_incl, f.hi = hi, f.hi_incl = hi_incl;
+  return f;
+}
+Field integer(const char* sec, const char* key, Kind kind, void* (*p)(Scenario&), std::int64_t lo,
+              std::int64_t hi = kIntMax) {
+  Field f{sec, key, kind, p};
+  f.ilo = lo, f.ihi = hi;
+  return f;
+}
+Field other(const char* sec, const char* key, Kind kind, void* (*p)(Scenario&)) { return Field{sec, key, kind, p}; }
+
+const std::vector<Field>& fields() {
+  static const std::vector<Field> f = {
+      other("", "name", Kind::text, DEM_PTR(name)),
+      integer("", "seed", Kind::count, DEM_PTR(seed), 0),
+      real("sample", "diameter", DEM_PTR(sample.diameter), 0, false),
+      real("sample", "height", DEM_PTR(sample.height), 0, false),
+      integer("sample", "n_particles", Kind::count, DEM_PTR(sample.n_particles), 0, 100000000),
+      real("sample", "porosity", DEM_PTR(sample.porosity), 0, false, 1, false),
+      real("sample", "d_min", DEM_PTR(sample.d_min), 0, false),
+      real("sample", "d_max", DEM_PTR(sample.d_max), 0, false),
+      real("sample", "density", DEM_PTR(sample.density), 0, false),
+      real("sample", "kn", DEM_PTR(sample.kn), 0, false),
+      real("sample", "ks", DEM_PTR(sample.ks), 0, true),
+      real("sample", "friction", DEM_PTR(sample.friction), 0, true),
+      real("sample", "damping", DEM_PTR(sample.damping), 0, true, 1, false),
+      other("bonds", "enabled", Kind::boolean, DEM_PTR(bonds.enabled)),
+      real("bonds", "radius", DEM_PTR(bonds.radius), 0, false),
+      real("bonds", "kn", DEM_PTR(bonds.kn), 0, false),
+      real("bonds", "ks", DEM_PTR(bonds.ks), 0, true),
+      real("bonds", "normal_strength", DEM_PTR(bonds.normal_strength), 0, false),
+      real("bonds", "shear_strength", DEM_PTR(bonds.shear_strength), 0, false),
+      other("membrane", "enabled", Kind::boolean, DEM_PTR(membrane.enabled)),
+      real("membrane", "diameter_ratio", DEM_PTR(membrane.diameter_ratio), 0, false, 1, true),
+      real("membrane", "kn", DEM_PTR(membrane.kn), 0, false),
+      real("membrane", "ks", DEM_PTR(membrane.ks), 0, true),
+      real("membrane", "density", DEM_PTR(membrane.density), 0, false),
+      real("membrane", "friction", DEM_PTR(membrane.friction), 0, true),
+      real("membrane", "extension", DEM_PTR(membrane.extension), 0, true, 1, true),
+      other("membrane", "hoop_relief", Kind::boolean, DEM_PTR(membrane.hoop_relief)),
+      real("membrane", "hoop_threshold", DEM_PTR(membrane.hoop_threshold), 0, false, 1, false),
+      real("membrane", "hoop_growth", DEM_PTR(membrane.hoop_growth), 0, false, 1, false),
+      other("membrane", "vertical_pressure", Kind::boolean, DEM_PTR(membrane.vertical_pressure)),
+      other("membrane", "area_convention", Kind::area, DEM_PTR(membrane.area_convention)),
+      real("platens", "kn", DEM_PTR(platens.kn), 0, false),
+      real("platens", "ks", DEM_PTR(platens.ks), 0, true),
+      real("platens", "friction", DEM_PTR(platens.friction), 0, true),
+      real("loading", "confining_pressure", DEM_PTR(loading.confining_pressure), 0, false),
+      integer("loading", "ramp_steps", Kind::count, DEM_PTR(loading.ramp_steps), 1),
+      real("loading", "platen_velocity", DEM_PTR(loading.platen_velocity), 0, false),
+      real("loading", "target_axial_strain", DEM_PTR(loading.target_axial_strain), 0, false, 0.5, true),
+      real("numerics", "timestep_safety", DEM_PTR(numerics.timestep_safety), 0, false, 1, true),
+      real("numerics", "density_scaling", DEM_PTR(numerics.density_scaling), 1, true),
+      integer("numerics", "threads", Kind::integer, DEM_PTR(numerics.threads), 0, 1024),
+      integer("output", "history_every", Kind::count, DEM_PTR(output.history_every), 1),
+      real("output", "snapshot_every_strain", DEM_PTR(output.snapshot_every_strain), 0, true),
+      real("output", "checkpoint_every_seconds", DEM_PTR(output.checkpoint_every_seconds), 0, true),
+  };
+  return f;
+}
+#undef DEM_PTR
+
+const std::vector<std::string>& sections() {
+  static const std::vector<std::string> s = {"sample", "bonds", "membrane", "platens", "loading", "numerics", "output"};
+  return s;
+}
+
+const Field* find_field(std::string_view section, std::string_view key) {
+  for (const Field& f : fields())
+    if (section == f.section && key == f.key) return &f;
+  return nullptr;
+}
+
+std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diag = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0u : 1u)});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+/// The valid key nearest to section.key: the key name counts twice, the section once, so a key
+/// put in the wrong section is found in the right one.
+std::string suggest_key(std::string_view section, std::string_view key) {
+  std::size_t best = std::numeric_limits<std::size_t>::max();
+  std::string out;
+  for (const Field& f : fields()) {
+    const std::size_t d = 2 * edit_distance(key, f.key) + (section == f.section ? 0 : 1);
+    if (d < best) best = d, out = f.path();
+  }
+  return out;
+}
+
+std::string suggest_section(std::string_view name) {
+  std::size_t best = std::numeric_limits<std::size_t>::max();
+  std::string out;
+  for (const std::string& s : sections()) {
+    const std::size_t d = edit_distance(name, s);
+    if (d < best) best = d, out = s;
+  }
+  return out;
+}
+
+std::string fmt_real(double v) {
+  char buf[64];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+std::string range_text(const Field& f) {
+  if (f.kind == Kind::real) {
+    if (f.hi == kInf) return std::string(f.lo_incl ? ">= " : "> ") + fmt_real(f.lo);
+    return std::string("in ") + (f.lo_incl ? "[" : "(") + fmt_real(f.lo) + ", " + fmt_real(f.hi) +
+           (f.hi_incl ? "]" : ")");
+  }
+  if (f.ihi == kIntMax) return "an integer >= " + std::to_string(f.ilo);
+  return "an integer in [" + std::to_string(f.ilo) + ", " + std::to_string(f.ihi) + "]";
+}
+
+[[noreturn]] void invalid(const std::string& path, const std::string& value, const std::string& rule) {
+  throw ConfigError(path + " = " + value + " is invalid: must be " + rule, path);
+}
+
+void check_real(const Field& f, double v) {
+  if (!std::isfinite(v)) invalid(f.path(), fmt_real(v), "a finite number");
+  const bool lo_ok = f.lo_incl ? v >= f.lo : v > f.lo;
+  const bool hi_ok = f.hi_incl ? v <= f.hi : v < f.hi;
+  if (!lo_ok || !hi_ok) invalid(f.path(), fmt_real(v), range_text(f));
+}
+
+void check_int(const Field& f, std::int64_t v) {
+  if (v < f.ilo || v > f.ihi) invalid(f.path(), std::to_string(v), range_text(f));
+}
+
+bool valid_name(std::string_view n) {
+  if (n.empty() || n.size() > 128) return false;
+  return std::all_of(n.begin(), n.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-' ||
+           c == '.';
+  });
+}
+
+std::string describe(const toml::node& n) {
+  if (n.is_table()) return "a table";
+  if (n.is_array()) return "an array";
+  if (const auto* t = n.as_string()) {
+    std::string v = "\"" + t->get() + "\"";
+    return v.size() > 60 ? v.substr(0, 57) + "..." : v;
+  }
+  std::ostringstream os;
+  n.visit([&](auto&& x) { os << x; });
+  std::string s = os.str();
+  if (s.size() > 60) s = s.substr(0, 57) + "...";
+  return s;
+}
+
+const char* kind_text(Kind k) {
+  switch (k) {
+    case Kind::real: return "a number";
+    case Kind::count:
+    case Kind::integer: return "an integer";
+    case Kind::boolean: return "true or false";
+    case Kind::text: return "a string";
+    case Kind::area: return "one of \"centre\", \"inner\"";
+  }
+  return "?";
+}
+
+/// Stores one TOML value into the scenario after checking its type and the key's own range.
+void read_value(Scenario& s, const Field& f, const toml::node& n) {
+  void* p = f.ptr(s);
+  const auto wrong_type = [&] { invalid(f.path(), describe(n), kind_text(f.kind)); };
+  switch (f.kind) {
+    case Kind::real: {
+      double v = 0;
+      if (const auto* d = n.as_floating_point()) v = d->get();
+      else if (const auto* i = n.as_integer()) v = static_cast<double>(i->get());
+      else wrong_type();
+      check_real(f, v);
+      *static_cast<double*>(p) = v;
+      break;
+    }
+    case Kind::count:
+    case Kind::integer: {
+      const auto* i = n.as_integer();
+      if (!i) wrong_type();
+      check_int(f, i->get());
+      if (f.kind == Kind::count) *static_cast<std::uint64_t*>(p) = static_cast<std::uint64_t>(i->get());
+      else *static_cast<int*>(p) = static_cast<int>(i->get());
+      break;
+    }
+    case Kind::boolean: {
+      const auto* b = n.as_boolean();
+      if (!b) wrong_type();
+      *static_cast<bool*>(p) = b->get();
+      break;
+    }
+    case Kind::text: {
+      const auto* t = n.as_string();
+      if (!t) wrong_type();
+      if (!valid_name(t->get())) invalid(f.path(), describe(n), "1 to 128 characters from [A-Za-z0-9_.-]");
+      *static_cast<std::string*>(p) = t->get();
+      break;
+    }
+    case Kind::area: {
+      const auto* t = n.as_string();
+      if (!t) wrong_type();
+      if (t->get() == "centre") *static_cast<AreaConvention*>(p) = AreaConvention::centre;
+      else if (t->get() == "inner") *static_cast<AreaConvention*>(p) = AreaConvention::inner;
+      else wrong_type();
+      break;
+    }
+  }
+}
+
+std::string where(std::string_view origin, const toml::source_region& r) {
+  std::string s(origin);
+  if (r.begin.line > 0) s += ":" + std::to_string(r.begin.line) + ":" + std::to_string(r.begin.column);
+  return s + ": ";
+}
+
+/// Reads `n` into field `f`, prefixing any error with the file position.
+void read_at(Scenario& s, const Field& f, const toml::node& n, std::string_view origin) {
+  try {
+    read_value(s, f, n);
+  } catch (const ConfigError& e) {
+    throw ConfigError(where(origin, n.source()) + e.what(), e.key());
+  }
+}
+
+[[noreturn]] void unknown_key(std::string_view origin, const toml::node& n, std::string_view section,
+                              std::string_view key) {
+  const std::string path = section.empty() ? std::string(key) : std::string(section) + "." + std::string(key);
+  throw ConfigError(where(origin, n.source()) + "unknown key " + path + " (did you mean " +
+                        suggest_key(section, key) + "?)",
+                    path);
+}
+
+std::string toml_real(double v) {
+  std::string s = fmt_real(v);
+  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
+  return s;
+}
+
+std::string value_text(const Scenario& s, const Field& f) {
+  void* p = f.ptr(const_cast<Scenario&>(s));
+  switch (f.kind) {
+    case Kind::real: return toml_real(*static_cast<const double*>(p));
+    case Kind::count: return std::to_string(*static_cast<const std::uint64_t*>(p));
+    case Kind::integer: return std::to_string(*static_cast<const int*>(p));
+    case Kind::boolean: return *static_cast<const bool*>(p) ? "true" : "false";
+    case Kind::text: return "\"" + *static_cast<const std::string*>(p) + "\"";
+    case Kind::area: return *static_cast<const AreaConvention*>(p) == AreaConvention::centre ? "\"centre\"" : "\"inner\"";
+  }
+  return {};
+}
+
+std::string_view trim(std::string_view v) {
+  const auto b = v.find_first_not_of(" \t");
+  if (b == std::string_view::npos) return {};
+  const auto e = v.find_last_not_of(" \t");
+  return v.substr(b, e - b + 1);
+}
+
+}  // namespace
+
+std::vector<std::string> scenario_keys() {
+  std::vector<std::string> out;
+  for (const Field& f : fields()) out.push_back(f.path());
+  return out;
+}
+
+void validate(const Scenario& s) {
+  for (const Field& f : fields()) {
+    void* p = f.ptr(const_cast<Scenario&>(s));
+    switch (f.kind) {
+      case Kind::real: check_real(f, *static_cast<const double*>(p)); break;
+      case Kind::count: {
+        const std::uint64_t v = *static_cast<const std::uint64_t*>(p);
+        if (v > static_cast<std::uint64_t>(kIntMax)) invalid(f.path(), std::to_string(v), range_text(f));
+        check_int(f, static_cast<std::int64_t>(v));
+        break;
+      }
+      case Kind::integer: check_int(f, *static_cast<const int*>(p)); break;
+      case Kind::text:
+        if (!valid_name(*static_cast<const std::string*>(p)))
+          invalid(f.path(), "\"" + *static_cast<const std::string*>(p) + "\"",
+                  "1 to 128 characters from [A-Za-z0-9_.-]");
+        break;
+      case Kind::area: {
+        const auto a = *static_cast<const AreaConvention*>(p);
+        if (a != AreaConvention::centre && a != AreaConvention::inner)
+          invalid(f.path(), std::to_string(static_cast<int>(a)), kind_text(f.kind));
+        break;
+      }
+      case Kind::boolean: break;
+    }
+  }
+  const auto& sm = s.sample;
+  if (sm.d_min > sm.d_max)
+    invalid("sample.d_min", fmt_real(sm.d_min), "<= sample.d_max (" + fmt_real(sm.d_max) + ")");
+  if (!(sm.d_max < sm.diameter / 4))
+    invalid("sample.d_max", fmt_real(sm.d_max), "< sample.diameter / 4 (" + fmt_real(sm.diameter / 4) + ")");
+  if (!(sm.d_max < sm.height / 4))
+    invalid("sample.d_max", fmt_real(sm.d_max), "< sample.height / 4 (" + fmt_real(sm.height / 4) + ")");
+}
+
+Scenario parse_scenario(std::string_view toml_text, std::string_view origin) {
+  toml::table root;
+  try {
+    root = toml::parse(toml_text, origin);
+  } catch (const toml::parse_error& e) {
+    throw ConfigError(where(origin, e.source()) + "TOML syntax error: " + std::string(e.description()));
+  }
+  Scenario s;
+  for (auto&& [k, node] : root) {
+    const std::string_view key = k.str();
+    if (std::find(sections().begin(), sections().end(), key) != sections().end()) {
+      const toml::table* t = node.as_table();
+      if (!t)
+        throw ConfigError(where(origin, node.source()) + std::string(key) + " = " + describe(node) +
+                              " is invalid: must be a table ([" + std::string(key) + "])",
+                          std::string(key));
+      for (auto&& [k2, n2] : *t) {
+        const Field* f = find_field(key, k2.str());
+        if (!f) unknown_key(origin, n2, key, k2.str());
+        read_at(s, *f, n2, origin);
+      }
+    } else if (const Field* f = find_field("", key)) {
+      read_at(s, *f, node, origin);
+    } else if (node.is_table()) {
+      throw ConfigError(where(origin, node.source()) + "unknown section [" + std::string(key) + "] (did you mean [" +
+                            suggest_section(key) + "]?)",
+                        std::string(key));
+    } else {
+      unknown_key(origin, node, "", key);
+    }
+  }
+  try {
+    validate(s);
+  } catch (const ConfigError& e) {
+    throw ConfigError(std::string(origin) + ": " + e.what(), e.key());
+  }
+  return s;
+}
+
+Scenario load_scenario(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw ConfigError("cannot open scenario file " + path + ": no such file");
+  if (fs::is_directory(path, ec)) throw ConfigError("cannot open scenario file " + path + ": is a directory");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError("cannot open scenario file " + path + ": permission denied or unreadable");
+  constexpr std::size_t kMaxBytes = 1 << 20;
+  std::string text;
+  char buf[4096];
+  while (in.read(buf, sizeof buf) || in.gcount() > 0) {
+    text.append(buf, static_cast<std::size_t>(in.gcount()));
+    if (text.size() > kMaxBytes) throw ConfigError("scenario file " + path + " is larger than 1 MiB");
+  }
+  if (in.bad()) throw ConfigError("cannot read scenario file " + path);
+  return parse_scenario(text, path);
+}
+
+void apply_override(Scenario& s, std::string_view assignment) {
+  const std::string ctx = "--set " + std::string(assignment) + ": ";
+  const auto eq = assignment.find('=');
+  if (eq == std::string_view::npos)
+    throw ConfigError(ctx + "expected section.key=value (for example loading.confining_pressure=4e6)");
+  const std::string_view path = trim(assignment.substr(0, eq));
+  const std::string_view value = trim(assignment.substr(eq + 1));
+  if (path.empty()) throw ConfigError(ctx + "missing key before '=' (expected section.key=value)");
+  const auto dot = path.find('.');
+  const std::string_view section = dot == std::string_view::npos ? std::string_view{} : path.substr(0, dot);
+  const std::string_view key = dot == std::string_view::npos ? path : path.substr(dot + 1);
+  const Field* f = find_field(section, key);
+  if (!f) {
+    if (!section.empty() && std::find(sections().begin(), sections().end(), section) == sections().end() &&
+        key.find('.') == std::string_view::npos && !find_field("", section))
+      throw ConfigError(ctx + "unknown section " + std::string(section) + " (did you mean " +
+                            suggest_key(section, key) + "?)",
+                        std::string(path));
+    throw ConfigError(ctx + "unknown key " + std::string(path) + " (did you mean " + suggest_key(section, key) + "?)",
+                      std::string(path));
+  }
+  if (value.empty()) throw ConfigError(ctx + "missing value for " + f->path() + " (must be " + kind_text(f->kind) +
+                                           (f->kind == Kind::real || f->kind == Kind::count ||
+                                                    f->kind == Kind::integer
+                                                ? ", " + range_text(*f)
+                                                : std::string()) +
+                                           ")",
+                                       f->path());
+  // The value is read as a TOML value, so the types are the file's; a bare word is a string for the
+  // string-valued keys (name=foo, membrane.area_convention=inner).
+  toml::table t;
+  bool parsed = false;
+  if (value.find_first_of("\n\r") == std::string_view::npos) {
+    try {
+      t = toml::parse("v = " + std::string(value));
+      parsed = t.size() == 1 && t.contains("v");
+    } catch (const toml::parse_error&) {
+    }
+  }
+  const bool stringy = f->kind == Kind::text || f->kind == Kind::area;
+  if (!parsed || (stringy && !t["v"].is_string())) {
+    if (!stringy) throw ConfigError(ctx + f->path() + " = " + std::string(value) + " is invalid: must be " +
+                                        kind_text(f->kind), f->path());
+    t.insert_or_assign("v", std::string(value));
+  }
+  try {
+    read_value(s, *f, *t.get("v"));
+  } catch (const ConfigError& e) {
+    throw ConfigError(ctx + e.what(), e.key());
+  }
+}
+
+std::string to_toml(const Scenario& s) {
+  std::string out =
+      "# TriaxDEM scenario, fully resolved (every key; units, meaning and ranges: scenarios/reference.toml)\n";
+  std::string section = "";
+  for (const Field& f : fields()) {
+    if (section != f.section) {
+      section = f.section;
+      out += "\n[" + section + "]\n";
+    }
+    out += std::string(f.key) + " = " + value_text(s, f) + "\n";
+  }
+  return out;
+}
+
+}  // namespace dem::scenarios

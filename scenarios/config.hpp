@@ -1,0 +1,123 @@
+// Scenario files for `triax run` / `triax check` (issue 5): TOML, SI units, compression positive.
+//
+// The defaults below are the project's reference scenario (physics.md §2 and §5.1: the paper's bonded
+// 1 MPa test). scenarios/reference.toml lists every key with its default, unit and allowed range; it is
+// the one place the keys are documented, and a test checks that parsing it gives exactly these values.
+//
+// Rules:
+//   * every key is optional; a missing key keeps its default, so an empty file means "all defaults";
+//   * unknown sections and keys are errors (the nearest valid key is suggested);
+//   * wrong types are errors; a real-valued key also accepts a TOML integer (`kn = 10000000`), an
+//     integer-valued key does not accept a float; NaN and +-inf are rejected;
+//   * every error is a ConfigError whose message names the key, the value and the allowed range.
+#pragma once
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace dem::scenarios {
+
+/// Thrown for every unreadable, malformed or invalid scenario or override. `key()` is the offending
+/// key ("sample.d_min"), or empty when the error is not about one key (missing file, TOML syntax).
+class ConfigError : public std::runtime_error {
+ public:
+  ConfigError(const std::string& message, std::string key = {})
+      : std::runtime_error(message), key_(std::move(key)) {}
+  const std::string& key() const noexcept { return key_; }
+
+ private:
+  std::string key_;
+};
+
+enum class AreaConvention : std::uint8_t { centre, inner };  ///< membrane area convention (physics.md D2)
+
+struct Scenario {
+  std::string name = "paper2012_bonded_p1";  ///< [A-Za-z0-9_.-]+ (used in output names)
+  std::uint64_t seed = 1;
+
+  struct Sample {
+    double diameter = 0.05;      ///< D0 [m]
+    double height = 0.1;         ///< H0 [m]
+    std::uint64_t n_particles = 7250;  ///< 0 = derived from `porosity` and the geometry
+    double porosity = 0.42;      ///< target porosity after generation (sizes the packing)
+    double d_min = 0.002, d_max = 0.004;  ///< diameters uniform by number [m]
+    double density = 2650;       ///< [kg/m^3]
+    double kn = 1e7, ks = 1e7;   ///< ball stiffness [N/m]
+    double friction = 0.5;
+    double damping = 0.7;        ///< local damping coefficient
+    bool operator==(const Sample&) const = default;
+  } sample;
+
+  struct Bonds {
+    bool enabled = true;
+    double radius = 1e-3;                 ///< parallel-bond radius [m]
+    double kn = 3.183e12, ks = 3.183e12;  ///< stiffness per area [Pa/m]
+    double normal_strength = 15.915e6;    ///< [Pa]
+    double shear_strength = 15.915e6;     ///< [Pa]
+    bool operator==(const Bonds&) const = default;
+  } bonds;
+
+  struct Membrane {
+    bool enabled = true;
+    double diameter_ratio = 2.0 / 3.0;  ///< membrane ball diameter / sample d_min
+    double kn = 1e6, ks = 1e6;          ///< [N/m]
+    double density = 1000;              ///< [kg/m^3]
+    double friction = 0;
+    double extension = 0.2;             ///< membrane length beyond the platens, fraction of H0, in total
+    bool hoop_relief = true;
+    double hoop_threshold = 0.01;       ///< fraction of the row's mean radius
+    double hoop_growth = 0.005;         ///< relative radius increment per event
+    bool vertical_pressure = true;
+    AreaConvention area_convention = AreaConvention::centre;
+    bool operator==(const Membrane&) const = default;
+  } membrane;
+
+  struct Platens {
+    double kn = 1e8, ks = 1e8;  ///< [N/m]
+    double friction = 0;
+    bool operator==(const Platens&) const = default;
+  } platens;
+
+  struct Loading {
+    double confining_pressure = 1e6;    ///< p [Pa]
+    std::uint64_t ramp_steps = 100000;  ///< steps of the linear platen-velocity ramp
+    double platen_velocity = 0.05;      ///< top platen speed after the ramp [m/s]
+    double target_axial_strain = 0.15;  ///< stop the shear here
+    bool operator==(const Loading&) const = default;
+  } loading;
+
+  struct Numerics {
+    double timestep_safety = 0.8;  ///< dt = this x the critical estimate
+    double density_scaling = 1.0;  ///< mass scaling factor (1 = none)
+    int threads = 0;               ///< 0 = all cores
+    bool operator==(const Numerics&) const = default;
+  } numerics;
+
+  struct Output {
+    std::uint64_t history_every = 1000;     ///< steps between history.csv rows
+    double snapshot_every_strain = 0.005;   ///< axial strain between snapshots (0 = none)
+    double checkpoint_every_seconds = 600;  ///< wall seconds between checkpoints (0 = stage ends only)
+    bool operator==(const Output&) const = default;
+  } output;
+
+  bool operator==(const Scenario&) const = default;
+};
+
+/// Reads and parses a scenario file ("cannot open" if it does not exist); validates it.
+Scenario load_scenario(const std::string& path);
+/// Parses TOML text; `origin` (a file name) prefixes error messages. Validates the result.
+Scenario parse_scenario(std::string_view toml_text, std::string_view origin = "<string>");
+/// Applies one "section.key=value" override (top-level keys: "name=...", "seed=..."). Checks the
+/// syntax, the key, the type and the key's own range; call validate() after all overrides.
+void apply_override(Scenario& s, std::string_view assignment);
+/// The fully resolved scenario as TOML (every key); parse_scenario(to_toml(s)) == s.
+std::string to_toml(const Scenario& s);
+/// Checks every key's range and the cross-key constraints; throws ConfigError on the first failure.
+void validate(const Scenario& s);
+/// Every valid key, "name", "seed", "sample.diameter", ... in file order.
+std::vector<std::string> scenario_keys();
+
+}  // namespace dem::scenarios

@@ -1,0 +1,292 @@
+// Scenario files and --set overrides (issue 5): defaults, round trip, and malformed input, each of
+// which must raise a ConfigError naming the offending key (or the file position).
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <string>
+#include "config.hpp"
+
+using namespace dem::scenarios;
+using Catch::Matchers::Contains;
+
+namespace {
+
+struct Caught {
+  std::string message, key;
+};
+
+Caught parse_fail(const std::string& text) {
+  try {
+    (void)parse_scenario(text, "t.toml");
+  } catch (const ConfigError& e) {
+    return {e.what(), e.key()};
+  }
+  FAIL("no ConfigError for: " << text);
+  return {};
+}
+
+Caught override_fail(const std::string& assignment) {
+  Scenario s;
+  try {
+    apply_override(s, assignment);
+    validate(s);
+  } catch (const ConfigError& e) {
+    return {e.what(), e.key()};
+  }
+  FAIL("no ConfigError for --set " << assignment);
+  return {};
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+TEST_CASE("defaults are the reference scenario and valid", "[config]") {
+  const Scenario s;
+  REQUIRE_NOTHROW(validate(s));
+  CHECK(s.sample.diameter == 0.05);
+  CHECK(s.sample.n_particles == 7250);
+  CHECK(s.bonds.kn == 3.183e12);
+  CHECK(s.membrane.diameter_ratio == 2.0 / 3.0);
+  CHECK(s.membrane.area_convention == AreaConvention::centre);
+  CHECK(s.loading.ramp_steps == 100000);
+  CHECK(s.numerics.threads == 0);
+}
+
+TEST_CASE("scenarios/reference.toml gives exactly the built-in defaults and lists every key", "[config]") {
+  const Scenario r = load_scenario(TRIAX_REFERENCE_TOML);
+  CHECK(to_toml(r) == to_toml(Scenario{}));
+  CHECK(r == Scenario{});
+  // Every key appears literally (a missing key would silently parse as its default).
+  std::set<std::string> found;
+  std::istringstream in(read_text(TRIAX_REFERENCE_TOML));
+  std::string line, section;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (line[0] == '[') {
+      section = line.substr(1, line.find(']') - 1);
+      continue;
+    }
+    const auto eq = line.find_first_of(" =");
+    found.insert(section.empty() ? line.substr(0, eq) : section + "." + line.substr(0, eq));
+  }
+  const auto keys = scenario_keys();
+  CHECK(found == std::set<std::string>(keys.begin(), keys.end()));
+  CHECK(keys.size() == 44);
+}
+
+TEST_CASE("empty file means all defaults", "[config]") {
+  CHECK(parse_scenario("", "empty.toml") == Scenario{});
+  CHECK(parse_scenario("# only a comment\n\n", "c.toml") == Scenario{});
+}
+
+TEST_CASE("to_toml round-trips, including non-default values", "[config]") {
+  Scenario s;
+  s.name = "sweep-4MPa.v2";
+  s.seed = 123456789012345ULL;
+  s.sample.n_particles = 0;
+  s.sample.d_min = 0.0021;
+  s.bonds.enabled = false;
+  s.membrane.diameter_ratio = 0.1 + 0.2;
+  s.membrane.area_convention = AreaConvention::inner;
+  s.loading.confining_pressure = 4e6;
+  s.numerics.threads = 2;
+  s.output.snapshot_every_strain = 0;
+  const std::string text = to_toml(s);
+  CHECK(parse_scenario(text, "rt.toml") == s);
+  CHECK_THAT(text, Contains("area_convention = \"inner\""));
+  CHECK(parse_scenario(to_toml(Scenario{}), "d.toml") == Scenario{});
+}
+
+TEST_CASE("real-valued keys accept integers; a partial file keeps the other defaults", "[config]") {
+  const Scenario s = parse_scenario("name = \"x\"\n[sample]\nkn = 20000000\n[loading]\nconfining_pressure = 4e6\n", "p.toml");
+  CHECK(s.sample.kn == 2e7);
+  CHECK(s.loading.confining_pressure == 4e6);
+  CHECK(s.sample.ks == 1e7);
+  CHECK(s.name == "x");
+}
+
+TEST_CASE("overrides set any key, in order", "[config]") {
+  Scenario s;
+  apply_override(s, "loading.confining_pressure=4e6");
+  apply_override(s, " bonds.enabled = false ");
+  apply_override(s, "membrane.area_convention=inner");
+  apply_override(s, "name=p4");
+  apply_override(s, "name=\"p4b\"");
+  apply_override(s, "seed=7");
+  apply_override(s, "sample.n_particles=3000");
+  apply_override(s, "sample.kn=20000000");
+  CHECK(s.loading.confining_pressure == 4e6);
+  CHECK_FALSE(s.bonds.enabled);
+  CHECK(s.membrane.area_convention == AreaConvention::inner);
+  CHECK(s.name == "p4b");
+  CHECK(s.seed == 7);
+  CHECK(s.sample.n_particles == 3000);
+  CHECK(s.sample.kn == 2e7);
+  // d_max raised first, then d_min: only the final state is cross-checked.
+  apply_override(s, "sample.d_max=0.006");
+  apply_override(s, "sample.d_min=0.005");
+  CHECK_NOTHROW(validate(s));
+}
+
+// ---- malformed scenario files -----------------------------------------------------------------
+
+TEST_CASE("malformed: missing file", "[config][malformed]") {
+  try {
+    (void)load_scenario("/nonexistent/dir/scenario.toml");
+    FAIL("no error");
+  } catch (const ConfigError& e) {
+    CHECK_THAT(e.what(), Contains("cannot open") && Contains("/nonexistent/dir/scenario.toml"));
+  }
+}
+
+TEST_CASE("malformed: a directory instead of a file", "[config][malformed]") {
+  CHECK_THROWS_WITH(load_scenario(std::filesystem::temp_directory_path().string()), Contains("cannot open"));
+}
+
+TEST_CASE("malformed: unknown key, with the nearest key suggested", "[config][malformed]") {
+  const auto c = parse_fail("[sample]\ndiamter = 0.05\n");
+  CHECK_THAT(c.message, Contains("unknown key sample.diamter") && Contains("did you mean sample.diameter?"));
+  CHECK_THAT(c.message, Contains("t.toml:2:"));
+  CHECK(c.key == "sample.diamter");
+}
+
+TEST_CASE("malformed: key in the wrong section suggests the right section", "[config][malformed]") {
+  const auto c = parse_fail("[sample]\nconfining_pressure = 1e6\n");
+  CHECK_THAT(c.message, Contains("sample.confining_pressure") && Contains("loading.confining_pressure"));
+}
+
+TEST_CASE("malformed: unknown top-level key", "[config][malformed]") {
+  const auto c = parse_fail("nmae = \"x\"\n");
+  CHECK_THAT(c.message, Contains("unknown key nmae") && Contains("did you mean name?"));
+}
+
+TEST_CASE("malformed: unknown section", "[config][malformed]") {
+  const auto c = parse_fail("[samples]\ndiameter = 0.05\n");
+  CHECK_THAT(c.message, Contains("unknown section [samples]") && Contains("[sample]"));
+}
+
+TEST_CASE("malformed: wrong types", "[config][malformed]") {
+  CHECK_THAT(parse_fail("[sample]\ndiameter = \"0.05\"\n").message,
+             Contains("sample.diameter = \"0.05\"") && Contains("must be a number"));
+  CHECK_THAT(parse_fail("[sample]\nn_particles = 7250.5\n").message,
+             Contains("sample.n_particles") && Contains("integer"));
+  CHECK_THAT(parse_fail("[bonds]\nenabled = 1\n").message, Contains("bonds.enabled") && Contains("true or false"));
+  CHECK_THAT(parse_fail("name = 5\n").message, Contains("name = 5") && Contains("string"));
+  CHECK_THAT(parse_fail("[loading]\nconfining_pressure = [1e6, 4e6]\n").message,
+             Contains("loading.confining_pressure") && Contains("an array"));
+  CHECK_THAT(parse_fail("[platens]\nkn = 1979-05-27\n").message, Contains("platens.kn"));
+  CHECK_THAT(parse_fail("sample = 3\n").message, Contains("sample") && Contains("must be a table"));
+  CHECK_THAT(parse_fail("[sample.diameter]\nx = 1\n").message, Contains("sample.diameter") && Contains("a table"));
+}
+
+TEST_CASE("malformed: negative and zero sizes", "[config][malformed]") {
+  const auto c = parse_fail("[sample]\ndiameter = -0.05\n");
+  CHECK_THAT(c.message, Contains("sample.diameter = -0.05 is invalid: must be > 0"));
+  CHECK(c.key == "sample.diameter");
+  CHECK_THAT(parse_fail("[sample]\nheight = 0\n").message, Contains("sample.height = 0") && Contains("> 0"));
+  CHECK_THAT(parse_fail("[sample]\nd_min = 0.0\n").message, Contains("sample.d_min = 0"));
+  CHECK_THAT(parse_fail("[bonds]\nradius = -1e-3\n").message, Contains("bonds.radius = -0.001"));
+  CHECK_THAT(parse_fail("[sample]\nn_particles = -5\n").message, Contains("sample.n_particles = -5") && Contains("[0, 100000000]"));
+  CHECK_THAT(parse_fail("[output]\nhistory_every = 0\n").message, Contains("output.history_every = 0") && Contains(">= 1"));
+  CHECK_THAT(parse_fail("[loading]\nramp_steps = 0\n").message, Contains("loading.ramp_steps = 0"));
+}
+
+TEST_CASE("malformed: d_min > d_max and d_max too large for the cylinder", "[config][malformed]") {
+  const auto c = parse_fail("[sample]\nd_min = 0.005\n");
+  CHECK_THAT(c.message, Contains("sample.d_min = 0.005 is invalid: must be <= sample.d_max (0.004)"));
+  CHECK(c.key == "sample.d_min");
+  CHECK_THAT(parse_fail("[sample]\nd_max = 0.02\n").message,
+             Contains("sample.d_max = 0.02") && Contains("sample.diameter / 4 (0.0125)"));
+}
+
+TEST_CASE("malformed: confining pressure <= 0", "[config][malformed]") {
+  CHECK_THAT(parse_fail("[loading]\nconfining_pressure = 0\n").message,
+             Contains("loading.confining_pressure = 0 is invalid: must be > 0"));
+  CHECK_THAT(parse_fail("[loading]\nconfining_pressure = -1e6\n").message,
+             Contains("loading.confining_pressure = -1e+06"));
+}
+
+TEST_CASE("malformed: NaN and infinities", "[config][malformed]") {
+  CHECK_THAT(parse_fail("[sample]\nkn = nan\n").message, Contains("sample.kn = nan") && Contains("finite"));
+  CHECK_THAT(parse_fail("[loading]\nplaten_velocity = inf\n").message,
+             Contains("loading.platen_velocity = inf") && Contains("finite"));
+  CHECK_THAT(parse_fail("[sample]\nd_min = -inf\n").message, Contains("sample.d_min = -inf"));
+}
+
+TEST_CASE("malformed: binary garbage gives a parse error with line and column", "[config][malformed]") {
+  const std::string garbage("\x7f" "ELF\x02\x01\x01\x00\x00\xff\xfe\x89PNG\r\n\x1a\n", 18);
+  const auto c = parse_fail(garbage);
+  CHECK_THAT(c.message, Contains("t.toml:1:") && Contains("TOML syntax error"));
+  CHECK_THAT(parse_fail(std::string("name = \"a\"\n\xff\xfe\xfd = 1\n")).message,
+             Contains("t.toml:") && Contains("utf-8"));
+}
+
+TEST_CASE("malformed: TOML syntax errors name the position", "[config][malformed]") {
+  CHECK_THAT(parse_fail("name = \"x\"\n[sample]\ndiameter = \"0.05\n").message, Contains("t.toml:3:"));
+  CHECK_THAT(parse_fail("[sample]\ndiameter = 0.05\ndiameter = 0.06\n").message, Contains("t.toml:3:"));
+  CHECK_THAT(parse_fail("[sample\n").message, Contains("t.toml:1:"));
+}
+
+TEST_CASE("malformed: bad enumerations and out-of-range fractions", "[config][malformed]") {
+  CHECK_THAT(parse_fail("[membrane]\narea_convention = \"center\"\n").message,
+             Contains("membrane.area_convention = \"center\"") && Contains("\"centre\", \"inner\""));
+  CHECK_THAT(parse_fail("[sample]\ndamping = 1.0\n").message, Contains("sample.damping = 1 is invalid: must be in [0, 1)"));
+  CHECK_THAT(parse_fail("[sample]\ndamping = -0.1\n").message, Contains("sample.damping = -0.1"));
+  CHECK_THAT(parse_fail("[sample]\nporosity = 1\n").message, Contains("sample.porosity = 1") && Contains("(0, 1)"));
+  CHECK_THAT(parse_fail("[sample]\nfriction = -0.5\n").message, Contains("sample.friction = -0.5") && Contains(">= 0"));
+  CHECK_THAT(parse_fail("[numerics]\ntimestep_safety = 1.5\n").message,
+             Contains("numerics.timestep_safety = 1.5") && Contains("(0, 1]"));
+  CHECK_THAT(parse_fail("[numerics]\ndensity_scaling = 0.5\n").message, Contains("numerics.density_scaling = 0.5"));
+  CHECK_THAT(parse_fail("[numerics]\nthreads = 2000\n").message, Contains("numerics.threads = 2000") && Contains("[0, 1024]"));
+  CHECK_THAT(parse_fail("name = \"../etc\"\n").message, Contains("name = \"../etc\""));
+  CHECK_THAT(parse_fail("name = \"\"\n").message, Contains("name"));
+}
+
+TEST_CASE("malformed: validate() rejects a bad programmatic scenario", "[config][malformed]") {
+  Scenario s;
+  s.loading.confining_pressure = std::nan("");
+  CHECK_THROWS_WITH(validate(s), Contains("loading.confining_pressure = nan"));
+  s = Scenario{};
+  s.numerics.threads = -1;
+  CHECK_THROWS_WITH(validate(s), Contains("numerics.threads = -1"));
+}
+
+// ---- malformed --set overrides --------------------------------------------------------------------
+
+TEST_CASE("malformed override: no '='", "[config][malformed]") {
+  CHECK_THAT(override_fail("loading.confining_pressure").message,
+             Contains("--set loading.confining_pressure") && Contains("expected section.key=value"));
+  CHECK_THAT(override_fail("=4e6").message, Contains("missing key"));
+}
+
+TEST_CASE("malformed override: unknown key and section, with suggestions", "[config][malformed]") {
+  const auto c = override_fail("loading.confining_presure=4e6");
+  CHECK_THAT(c.message, Contains("unknown key loading.confining_presure") &&
+                            Contains("did you mean loading.confining_pressure?"));
+  CHECK(c.key == "loading.confining_presure");
+  CHECK_THAT(override_fail("sampel.kn=1e7").message, Contains("unknown section sampel") && Contains("sample.kn"));
+  CHECK_THAT(override_fail("confining_pressure=4e6").message, Contains("loading.confining_pressure"));
+  CHECK_THAT(override_fail("sample=1").message, Contains("unknown key sample"));
+}
+
+TEST_CASE("malformed override: wrong types and values", "[config][malformed]") {
+  CHECK_THAT(override_fail("sample.kn=abc").message, Contains("sample.kn = abc is invalid: must be a number"));
+  CHECK_THAT(override_fail("bonds.enabled=yes").message, Contains("bonds.enabled") && Contains("true or false"));
+  CHECK_THAT(override_fail("loading.ramp_steps=1e5").message, Contains("loading.ramp_steps") && Contains("integer"));
+  CHECK_THAT(override_fail("sample.kn=nan").message, Contains("sample.kn = nan") && Contains("finite"));
+  CHECK_THAT(override_fail("loading.confining_pressure=-4e6").message, Contains("loading.confining_pressure = -4e+06"));
+  CHECK_THAT(override_fail("loading.confining_pressure=").message, Contains("missing value"));
+  CHECK_THAT(override_fail("membrane.area_convention=outer").message, Contains("membrane.area_convention = \"outer\""));
+  CHECK_THAT(override_fail("sample.kn=1e7\nfoo=1").message, Contains("sample.kn"));
+  CHECK_THAT(override_fail("sample.d_min=0.005").message, Contains("sample.d_min = 0.005") && Contains("sample.d_max"));
+}
