@@ -34,7 +34,9 @@ template <class Fn> void for_each_block(std::size_t n, std::size_t grain, Fn&& f
 #if defined(DEM_EXEC_STD_THREADS)
   // ThreadSanitizer build: Debian's libtbb is not instrumented, so TSan cannot see the
   // happens-before edges of TBB's scheduler and reports false races. Here the same fixed blocks
-  // run on plain std::threads (joins are visible to TSan), 2 or DEM_THREADS of them.
+  // run on plain std::threads (joins are visible to TSan), 2 or DEM_THREADS of them. Threads are
+  // created per call, so the tsan test preset skips the two long membrane runs (the membrane code
+  // itself is covered by test_membrane_geometry and the thread-invariance tests).
   std::size_t n_threads = 2;
   if (const char* t = std::getenv("DEM_THREADS")) n_threads = std::max<std::size_t>(1, std::strtoul(t, nullptr, 10));
   std::atomic<std::size_t> next{0};
