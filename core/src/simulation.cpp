@@ -468,44 +468,26 @@ template <class Features> void step_phases(Simulation& s) {
   k::for_each_block(ps.size(), prm.grain_particles,
                     [&](k::BlockRange r) { k::gather_forces<kRot>(r, adj, pf, wadj, out); });
 
-  // Wall resultants and wall work (deterministic fixed-block reduction over entries).
+  // Wall resultants and wall work: one serial pass in entry order (wall contacts are few, a few
+  // thousand; a serial sum is deterministic and allocation-free).
   const std::size_t n_w = s.walls_.size();
   {
-    struct WallSum {
-      std::vector<Real> f;  // 3 per wall: force on the wall
-      std::vector<Real> k_sum;
-      std::vector<int> n;
-      Real work = 0;
-    };
-    const WallSum init{std::vector<Real>(3 * n_w, 0), std::vector<Real>(n_w, 0), std::vector<int>(n_w, 0), 0};
+    for (auto& wp : s.wall_props_) wp.force = {0, 0, 0}, wp.sum_k_n = 0, wp.n_contacts = 0;
     const auto& wl = s.wall_contacts_;
-    WallSum tot = k::reduce_blocks(
-        wl.size(), prm.grain_particles, init,
-        [&](k::BlockRange r) {
-          WallSum part = init;
-          for (std::size_t c = r.begin; c < r.end; ++c) {
-            if (wl.overlap[c] < 0) continue;
-            const Index w = wl.w[c];
-            part.f[3 * w] -= wl.f_x[c], part.f[3 * w + 1] -= wl.f_y[c], part.f[3 * w + 2] -= wl.f_z[c];
-            part.k_sum[w] += wl.k_n[c];
-            ++part.n[w];
-            const auto& g = s.walls_[w];
-            part.work += (wl.f_x[c] * g.vx + wl.f_y[c] * g.vy + wl.f_z[c] * g.vz) * dt;
-          }
-          return part;
-        },
-        [&](WallSum a, const WallSum& b) {
-          for (std::size_t q = 0; q < 3 * n_w; ++q) a.f[q] += b.f[q];
-          for (std::size_t q = 0; q < n_w; ++q) a.k_sum[q] += b.k_sum[q], a.n[q] += b.n[q];
-          a.work += b.work;
-          return a;
-        });
-    for (std::size_t q = 0; q < n_w; ++q) {
-      s.wall_props_[q].force = {tot.f[3 * q], tot.f[3 * q + 1], tot.f[3 * q + 2]};
-      s.wall_props_[q].sum_k_n = tot.k_sum[q];
-      s.wall_props_[q].n_contacts = tot.n[q];
+    Real work = 0;
+    for (std::size_t c = 0; c < wl.size(); ++c) {
+      if (wl.overlap[c] < 0) continue;
+      const Index w = wl.w[c];
+      WallProps& wp = s.wall_props_[w];
+      wp.force[0] -= wl.f_x[c], wp.force[1] -= wl.f_y[c], wp.force[2] -= wl.f_z[c];
+      wp.sum_k_n += wl.k_n[c];
+      ++wp.n_contacts;
+      if constexpr (kEnergy) {
+        const auto& g = s.walls_[w];
+        work += (wl.f_x[c] * g.vx + wl.f_y[c] * g.vy + wl.f_z[c] * g.vz) * dt;
+      }
     }
-    if constexpr (kEnergy) s.ledger_.work_walls += tot.work;
+    if constexpr (kEnergy) s.ledger_.work_walls += work;
   }
   if constexpr (kEnergy) {
     struct E {
