@@ -21,6 +21,7 @@ struct TriaxScene {
   std::unique_ptr<core::Simulation> sim;
   std::unique_ptr<core::BondStore> bonds;         // sample parallel bonds + membrane contact bonds
   std::unique_ptr<membrane::Membrane> mem;
+  std::size_t n_parallel = 0;  // bonds [0, n_parallel) are the sample's, the rest the membrane's
 };
 
 TriaxScene& scene() {
@@ -41,7 +42,7 @@ TriaxScene& scene() {
     pb.r_bar = 1e-3;
     pb.k_n_bar = pb.k_s_bar = 1e7 / (3.141592653589793 * 1e-6);
     pb.sigma_c = pb.tau_c = 15.915e6;
-    t.bonds->install_parallel_bonds(0, 0, 1e-6, pb);
+    t.n_parallel = t.bonds->install_parallel_bonds(0, 0, 1e-6, pb);
     membrane::MembraneGeometry g;
     g.r_sample = 0.025;
     g.d_min = 0.002;
@@ -84,6 +85,26 @@ void BM_bonds_compute(benchmark::State& state) {
   state.counters["membrane_bonds"] = static_cast<double>(3 * s.mem->n_balls() - s.mem->grid().cols * 2);
 }
 
+// The bond-force kernel over one kind's range only (no checks, gather or energy): splits the bond
+// phase between the membrane's implicit contact bonds and the sample's parallel bonds.
+void BM_bond_kernel(benchmark::State& state, bool membrane_part) {
+  auto& s = scene();
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
+  const auto& ps = s.sim->particles();
+  const kernels::BodyView body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
+                               ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
+  const kernels::BondView bv = s.bonds->view();
+  const std::size_t b0 = membrane_part ? s.n_parallel : 0, b1 = membrane_part ? s.bonds->size() : s.n_parallel;
+  const Real dt = s.sim->params().dt;
+  for (auto _ : state) {
+    kernels::for_each_block(b1 - b0, s.bonds->grain_bonds, [&](kernels::BlockRange r) {
+      kernels::compute_bond_forces_simd<true>(kernels::BlockRange{b0 + r.begin, b0 + r.end}, body, bv, dt);
+    });
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<benchmark::IterationCount>(b1 - b0));
+  state.counters["bonds"] = static_cast<double>(b1 - b0);
+}
+
 void BM_triax_step(benchmark::State& state) {
   auto& s = scene();
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
@@ -96,6 +117,8 @@ void BM_triax_step(benchmark::State& state) {
 
 BENCHMARK(BM_membrane_update)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_bonds_compute)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_bond_kernel, membrane, true)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_bond_kernel, sample, false)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_triax_step)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond)->MinTime(2.0);
 
 }  // namespace
