@@ -43,7 +43,6 @@ template <bool Rotation, bool Viscous, bool Energy> struct ContactFeatures {
 
 namespace detail {
 
-template <class T> inline T load_or_gather(const Real* p, const Index* idx) { return gather<T>(p, idx); }
 
 /// Evaluates lanes [c, c + lanes(T)) of the pair list. Cost: 20 gathers, ~150 flops, 4 sqrt, 1 sincos.
 template <class Features, class T>
