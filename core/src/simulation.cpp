@@ -644,6 +644,41 @@ std::size_t Simulation::count_contacts() const {
   return n;
 }
 
+void Simulation::check_health(const HealthLimits& lim) const {
+  const ParticleStore& ps = particles_;
+  auto fail = [&](std::size_t i, const char* what, Real value, const char* limit) {
+    std::ostringstream os;
+    os << "step " << step_ << ": particle id " << ps.id[i] << " at (" << ps.x[i] << ", " << ps.y[i] << ", " << ps.z[i]
+       << "): " << what << " = " << value << " (" << limit << ")";
+    throw NumericalError(os.str());
+  };
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    for (Real v : {ps.x[i], ps.y[i], ps.z[i]})
+      if (!std::isfinite(v)) fail(i, "position", v, "must be finite");
+    for (Real v : {ps.vx[i], ps.vy[i], ps.vz[i], ps.wx[i], ps.wy[i], ps.wz[i]})
+      if (!std::isfinite(v)) fail(i, "velocity", v, "must be finite");
+    for (Real v : {ps.fx[i], ps.fy[i], ps.fz[i], ps.tx[i], ps.ty[i], ps.tz[i]})
+      if (!std::isfinite(v)) fail(i, "force", v, "must be finite");
+    const Real speed = std::sqrt(ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i] + ps.vz[i] * ps.vz[i]);
+    if (speed > lim.max_speed) fail(i, "speed [m/s]", speed, "above the limit: kinetic blow-up");
+    if (ps.x[i] < lim.lo[0] || ps.y[i] < lim.lo[1] || ps.z[i] < lim.lo[2] || ps.x[i] > lim.hi[0] ||
+        ps.y[i] > lim.hi[1] || ps.z[i] > lim.hi[2])
+      fail(i, "distance from the domain centre [m]",
+           std::sqrt(ps.x[i] * ps.x[i] + ps.y[i] * ps.y[i] + ps.z[i] * ps.z[i]), "left the domain");
+  }
+  for (std::size_t c = 0; c < pairs_.size(); ++c) {
+    const Real u = pairs_.overlap[c];
+    if (u <= 0) continue;
+    const Real ratio = u / std::min(ps.radius[pairs_.i[c]], ps.radius[pairs_.j[c]]);
+    if (ratio > lim.max_overlap_ratio) fail(pairs_.i[c], "contact overlap / radius", ratio, "above the limit");
+  }
+  for (std::size_t c = 0; c < wall_contacts_.size(); ++c) {
+    const Real u = wall_contacts_.overlap[c];
+    if (u > 0 && u / ps.radius[wall_contacts_.p[c]] > lim.max_overlap_ratio)
+      fail(wall_contacts_.p[c], "wall overlap / radius", u / ps.radius[wall_contacts_.p[c]], "above the limit");
+  }
+}
+
 Real Simulation::max_relative_overlap() const {
   Real m = 0;
   const ParticleStore& ps = particles_;

@@ -47,3 +47,25 @@ TEST_CASE("a timestep above the stability limit stops the run with a diagnosis",
   sim.set_timestep(1e-5);
   CHECK_THROWS_WITH(sim.step(), Catch::Contains("exceeds the critical estimate"));
 }
+
+TEST_CASE("health check names step, particle and quantity", "[unit][api]") {
+  Simulation sim(exact_params(1e-7));
+  std::vector<ParticleSpec> v{sphere(0, 0, 0, 0.0015), sphere(0.0029, 0, 0, 0.0015)};
+  sim.add_particles(v);
+  sim.step();
+  Simulation::HealthLimits lim;
+  CHECK_NOTHROW(sim.check_health(lim));  // overlap 1e-4 m / 1.5e-3 m = 0.067 < 0.5
+  lim.max_overlap_ratio = 0.05;
+  CHECK_THROWS_WITH(sim.check_health(lim), Catch::Contains("overlap") && Catch::Contains("step 1") &&
+                                               Catch::Contains("particle id"));
+  lim = Simulation::HealthLimits{};
+  auto& ps = sim.particles();
+  ps.vx[1] = 50;
+  CHECK_THROWS_WITH(sim.check_health(lim), Catch::Contains("speed"));
+  ps.vx[1] = 0;
+  ps.vy[0] = std::numeric_limits<Real>::quiet_NaN();
+  CHECK_THROWS_WITH(sim.check_health(lim), Catch::Contains("velocity"));
+  ps.vy[0] = 0;
+  lim.hi = {0.001, 1, 1};
+  CHECK_THROWS_WITH(sim.check_health(lim), Catch::Contains("left the domain"));
+}

@@ -133,6 +133,17 @@ class Simulation {
   /// Largest overlap / min radius over all contacts at the last step (health monitor).
   Real max_relative_overlap() const;
 
+  /// Limits of the numerical health check (physics.md §7; issue 5 "numerical health checks").
+  struct HealthLimits {
+    Real max_overlap_ratio = 0.5;  ///< overlap / min radius of a contact
+    Real max_speed = 10.0;         ///< [m/s] (a blow-up, not a physical speed in a triaxial test)
+    std::array<Real, 3> lo{-1e30, -1e30, -1e30}, hi{1e30, 1e30, 1e30};  ///< domain box [m]
+  };
+  /// Checks NaN/Inf in positions, velocities and forces, overlap above the limit, speed above the
+  /// limit, and particles outside the domain. Throws NumericalError naming the step, the particle id
+  /// and the quantity for the first violation found (in store order); returns normally otherwise.
+  void check_health(const HealthLimits& lim) const;
+
   /// Hook for extra forces (membrane, bonds): called after contacts, before gather; it may write the
   /// store's applied force and moment arrays (enable has_applied_forces). Called once per step from
   /// the stepping thread, in the step's fixed phase order; it may use kernels::for_each_block inside.
