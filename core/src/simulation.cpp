@@ -244,7 +244,7 @@ void Simulation::rebuild_neighbors() {
     std::vector<Index> fill(cell_start.begin(), cell_start.end() - 1);
     for (std::size_t i = 0; i < n; ++i) cell_items[fill[cell_of[i]]++] = static_cast<Index>(i);
   }
-  build_pair_list(cell_start, cell_items, cell_of, dims, lo, h);
+  build_pair_list(cell_start, cell_items, cell_of, dims);
   build_wall_list();
   set_pair_constants();
 
@@ -276,8 +276,7 @@ void Simulation::sort_particles(std::vector<std::uint32_t>& cell_of) {
 }
 
 void Simulation::build_pair_list(const std::vector<Index>& cell_start, const std::vector<Index>& cell_items,
-                                 const std::vector<std::uint32_t>& cell_of, std::array<int, 3> dims,
-                                 std::array<Real, 3> /*lo*/, Real /*h*/) {
+                                 const std::vector<std::uint32_t>& cell_of, std::array<int, 3> dims) {
   const ParticleStore& ps = particles_;
   const std::size_t n = ps.size();
   const std::size_t grain = params_.grain_particles;

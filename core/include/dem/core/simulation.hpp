@@ -173,8 +173,7 @@ class Simulation {
   void rebuild_neighbors();
   void sort_particles(std::vector<std::uint32_t>& cell_of);
   void build_pair_list(const std::vector<Index>& cell_start, const std::vector<Index>& cell_items,
-                       const std::vector<std::uint32_t>& cell_of, std::array<int, 3> dims,
-                       std::array<Real, 3> lo, Real h);
+                       const std::vector<std::uint32_t>& cell_of, std::array<int, 3> dims);
   void build_wall_list();
   void set_pair_constants();
   void check_timestep();

@@ -17,7 +17,6 @@ namespace kernels {
 /// The widest ISA this translation unit was compiled for (AVX-512 with -march=native here).
 using Arch = xsimd::default_arch;
 using RealBatch = xsimd::batch<Real, Arch>;
-using IndexBatch = xsimd::batch<std::int64_t, Arch>;  // gather index type (same lane count)
 inline constexpr std::size_t kBatch = RealBatch::size;
 
 /// Tag selecting the scalar path of a kernel (used by tests to compare lanes, and for tails).
@@ -155,18 +154,6 @@ template <class T> inline T gather(const Real* p, const typename LaneIndex<T>::t
 #endif
   } else {
     return T::gather(p, idx);
-  }
-}
-
-/// Gather p[idx[0..lanes)] for batch T, or p[*idx] for scalar T.
-template <class T> inline T gather(const Real* p, const Index* idx) noexcept {
-  if constexpr (is_batch<T>::value) {
-    alignas(64) std::int64_t tmp_idx[T::size];  // widen 32-bit indices to the gather lane width
-    for (std::size_t l = 0; l < T::size; ++l) tmp_idx[l] = static_cast<std::int64_t>(idx[l]);
-    const auto ib = xsimd::batch<std::int64_t, typename T::arch_type>::load_aligned(tmp_idx);
-    return T::gather(p, ib);
-  } else {
-    return p[*idx];
   }
 }
 
