@@ -253,20 +253,20 @@ void BondStore::compute() {
       }
     }
   });
-  // 5. energy terms (fixed-block reduction, serial combine).
-  struct E {
-    Real el = 0, slip = 0;
-  };
-  const E e = k::reduce_blocks(
-      m, grain_bonds, E{},
-      [&](k::BlockRange r) {
-        E part;
-        for (std::size_t c = r.begin; c < r.end; ++c) part.el += e_elastic[c], part.slip += e_slip[c];
-        return part;
-      },
-      [](E a, const E& b) { return E{a.el + b.el, a.slip + b.slip}; });
-  elastic_ = e.el;
+  // 5. energy terms (fixed-block reduction, serial combine), only with track_energy.
   if (prm.track_energy) {
+    struct E {
+      Real el = 0, slip = 0;
+    };
+    const E e = k::reduce_blocks(
+        m, grain_bonds, E{},
+        [&](k::BlockRange r) {
+          E part;
+          for (std::size_t c = r.begin; c < r.end; ++c) part.el += e_elastic[c], part.slip += e_slip[c];
+          return part;
+        },
+        [](E a, const E& b) { return E{a.el + b.el, a.slip + b.slip}; });
+    elastic_ = e.el;
     EnergyLedger& led = sim_->energy_ledger();
     led.elastic_bonds = e.el;
     led.released_bonds += released;

@@ -76,6 +76,10 @@ class BondStore {
   void compute();
   /// Adds bond stiffness to per-particle k_tr/k_rot (§4.7); used by the timestep hook.
   void add_stiffness(std::span<Real> k_tr, std::span<Real> k_rot) const;
+  /// Attaches the store now (idempotent; push_bond calls it): force hook, stiffness hook,
+  /// has_applied_forces. A module driving the store from its own combined hooks (the membrane) calls
+  /// it before installing them, so that bonds added later do not displace those hooks.
+  void attach();
 
   bool accumulate_applied = false;  ///< see the class comment
   std::size_t grain_bonds = 512;    ///< fixed block size of the bond loops (results never depend on threads)
@@ -85,7 +89,7 @@ class BondStore {
   std::size_t n_broken() const noexcept { return size() - n_intact_; }
   std::size_t n_intact(BondKind k) const noexcept { return n_intact_kind_[static_cast<int>(k)]; }
   const std::vector<BreakRecord>& breakage_log() const noexcept { return log_; }
-  /// Strain energy of all bonds at the last compute() [J].
+  /// Strain energy of all bonds at the last compute() [J] (kept with SimParams::track_energy).
   Real elastic_energy() const noexcept { return elastic_; }
 
   // --- SoA bond components (public by design, like ParticleStore) ---
@@ -102,9 +106,13 @@ class BondStore {
 
   kernels::BondView view();
 
+  /// Checkpoint state (bit-exact); load_state re-attaches the store to its simulation if it has bonds.
+  /// Load the simulation's state first.
+  void save_state(OutArchive& ar) const;
+  void load_state(InArchive& ar);
+
  private:
   std::size_t push_bond(Index a, Index b, BondKind k);
-  void attach();
   void reindex();
   Simulation* sim_;
   bool attached_ = false, dirty_ = true;

@@ -12,6 +12,8 @@ namespace dem::core {
 
 using dem::Index;
 using dem::Real;
+class OutArchive;
+class InArchive;
 template <class T> using AlignedVector = std::vector<T, xsimd::aligned_allocator<T, 64>>;
 
 /// Per-particle flags (bit set).
@@ -66,6 +68,10 @@ class ParticleStore {
   void set_radius_keep_momentum(std::size_t i, Real r_new);
   /// Recomputes mass-derived arrays of particle i from radius and density.
   void update_mass(std::size_t i);
+
+  /// Checkpoint state: every array and the block/id tables, bit-exact (core/src/state.cpp).
+  void save_state(OutArchive& ar) const;
+  void load_state(InArchive& ar);
 
   // --- SoA components (public spans by design: kernels take views of them) ---
   AlignedVector<Real> x, y, z, vx, vy, vz, wx, wy, wz;

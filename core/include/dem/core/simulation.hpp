@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <string>
 #include <vector>
+#include "dem/core/archive.hpp"
 #include "dem/core/contact_store.hpp"
 #include "dem/core/particle_store.hpp"
 
@@ -164,6 +165,12 @@ class Simulation {
   }
   /// Mutable ledger for force modules that own energy terms (called from a force hook).
   EnergyLedger& energy_ledger() noexcept { return ledger_; }
+
+  /// Checkpoint state: parameters, particles, walls, contact lists and histories, counters, ledger,
+  /// bit-exact, so stepping a restored simulation reproduces the original bit for bit. Hooks are not
+  /// state: the modules that own them (BondStore, Membrane) re-attach on their own restore.
+  void save_state(OutArchive& ar) const;
+  void load_state(InArchive& ar);
 
  private:
   using StepFn = void (*)(Simulation&);

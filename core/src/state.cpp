@@ -1,0 +1,261 @@
+// Checkpoint state of the engine objects (archive.hpp): archive files and the save/load pairs of
+// ParticleStore, Simulation and BondStore. Every member that carries state from one step to the next
+// is written, in declaration order, so a restored object steps bit-identically.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include "dem/core/archive.hpp"
+#include "dem/core/bond_store.hpp"
+#include "dem/core/simulation.hpp"
+
+namespace dem::core {
+
+std::uint64_t fnv1a64(std::string_view bytes) noexcept {
+  std::uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+namespace {
+struct FileHeader {
+  char magic[8];
+  std::uint32_t version;
+  std::uint32_t reserved;
+  std::uint64_t size;
+  std::uint64_t checksum;
+};
+static_assert(sizeof(FileHeader) == 32);
+}  // namespace
+
+void write_archive_file(const std::string& path, std::string_view magic, std::uint32_t version,
+                        std::string_view payload) {
+  if (magic.size() != 8) throw ArchiveError("archive magic must be 8 characters");
+  FileHeader h{};
+  std::memcpy(h.magic, magic.data(), 8);
+  h.version = version;
+  h.size = payload.size();
+  h.checksum = fnv1a64(payload);
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    if (!f) throw ArchiveError(path + ": cannot open for writing");
+    f.write(reinterpret_cast<const char*>(&h), sizeof h);
+    f.write(payload.data(), static_cast<std::streamsize>(payload.size()));
+    f.flush();
+    if (!f) throw ArchiveError(path + ": write failed (disk full?)");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw ArchiveError(path + ": cannot rename the temporary file: " + ec.message());
+}
+
+std::string read_archive_file(const std::string& path, std::string_view magic, std::uint32_t version) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw ArchiveError(path + ": cannot open (missing or unreadable)");
+  std::ostringstream os;
+  os << f.rdbuf();
+  const std::string all = os.str();
+  if (all.size() < sizeof(FileHeader))
+    throw ArchiveError(path + ": truncated (" + std::to_string(all.size()) + " bytes, shorter than the header)");
+  FileHeader h{};
+  std::memcpy(&h, all.data(), sizeof h);
+  if (std::string_view(h.magic, 8) != magic)
+    throw ArchiveError(path + ": not a " + std::string(magic) + " file (foreign or corrupted header)");
+  if (h.version != version)
+    throw ArchiveError(path + ": format version " + std::to_string(h.version) + ", this build reads version " +
+                       std::to_string(version) + " (incompatible)");
+  if (h.size != all.size() - sizeof h)
+    throw ArchiveError(path + ": truncated or padded (header says " + std::to_string(h.size) + " payload bytes, file has " +
+                       std::to_string(all.size() - sizeof h) + ")");
+  std::string payload = all.substr(sizeof h);
+  if (fnv1a64(payload) != h.checksum) throw ArchiveError(path + ": checksum mismatch (corrupted)");
+  return payload;
+}
+
+// --- ParticleStore ----------------------------------------------------------------------------------
+namespace {
+template <class Ar, class PS>
+void particle_arrays(Ar& ar, PS& s) {
+  for (auto* v : {&s.x, &s.y, &s.z, &s.vx, &s.vy, &s.vz, &s.wx, &s.wy, &s.wz, &s.fx, &s.fy, &s.fz, &s.tx, &s.ty,
+                  &s.tz, &s.ax, &s.ay, &s.az, &s.atx, &s.aty, &s.atz, &s.rot_x, &s.rot_y, &s.rot_z, &s.radius,
+                  &s.density, &s.mass, &s.inv_mass, &s.inv_inertia, &s.k_n, &s.k_s, &s.mu, &s.free_t, &s.free_r,
+                  &s.x0, &s.y0, &s.z0})
+    ar.io(*v);
+  ar.io(s.id);
+  ar.io(s.group);
+  ar.io(s.flags);
+  ar.io(s.material);
+}
+}  // namespace
+
+void ParticleStore::save_state(OutArchive& ar) const {
+  ar.tag("particles");
+  particle_arrays(ar, *this);
+  ar.io(static_cast<std::uint64_t>(n_));
+  ar.io(blocks_);
+  ar.io(index_of_id_);
+}
+
+void ParticleStore::load_state(InArchive& ar) {
+  ar.tag("particles");
+  particle_arrays(ar, *this);
+  std::uint64_t n = 0;
+  ar.io(n);
+  n_ = static_cast<std::size_t>(n);
+  ar.io(blocks_);
+  ar.io(index_of_id_);
+  const std::size_t np = x.size();
+  bool ok = n_ <= np && np % kernels::kBatch == 0 && np - n_ < kernels::kBatch + (n_ == 0 ? 0 : 0) &&
+            id.size() == n_ && group.size() == n_ && flags.size() == n_ && material.size() == n_ &&
+            index_of_id_.size() == n_;
+  for (const auto* v : {&vx, &radius, &mass, &inv_inertia, &free_t, &x0}) ok = ok && v->size() == np;
+  for (const Block& b : blocks_) ok = ok && b.begin <= b.end && b.end <= n_;
+  for (std::size_t k = 0; ok && k < n_; ++k) ok = id[k] < n_ && index_of_id_[id[k]] == k;
+  if (!ok) throw ArchiveError(ar.origin() + ": inconsistent particle arrays (corrupted state)");
+}
+
+// --- Simulation -------------------------------------------------------------------------------------
+namespace {
+template <class Ar, class PL>
+void pair_arrays(Ar& ar, PL& p) {
+  ar.io(p.i), ar.io(p.j), ar.io(p.row), ar.io(p.tr_row), ar.io(p.tr_idx);
+  for (auto* v : {&p.k_n, &p.k_s, &p.mu, &p.c_n, &p.c_s, &p.fs_x, &p.fs_y, &p.fs_z, &p.n_x, &p.n_y, &p.n_z, &p.f_x,
+                  &p.f_y, &p.f_z, &p.ti_x, &p.ti_y, &p.ti_z, &p.tj_x, &p.tj_y, &p.tj_z, &p.overlap, &p.e_elastic,
+                  &p.e_slip, &p.e_visc})
+    ar.io(*v);
+}
+template <class Ar, class WL>
+void wall_contact_arrays(Ar& ar, WL& w) {
+  ar.io(w.p), ar.io(w.w), ar.io(w.row);
+  for (auto* v : {&w.k_n, &w.k_s, &w.mu, &w.c_n, &w.c_s, &w.fs_x, &w.fs_y, &w.fs_z, &w.n_x, &w.n_y, &w.n_z, &w.f_x,
+                  &w.f_y, &w.f_z, &w.t_x, &w.t_y, &w.t_z, &w.overlap, &w.e_elastic, &w.e_slip, &w.e_visc})
+    ar.io(*v);
+}
+}  // namespace
+
+void Simulation::save_state(OutArchive& ar) const {
+  ar.tag("simulation");
+  ar.io(params_);
+  particles_.save_state(ar);
+  ar.tag("walls");
+  ar.io(walls_);
+  ar.io(static_cast<std::uint64_t>(wall_props_.size()));
+  for (const WallProps& w : wall_props_) {
+    ar.io(w.name);
+    ar.io(w.k_n), ar.io(w.k_s), ar.io(w.mu), ar.io(w.moved), ar.io(w.force), ar.io(w.n_contacts), ar.io(w.sum_k_n);
+  }
+  ar.io(wall_enabled_);
+  ar.tag("contacts");
+  pair_arrays(ar, pairs_);
+  wall_contact_arrays(ar, wall_contacts_);
+  ar.io(pair_history_);
+  ar.io(wall_history_);
+  ar.io(exclude_);
+  ar.io(excluded_pairs_);
+  ar.io(has_pair_exclusion_);
+  ar.tag("counters");
+  ar.io(ledger_);
+  ar.io(needs_rebuild_);
+  ar.io(step_), ar.io(n_rebuilds_), ar.io(time_), ar.io(max_disp2_);
+}
+
+void Simulation::load_state(InArchive& ar) {
+  ar.tag("simulation");
+  SimParams p{};
+  ar.io(p);
+  particles_.load_state(ar);
+  ar.tag("walls");
+  ar.io(walls_);
+  std::uint64_t nw = 0;
+  ar.io(nw);
+  if (nw != walls_.size()) throw ArchiveError(ar.origin() + ": inconsistent wall tables (corrupted state)");
+  wall_props_.assign(nw, WallProps{});
+  for (WallProps& w : wall_props_) {
+    ar.io(w.name);
+    ar.io(w.k_n), ar.io(w.k_s), ar.io(w.mu), ar.io(w.moved), ar.io(w.force), ar.io(w.n_contacts), ar.io(w.sum_k_n);
+  }
+  ar.io(wall_enabled_);
+  ar.tag("contacts");
+  pair_arrays(ar, pairs_);
+  wall_contact_arrays(ar, wall_contacts_);
+  ar.io(pair_history_);
+  ar.io(wall_history_);
+  ar.io(exclude_);
+  ar.io(excluded_pairs_);
+  ar.io(has_pair_exclusion_);
+  ar.tag("counters");
+  ar.io(ledger_);
+  ar.io(needs_rebuild_);
+  ar.io(step_), ar.io(n_rebuilds_), ar.io(time_), ar.io(max_disp2_);
+  if (wall_enabled_.size() != walls_.size()) throw ArchiveError(ar.origin() + ": inconsistent wall tables");
+  const std::size_t n = particles_.size();
+  bool ok = pairs_.j.size() == pairs_.i.size() && pairs_.f_x.size() == pairs_.i.size() &&
+            wall_contacts_.w.size() == wall_contacts_.p.size();
+  for (std::size_t c = 0; ok && c < pairs_.i.size(); ++c) ok = pairs_.i[c] < n && pairs_.j[c] < n;
+  for (std::size_t c = 0; ok && c < wall_contacts_.p.size(); ++c)
+    ok = wall_contacts_.p[c] < n && wall_contacts_.w[c] < walls_.size();
+  if (!ok) throw ArchiveError(ar.origin() + ": inconsistent contact lists (corrupted state)");
+  hook_ = nullptr, hook_user_ = nullptr, stiffness_hook_ = nullptr, stiffness_hook_user_ = nullptr;
+  internal_applied_ = {};
+  try {
+    set_params(p);  // validates and selects the compiled variant
+  } catch (const InvalidInput& e) {
+    throw ArchiveError(ar.origin() + ": invalid engine parameters: " + e.what());
+  }
+}
+
+// --- BondStore --------------------------------------------------------------------------------------
+namespace {
+template <class Ar, class BS>
+void bond_arrays(Ar& ar, BS& b) {
+  ar.io(b.id_a), ar.io(b.id_b), ar.io(b.i), ar.io(b.j), ar.io(b.kind), ar.io(b.is_intact);
+  for (auto* v : {&b.k_n, &b.k_s, &b.mu, &b.r_bar, &b.strength_n, &b.strength_s, &b.fn_bar, &b.fs_x, &b.fs_y,
+                  &b.fs_z, &b.mn_bar, &b.ms_x, &b.ms_y, &b.ms_z, &b.n_x, &b.n_y, &b.n_z, &b.f_x, &b.f_y, &b.f_z,
+                  &b.ti_x, &b.ti_y, &b.ti_z, &b.tj_x, &b.tj_y, &b.tj_z, &b.overlap, &b.e_elastic, &b.e_slip})
+    ar.io(*v);
+  ar.io(b.mode);
+  for (auto* v : {&b.bfx, &b.bfy, &b.bfz, &b.btx, &b.bty, &b.btz}) ar.io(*v);
+}
+}  // namespace
+
+void BondStore::save_state(OutArchive& ar) const {
+  ar.tag("bonds");
+  bond_arrays(ar, *this);
+  ar.io(accumulate_applied), ar.io(static_cast<std::uint64_t>(grain_bonds));
+  ar.io(dirty_), ar.io(indexed_rebuilds_), ar.io(static_cast<std::uint64_t>(indexed_n_));
+  ar.io(adj_row_), ar.io(adj_entry_), ar.io(keys_sorted_), ar.io(log_);
+  ar.io(static_cast<std::uint64_t>(n_intact_));
+  ar.io(static_cast<std::uint64_t>(n_intact_kind_[0])), ar.io(static_cast<std::uint64_t>(n_intact_kind_[1]));
+  ar.io(elastic_);
+}
+
+void BondStore::load_state(InArchive& ar) {
+  ar.tag("bonds");
+  bond_arrays(ar, *this);
+  std::uint64_t g = 0, in = 0, n0 = 0, n1 = 0, nt = 0;
+  ar.io(accumulate_applied), ar.io(g);
+  grain_bonds = static_cast<std::size_t>(g);
+  ar.io(dirty_), ar.io(indexed_rebuilds_), ar.io(in);
+  indexed_n_ = static_cast<std::size_t>(in);
+  ar.io(adj_row_), ar.io(adj_entry_), ar.io(keys_sorted_), ar.io(log_);
+  ar.io(nt), ar.io(n0), ar.io(n1);
+  n_intact_ = nt, n_intact_kind_[0] = n0, n_intact_kind_[1] = n1;
+  ar.io(elastic_);
+  const std::size_t nb = id_a.size(), np = sim_->particles().size();
+  bool ok = grain_bonds > 0 && id_b.size() == nb && i.size() == nb && j.size() == nb && kind.size() == nb &&
+            is_intact.size() == nb && f_x.size() == nb && mode.size() == nb && n_intact_ <= nb;
+  for (std::size_t k = 0; ok && k < nb; ++k) ok = id_a[k] < np && id_b[k] < np && i[k] < np && j[k] < np;
+  if (!ok) throw ArchiveError(ar.origin() + ": inconsistent bond arrays (corrupted state)");
+  attached_ = false;
+  if (nb > 0) attach();
+  if (nb > 0) {
+    // attach() points the simulation at this store's internal-force arrays (they were reallocated).
+    sim_->set_internal_applied(bfx.data(), bfy.data(), bfz.data(), btx.data(), bty.data(), btz.data());
+  }
+}
+
+}  // namespace dem::core
