@@ -34,19 +34,46 @@ std::string MonitorEvent::describe() const {
 
 namespace {
 void membrane_hook(Simulation& sim, void* user) {
-  auto* m = static_cast<std::pair<Membrane*, core::BondStore*>*>(user);
-  // The applied arrays are rebuilt every step: zero, membrane pressure, then bond resultants (+=).
+  auto* st = static_cast<std::pair<Membrane*, core::BondStore*>*>(user);
+  Membrane& m = *st->first;
+  core::BondStore& bonds = *st->second;
+  // The applied arrays are rebuilt every step. Membrane balls: update() assigns the pressure forces,
+  // the ring bonds add theirs and assign the moments. All other particles are zeroed here. Then the
+  // bond store (if it has bonds) adds its resultants.
   auto& ps = sim.particles();
-  k::for_each_block(ps.size(), 4096, [&](k::BlockRange r) {
-    for (std::size_t i = r.begin; i < r.end; ++i) ps.ax[i] = ps.ay[i] = ps.az[i] = ps.atx[i] = ps.aty[i] = ps.atz[i] = 0;
-  });
-  m->first->update();
-  if (m->second->size() > 0) {
-    m->second->accumulate_applied = true;
-    m->second->compute();
+  const std::size_t m0 = m.begin(), m1 = m0 + m.n_balls();
+  auto zero = [&](std::size_t a, std::size_t b) {
+    k::for_each_block(b - a, 4096, [&](k::BlockRange r) {
+      for (std::size_t i = a + r.begin; i < a + r.end; ++i)
+        ps.ax[i] = ps.ay[i] = ps.az[i] = ps.atx[i] = ps.aty[i] = ps.atz[i] = 0;
+    });
+  };
+  zero(0, m0);
+  zero(m1, ps.size());
+  m.update();
+  m.ring_bonds().compute(sim, membrane::RingBonds::Apply{true, false});
+  const bool store = bonds.size() > 0;
+  if (store) {
+    bonds.accumulate_applied = true;
+    bonds.compute();
   }
+  if (sim.params().track_energy) m.ring_bonds().book_energy(sim, store ? &bonds : nullptr);
+}
+void membrane_stiffness(const Simulation& sim, const void* user, std::span<Real> k_tr, std::span<Real> k_rot) {
+  const auto* st = static_cast<const std::pair<Membrane*, core::BondStore*>*>(user);
+  st->second->add_stiffness(k_tr, k_rot);
+  st->first->ring_bonds().add_stiffness(sim, k_tr, k_rot);
 }
 }  // namespace
+
+void Membrane::attach_hooks() {
+  // The store is attached now, bonds or not, so that bonds added to it later do not displace these
+  // combined hooks (its own force and stiffness hooks are replaced here; the membrane hook runs it).
+  bonds_->attach();
+  hook_state_ = {this, bonds_};
+  sim_->set_force_hook(&membrane_hook, &hook_state_);
+  sim_->set_stiffness_hook(&membrane_stiffness, &hook_state_);
+}
 
 Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeometry& geom, const MembraneParams& prm,
                    std::uint8_t group)
@@ -60,7 +87,9 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   need(prm.extension >= 0 && prm.extension <= 2, "extension must be in [0, 2]");
   need(prm.k_n > 0 && prm.k_s >= 0, "k_n must be > 0 and k_s >= 0");
   need(prm.density > 0, "density must be > 0");
-  need(prm.hoop_threshold > 0 && prm.hoop_growth > 0 && prm.hoop_interval > 0, "hoop settings must be > 0");
+  need(prm.hoop_threshold > 0 && prm.hoop_growth > 0 && prm.hoop_interval > 0 && prm.hoop_shrink_threshold > 0 &&
+           prm.hoop_shrink_step > 0,
+       "hoop settings must be > 0");
   need(geom.bottom_wall < sim.n_walls() && geom.top_wall < sim.n_walls(), "platen wall index out of range");
   const Real z_bot = sim.wall(geom.bottom_wall).pz, z_top = sim.wall(geom.top_wall).pz;
   need(z_top > z_bot, "top platen must be above the bottom platen");
@@ -98,19 +127,8 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   const core::Block blk = sim.add_particles(specs, /*is_sortable=*/false);
   begin_ = blk.begin;
   sim.exclude_group_pair(group, group);  // topology gives the membrane-membrane bonds
-  const auto& ps = sim.particles();
-  const core::ContactBondStrength strength{prm.bond_strength, prm.bond_strength};
-  for (std::size_t r = 0; r < rows; ++r)
-    for (std::size_t c = 0; c < cols; ++c) {
-      const Index a = ps.id[begin_ + grid_.index(r, static_cast<std::ptrdiff_t>(c))];
-      bonds.add_contact_bond(a, ps.id[begin_ + grid_.index(r, static_cast<std::ptrdiff_t>(c) + 1)], strength);
-      if (r + 1 < rows) {
-        std::size_t up_a = 0, up_b = 0;
-        grid_.up_neighbours(r, c, up_a, up_b);
-        bonds.add_contact_bond(a, ps.id[begin_ + up_a], strength);
-        bonds.add_contact_bond(a, ps.id[begin_ + up_b], strength);
-      }
-    }
+  // Contact bonds east, up_a, up_b of every ball (RingGrid::up_neighbours), in the ring kernel.
+  ring_.init(sim, begin_, grid_, prm.bond_strength, prm.bond_strength);
   // Platen skirts: outer cylinders of the sample radius on the far side of each platen face.
   if (prm.has_skirts) {
     const Real overhang = std::max(Real(0), 0.5 * (length - h));
@@ -126,8 +144,7 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   core::SimParams sp = sim.params();
   sp.has_applied_forces = true;
   sim.set_params(sp);
-  hook_state_ = {this, &bonds};
-  sim.set_force_hook(&membrane_hook, &hook_state_);
+  attach_hooks();
   update_geometry();
 }
 
@@ -231,8 +248,11 @@ void Membrane::apply_forces() {
     for (std::size_t row = r.begin; row < r.end; ++row) {
       RowState& st = rows_[row];
       st.f_h = st.f_z = 0;
-      if (st.thickness <= 0 || p_ <= 0) continue;
       const std::size_t o = begin_ + row * n;
+      if (st.thickness <= 0 || p_ <= 0) {  // the membrane balls' applied forces are assigned here
+        for (std::size_t j = 0; j < n; ++j) ps.ax[o + j] = ps.ay[o + j] = ps.az[o + j] = 0;
+        continue;
+      }
       const Real perim = conv == AreaConvention::centre ? st.geom.perimeter : st.perimeter_inner;
       st.f_h = p_ * perim * st.thickness;  // radial force = p x perimeter x vertical thickness
       if (prm_.vertical_pressure) st.f_z = p_ * (area_at(st.z_hi, conv) - area_at(st.z_lo, conv));
@@ -264,9 +284,9 @@ void Membrane::apply_forces() {
         const Real f = prm_.tributary_split ? p_ * st.thickness * 0.5 * cl *
                                                   (conv == AreaConvention::centre ? 1.0 : perim / st.geom.perimeter)
                                             : fh_each;
-        ps.ax[o + j] -= f * nx;
-        ps.ay[o + j] -= f * ny;
-        ps.az[o + j] += fz_each;
+        ps.ax[o + j] = -(f * nx);
+        ps.ay[o + j] = -(f * ny);
+        ps.az[o + j] = fz_each;
       }
     }
   });
@@ -284,7 +304,7 @@ void Membrane::relieve_hoop_tension() {
     const Real g = st.geom.mean_gap, thr = prm_.hoop_threshold * st.geom.r_mean;
     Real factor = 1;
     if (g > thr) factor = 1 + prm_.hoop_growth;
-    else if (prm_.hoop_shrink && g < -thr) factor = 1 / (1 + prm_.hoop_growth);
+    else if (prm_.hoop_shrink && g < -prm_.hoop_shrink_threshold * st.geom.r_mean) factor = 1 / (1 + prm_.hoop_shrink_step);
     if (factor == 1) continue;
     const std::size_t o = begin_ + row * n;
     for (std::size_t j = 0; j < n; ++j) ps.set_radius_keep_momentum(o + j, ps.radius[o + j] * factor);

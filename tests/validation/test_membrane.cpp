@@ -104,17 +104,19 @@ TEST_CASE("case 17: hoop relief under 5 % inflation; without relief hoop tension
     } else {
       // Laplace for a ring, per unit height: core reaction = p * 2 pi R_m + 2 pi T, with R_m the
       // membrane centre-line radius and T the hoop tension (all bonds crossing a meridian cut).
-      const auto& bonds = *s.bonds;
+      const auto& bonds = s.mem->ring_bonds();
       const auto& ps = s.sim->particles();
       const Real z0 = 0.25 * h, z1 = 0.75 * h;  // central half, away from the platens
       Real hoop = 0;
-      for (std::size_t b = 0; b < bonds.size(); ++b) {
-        const Index i = bonds.i[b], j = bonds.j[b];
-        if (ps.x[i] <= 0 || ps.x[j] <= 0 || (ps.y[i] > 0) == (ps.y[j] > 0)) continue;
-        const Real zc = 0.5 * (ps.z[i] + ps.z[j]);
-        if (zc < z0 || zc > z1) continue;
-        hoop += std::fabs(bonds.f_y[b]);
-      }
+      for (std::size_t ball = 0; ball < bonds.n_balls(); ++ball)
+        for (std::size_t slot = 0; slot < bonds.kSlots; ++slot) {
+          if (!bonds.has_slot(ball, slot)) continue;
+          const std::size_t i = bonds.begin() + ball, j = bonds.begin() + bonds.partner(ball, slot);
+          if (ps.x[i] <= 0 || ps.x[j] <= 0 || (ps.y[i] > 0) == (ps.y[j] > 0)) continue;
+          const Real zc = 0.5 * (ps.z[i] + ps.z[j]);
+          if (zc < z0 || zc > z1) continue;
+          hoop += std::fabs(bonds.f_y[bonds.slot_index(ball, slot)]);
+        }
       const Real tension = hoop / (z1 - z0);
       Real f_core = 0;
       const auto& wl = s.sim->wall_contacts();

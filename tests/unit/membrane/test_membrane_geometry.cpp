@@ -40,7 +40,9 @@ TEST_CASE("membrane generation: reference counts and hexagonal ring array", "[un
   CHECK(m.centre_radius() == Approx(0.025 + m.ball_radius0()).epsilon(1e-15));
   CHECK(2 * m.centre_radius() * std::sin(std::numbers::pi / 121) == Approx(2 * m.ball_radius0()).epsilon(1e-14));
   CHECK(2 * m.ball_radius0() == Approx(0.002 * 2 / 3).epsilon(1e-3));
-  CHECK(s.bonds->size() == 121 * 105 + 2 * 121 * 104);  // in-row + two hexagonal up-neighbours
+  CHECK(m.ring_bonds().size() == 121 * 105 + 2 * 121 * 104);  // in-row + two hexagonal up-neighbours
+  CHECK(m.ring_bonds().n_intact() == m.ring_bonds().size());
+  CHECK(s.bonds->size() == 0);  // the membrane's bonds live in its ring kernel, not in the bond store
   // Contiguous row-major block: row r, col c at begin + r * cols + c, odd rows offset half a pitch.
   const auto& ps = s.sim->particles();
   const std::size_t b = m.begin();

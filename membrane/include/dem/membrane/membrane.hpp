@@ -4,11 +4,13 @@
 // component, hoop-tension relief, sample volume, platen skirts and health monitors.
 #pragma once
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
 #include "dem/core/bond_store.hpp"
 #include "dem/core/simulation.hpp"
+#include "dem/membrane/ring_bonds.hpp"
 #include "dem/membrane/ring_grid.hpp"
 #include "dem/membrane/row_reductions.hpp"
 
@@ -37,7 +39,9 @@ struct MembraneParams {
   Real hoop_threshold = 0.01;       ///< fraction of the row's mean radius
   Real hoop_growth = 0.005;         ///< relative radius increment per event
   int hoop_interval = 100;          ///< at most one event per row per this many steps
-  bool hoop_shrink = false;         ///< D7: symmetric shrink when the row is compressed (off)
+  bool hoop_shrink = false;         ///< D7: shrink a row when its mean gap is below -hoop_shrink_threshold (off)
+  Real hoop_shrink_threshold = 0.01;  ///< D7 shrink trigger, fraction of the row's mean radius
+  Real hoop_shrink_step = 0.005;      ///< D7 relative radius decrement per shrink event
   bool top_ring_follows_platen = true;  ///< D10: top O-ring moves with the top platen
   bool has_skirts = true;           ///< platen skirts (outer cylinders moving with the platens)
   Real skirt_length = 0;            ///< [m]; 0 = membrane overhang + 20 % of H (travel)
@@ -76,8 +80,9 @@ class Membrane {
  public:
   /// Generates the membrane around the sample (tangent to r_sample), adds its balls to the store
   /// as a non-sortable block of group `group`, bonds the ring-array neighbours with contact bonds
-  /// (via `bonds`), excludes membrane-membrane pairs from the neighbour search, fixes the end rings,
-  /// adds the platen skirts and installs the membrane's force hook (pressure, then bonds).
+  /// (its own RingBonds kernel, not `bonds`), excludes membrane-membrane pairs from the neighbour
+  /// search, fixes the end rings, adds the platen skirts and installs the combined force hook
+  /// (pressure, ring bonds, then the bond store's bonds) and timestep stiffness hook (both).
   Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeometry& geom, const MembraneParams& params,
            std::uint8_t group = 1);
   Membrane(const Membrane&) = delete;
@@ -87,7 +92,8 @@ class Membrane {
   Real pressure() const noexcept { return p_; }
 
   /// The per-step phase (called by the force hook): row reductions, bands, pressure forces,
-  /// end-ring and skirt kinematics, hoop relief. Public for tests and benchmarks.
+  /// end-ring and skirt kinematics, hoop relief. Public for tests and benchmarks. It ASSIGNS the
+  /// membrane balls' applied forces ax/ay/az (pressure; the ring bonds then add theirs).
   void update();
   /// Row reductions and bands only (no forces).
   void update_geometry();
@@ -111,8 +117,20 @@ class Membrane {
   Real z_top() const;     ///< current top platen face [m]
   std::size_t n_growth_events() const noexcept { return n_growth_total_; }
   std::size_t skirt_wall(int which) const noexcept { return skirt_[which]; }
+  /// The membrane's contact bonds (ring-array kernel; checkpoint state: ring_bonds().save_state).
+  const RingBonds& ring_bonds() const noexcept { return ring_; }
+  RingBonds& ring_bonds() noexcept { return ring_; }
+
+  /// Checkpoint state (bit-exact): geometry, parameters, row states, pressure, counters
+  /// (membrane/src/membrane_state.cpp).
+  void save_state(core::OutArchive& ar) const;
+  /// Re-creates a membrane from a checkpoint inside a simulation and bond store already restored from
+  /// the same checkpoint: adds no particles, bonds or walls; re-attaches the force hook.
+  static std::unique_ptr<Membrane> restore(Simulation& sim, core::BondStore& bonds, core::InArchive& ar);
 
  private:
+  Membrane(Simulation& sim, core::BondStore& bonds) : sim_(&sim), bonds_(&bonds) {}  // restore()
+  void attach_hooks();
   void apply_forces();
   void relieve_hoop_tension();
   Real area_at(Real z, AreaConvention c) const;
@@ -129,6 +147,7 @@ class Membrane {
   std::size_t skirt_[2] = {0, 0};
   Real skirt_offset_[2] = {0, 0};
   std::size_t n_growth_total_ = 0;
+  RingBonds ring_;
   std::pair<Membrane*, core::BondStore*> hook_state_{nullptr, nullptr};
 };
 

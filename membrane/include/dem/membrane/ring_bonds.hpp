@@ -1,0 +1,131 @@
+// The membrane's contact bonds on the ring array (physics.md §4.4, §4.11): a dedicated kernel that
+// knows the topology, so it needs no bond list, no id -> index map and no CSR gather.
+//
+// Every ball b = row * cols + col of the membrane block (store index begin + b, constant: the block
+// is non-sortable) owns three bond slots: east (row, col + 1), up_a and up_b (its two hexagonal
+// neighbours in row + 1, RingGrid::up_neighbours order); the top row owns only its east slot. The
+// state of slot s of ball b lives at k = s * n_balls + b of the SoA arrays. A step runs
+//   1. the slot forces (rows in fixed blocks; SIMD over contiguous columns, the partners of a slot
+//      being ball + a constant offset away from the wrap column), with the breakage test,
+//   2. breakage bookkeeping (serial, in (ball, slot) order; only blocks that saw a failure),
+//   3. per-ball resultants: the ball's own three slots (as A) plus the mirrored slots of its two
+//      down-neighbours and its west neighbour (as B), summed in a fixed order and added straight to
+//      the applied arrays. No atomics; bitwise identical for any thread count.
+// The physics is exactly BondStore's contact-bond law (kernels/bond_forces.hpp): K_n U_n with
+// tension, incremental shear spring rotated with the pair (rotate_shear), no slip while intact,
+// lever-arm moments of the shear force; after breakage a frictional contact (compression only,
+// Coulomb slip at mu F_n, nothing while open), with the same breakage test and energy terms.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+#include "dem/core/archive.hpp"
+#include "dem/core/bond_store.hpp"
+#include "dem/core/simulation.hpp"
+#include "dem/membrane/ring_grid.hpp"
+
+namespace dem::membrane {
+
+using dem::Index;
+using dem::Real;
+
+/// How RingBonds::compute() writes the applied arrays of the membrane balls: add to them, or assign.
+struct RingApply {
+  bool add_forces = true;   ///< ax/ay/az += resultant (else =)
+  bool add_moments = true;  ///< atx/aty/atz += resultant (else =)
+};
+
+class RingBonds {
+ public:
+  enum Slot : std::uint8_t { east = 0, up_a = 1, up_b = 2 };
+  static constexpr std::size_t kSlots = 3;
+
+  using Apply = RingApply;
+
+  RingBonds() = default;
+  /// Bonds every ring-array neighbour pair of the rows x cols block at store indices
+  /// [begin, begin + rows * cols). Springs by the series rule of the two balls, friction after
+  /// breakage min(mu_A, mu_B) (the balls must share k_n, k_s, mu: the membrane's do); strengths [N].
+  void init(const core::Simulation& sim, std::size_t begin, const RingGrid& grid, Real strength_n, Real strength_s);
+
+  /// One force evaluation (physics.md §4.4) from positions at t and velocities at t - dt/2; adds the
+  /// per-ball resultants to the applied arrays (see Apply). With track_energy it also keeps the
+  /// per-ball resultants (resultants(), for the internal-work bookkeeping) and the energy terms
+  /// (elastic_energy(), released and slip of this step); it does not touch the ledger itself.
+  void compute(core::Simulation& sim, Apply apply = {});
+  /// Adds the intact (and closed broken) bonds' stiffness to per-particle k_tr/k_rot (§4.7).
+  void add_stiffness(const core::Simulation& sim, std::span<Real> k_tr, std::span<Real> k_rot) const;
+  /// With track_energy, after compute() and after `store`'s compute() (null: the store has no bonds
+  /// and was not run): books the ring bonds' energy terms into the ledger (elastic_bonds = the
+  /// store's + the ring's; released_bonds and dissipated_friction += the ring's of this step) and
+  /// declares the internal applied loads (store-indexed: the store's resultants + the ring's) via
+  /// Simulation::set_internal_applied, so their work stays out of work_body.
+  void book_energy(core::Simulation& sim, const core::BondStore* store);
+
+  std::size_t grain_rows = 4;  ///< fixed block size in rows (results never depend on threads)
+
+  const RingGrid& grid() const noexcept { return grid_; }
+  std::size_t begin() const noexcept { return begin_; }
+  std::size_t n_balls() const noexcept { return nb_; }
+  /// Number of bonds (slots that exist): rows * cols + 2 * (rows - 1) * cols.
+  std::size_t size() const noexcept { return grid_.rows > 0 ? nb_ + 2 * (nb_ - grid_.cols) : 0; }
+  std::size_t n_intact() const noexcept { return n_intact_; }
+  std::size_t n_broken() const noexcept { return size() - n_intact_; }
+  bool has_slot(std::size_t ball, std::size_t slot) const noexcept {
+    return slot == east || ball / grid_.cols + 1 < grid_.rows;
+  }
+  /// Ball index (0-based in the block) of the partner B of slot `slot` of ball `ball` (A).
+  std::size_t partner(std::size_t ball, std::size_t slot) const noexcept;
+  /// SoA index of a slot.
+  std::size_t slot_index(std::size_t ball, std::size_t slot) const noexcept { return slot * nb_ + ball; }
+  /// Breakage log (BreakRecord::bond = slot_index(ball, slot), id_a = ball's id, id_b = partner's).
+  const std::vector<core::BreakRecord>& breakage_log() const noexcept { return log_; }
+  /// Strain energy of all ring bonds at the last compute() [J] (kept only with track_energy).
+  Real elastic_energy() const noexcept { return elastic_; }
+  /// Strain energy released by breakage and friction dissipated (broken bonds) in the last compute() [J].
+  Real released_last() const noexcept { return released_; }
+  Real slip_last() const noexcept { return slip_; }
+  Real k_n() const noexcept { return k_n_; }
+  Real k_s() const noexcept { return k_s_; }
+
+  /// Per-ball bond resultants of the last compute() (ball-indexed; only kept with track_energy).
+  struct Resultants {
+    std::vector<Real> fx, fy, fz, tx, ty, tz;
+  };
+  const Resultants& resultants() const noexcept { return res_; }
+
+  /// Checkpoint state (bit-exact): configuration (checked against the current block on load),
+  /// shear springs, last normals, intact flags, counters, breakage log, last elastic energy.
+  void save_state(core::OutArchive& ar) const;
+  void load_state(core::InArchive& ar);
+
+  // --- SoA slot state and outputs (public by design, like BondStore; index slot_index(ball, slot)) ---
+  std::vector<Real> fs_x, fs_y, fs_z;  ///< state: shear force on B [N]
+  std::vector<Real> n_x, n_y, n_z;     ///< state: normal A -> B of the last step (0 before the first)
+  std::vector<std::uint8_t> is_intact; ///< state: 1 intact, 0 broken (a frictional contact now)
+  std::vector<Real> f_x, f_y, f_z;     ///< output: force on B [N] (A receives the negative)
+  std::vector<Real> m_x, m_y, m_z;     ///< output: n x F_s; moment on A = -l_A m, on B = -l_B m
+  std::vector<Real> overlap;           ///< output: U_n [m]
+
+ private:
+  template <bool Rotation, bool Energy> void compute_impl(core::Simulation& sim, Apply apply);
+  template <bool Rotation, bool Energy> void gather_rows(core::Simulation& sim, std::size_t r0, std::size_t r1,
+                                                         Apply apply);
+  std::size_t n_blocks() const noexcept { return (grid_.rows + grain_rows - 1) / grain_rows; }
+
+  RingGrid grid_{};
+  std::size_t begin_ = 0, nb_ = 0;
+  Real k_n_ = 0, k_s_ = 0, mu_ = 0, strength_n_ = 1e100, strength_s_ = 1e100;
+  std::size_t n_intact_ = 0;
+  std::vector<core::BreakRecord> log_;
+  Real elastic_ = 0, released_ = 0, slip_ = 0;
+  // scratch (not state)
+  std::vector<std::uint8_t> mode_;          // per slot: BreakMode found by this step's test
+  std::vector<std::uint8_t> block_broke_;   // per row block: a failure was found
+  std::vector<Real> block_el_, block_slip_; // per row block: energy partials
+  Resultants res_;
+  std::vector<Real> internal_[6];  // store-indexed internal applied loads (book_energy)
+};
+
+}  // namespace dem::membrane

@@ -1,0 +1,256 @@
+// The membrane's ring-array contact-bond kernel (RingBonds) against the generic BondStore
+// contact-bond path on a perturbed membrane (same physics: forces, moments, energy, timestep,
+// breakage), bitwise thread invariance at 1, 2 and 4 threads, and the checkpoint state round trip.
+#include <catch2/catch.hpp>
+#include <tbb/global_control.h>
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <vector>
+#include "support/membrane_scenes.hpp"
+
+using namespace dem;
+using namespace dem::test;
+
+namespace {
+
+membrane::MembraneParams ring_params(Real strength, Real mu) {
+  membrane::MembraneParams mp;
+  mp.hoop_relief = false;
+  mp.has_skirts = false;
+  mp.bond_strength = strength;
+  mp.friction = mu;
+  return mp;
+}
+
+/// The reference: the same balls, walls and parameters in a second simulation whose ring-array
+/// neighbours are contact bonds of a BondStore (the path the membrane used before RingBonds), in
+/// the membrane's old bond order (east, up_a, up_b per ball).
+struct Reference {
+  std::unique_ptr<Simulation> sim;
+  std::unique_ptr<core::BondStore> bonds;
+};
+Reference make_reference(const MembraneScene& a, Real strength) {
+  Reference r;
+  r.sim = std::make_unique<Simulation>(a.sim->params());
+  for (std::size_t w = 0; w < 2; ++w) {
+    const auto& g = a.sim->wall(w);
+    const auto& wp = a.sim->wall_props(w);
+    r.sim->add_disc({g.px, g.py, g.pz}, {g.nx, g.ny, g.nz}, g.radius, wp.k_n, wp.k_s, wp.mu, wp.name);
+  }
+  const auto& ps = a.sim->particles();
+  const auto& m = *a.mem;
+  std::vector<core::ParticleSpec> specs;
+  for (std::size_t i = m.begin(); i < m.begin() + m.n_balls(); ++i) {
+    core::ParticleSpec s;
+    s.x = ps.x[i], s.y = ps.y[i], s.z = ps.z[i], s.radius = ps.radius[i];
+    s.density = m.params().density, s.k_n = ps.k_n[i], s.k_s = ps.k_s[i], s.mu = ps.mu[i];
+    s.group = ps.group[i];
+    s.flags = ps.free_t[i] > 0 ? 0 : core::kFixedTranslation | core::kFixedRotation;
+    specs.push_back(s);
+  }
+  r.sim->add_particles(specs, false);
+  r.sim->exclude_group_pair(1, 1);
+  r.bonds = std::make_unique<core::BondStore>(*r.sim);
+  const auto& rb = m.ring_bonds();
+  const core::ContactBondStrength st{strength, strength};
+  for (std::size_t b = 0; b < m.n_balls(); ++b)
+    for (std::size_t s = 0; s < rb.kSlots; ++s)
+      if (rb.has_slot(b, s)) r.bonds->add_contact_bond(static_cast<Index>(b), static_cast<Index>(rb.partner(b, s)), st);
+  return r;
+}
+
+/// Same random perturbation of positions (all balls), velocities and spins (free balls only).
+void perturb(Simulation& sim, std::size_t begin, std::size_t n, std::uint64_t seed, Real dx, Real v, Real w) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<Real> u(-1, 1);
+  auto& ps = sim.particles();
+  for (std::size_t i = begin; i < begin + n; ++i) {
+    ps.x[i] += dx * u(rng), ps.y[i] += dx * u(rng), ps.z[i] += dx * u(rng);
+    const Real vx = v * u(rng), vy = v * u(rng), vz = v * u(rng), wx = w * u(rng), wy = w * u(rng), wz = w * u(rng);
+    if (ps.free_t[i] > 0) ps.vx[i] = vx, ps.vy[i] = vy, ps.vz[i] = vz;
+    if (ps.free_r[i] > 0) ps.wx[i] = wx, ps.wy[i] = wy, ps.wz[i] = wz;
+  }
+}
+
+/// max_i |a_i - b_i| / max_i |b_i| over the membrane balls (ball i of a at a0 + i, of b at i) for
+/// the vectors (x, y, z)[i] of three applied arrays.
+template <class V>
+Real rel_diff(const V& ax, const V& ay, const V& az, std::size_t a0, const V& bx, const V& by, const V& bz,
+              std::size_t n) {
+  Real d = 0, s = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Real ex = ax[a0 + i] - bx[i], ey = ay[a0 + i] - by[i], ez = az[a0 + i] - bz[i];
+    d = std::max(d, std::sqrt(ex * ex + ey * ey + ez * ez));
+    s = std::max(s, std::sqrt(bx[i] * bx[i] + by[i] * by[i] + bz[i] * bz[i]));
+  }
+  return s > 0 ? d / s : d;
+}
+
+/// Steps both runs and compares the membrane balls' applied forces and moments after every step:
+/// to 1e-12 over the first 10 steps, then to 1e-9. (The two kernels differ by round-off only, but
+/// once positions differ by an ulp, U_n = R_A + R_B - d inherits it amplified by d / U_n ~ 1e2-1e3,
+/// so differences of ~1e-13 then grow with the dynamics.)
+void compare(const MembraneScene& a, const Reference& r, int steps) {
+  const std::size_t m0 = a.mem->begin(), n = a.mem->n_balls();
+  for (int k = 0; k < steps; ++k) {
+    a.sim->step();
+    r.sim->step();
+    const auto& pa = a.sim->particles();
+    const auto& pr = r.sim->particles();
+    const Real df = rel_diff(pa.ax, pa.ay, pa.az, m0, pr.ax, pr.ay, pr.az, n);
+    const Real dt = rel_diff(pa.atx, pa.aty, pa.atz, m0, pr.atx, pr.aty, pr.atz, n);
+    INFO("step " << k << ": relative differences of the forces " << df << ", of the moments " << dt);
+    const Real tol = k < 10 ? 1e-12 : 1e-9;
+    CHECK(df < tol);
+    CHECK(dt < tol);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("ring bonds: same forces, moments, energy and timestep as the BondStore contact-bond path",
+          "[unit][membrane][bonds]") {
+  auto a = make_membrane_scene(ring_params(1e100, 0.3), false);
+  SimParams p = a.sim->params();
+  p.track_energy = true;
+  p.local_damping = 0;  // its sign(v) switch would turn round-off into O(alpha F) differences
+  a.sim->set_params(p);
+  REQUIRE(a.bonds->size() == 0);
+  Reference r = make_reference(a, 1e100);
+  REQUIRE(r.bonds->size() == a.mem->ring_bonds().size());
+  const std::size_t m0 = a.mem->begin(), n = a.mem->n_balls();
+  perturb(*a.sim, m0, n, 11, 2e-5, 0.05, 50.0);
+  perturb(*r.sim, 0, n, 11, 2e-5, 0.05, 50.0);
+  compare(a, r, 30);
+  // The resultants are really non-trivial: normal forces of O(10 N), moments from the shear springs.
+  const auto& pa = a.sim->particles();
+  Real f_max = 0, t_max = 0;
+  for (std::size_t i = m0; i < m0 + n; ++i)
+    f_max = std::max(f_max, std::fabs(pa.ax[i])), t_max = std::max(t_max, std::fabs(pa.atz[i]));
+  INFO("max |F_x| " << f_max << " N, max |T_z| " << t_max << " N m");
+  CHECK(f_max > 1);
+  CHECK(t_max > 1e-6);
+  // Positions after the run, energy ledger terms, the timestep estimate (stiffness hook chain).
+  const auto& pr = r.sim->particles();
+  Real dx = 0;
+  for (std::size_t b = 0; b < n; ++b) dx = std::max(dx, std::fabs(pa.x[m0 + b] - pr.x[b]));
+  CHECK(dx < 1e-15);
+  CHECK(a.sim->energy().elastic_bonds == Approx(r.sim->energy().elastic_bonds).epsilon(1e-12));
+  CHECK(a.sim->energy().elastic_bonds > 0);
+  CHECK(a.sim->energy().kinetic == Approx(r.sim->energy().kinetic).epsilon(1e-12));
+  // No external work: every applied load is internal (bond) in both runs.
+  CHECK(std::fabs(a.sim->energy().work_body) < 1e-12 * a.sim->energy().elastic_bonds);
+  CHECK(std::fabs(r.sim->energy().work_body) < 1e-12 * r.sim->energy().elastic_bonds);
+  CHECK(a.sim->critical_timestep() == Approx(r.sim->critical_timestep()).epsilon(1e-12));
+  CHECK(std::isfinite(a.sim->critical_timestep()));
+}
+
+TEST_CASE("ring bonds: breakage (tension and shear), frictional contact after breakage, as the BondStore",
+          "[unit][membrane][bonds]") {
+  const Real strength = 12.0;  // [N]: a fraction of the bonds fails under the perturbation below
+  auto a = make_membrane_scene(ring_params(strength, 0.3), false);
+  SimParams p = a.sim->params();
+  p.track_energy = true;
+  p.local_damping = 0;  // its sign(v) switch would turn round-off into O(alpha F) differences
+  a.sim->set_params(p);
+  Reference r = make_reference(a, strength);
+  const std::size_t m0 = a.mem->begin(), n = a.mem->n_balls();
+  perturb(*a.sim, m0, n, 5, 2e-5, 0.2, 200.0);
+  perturb(*r.sim, 0, n, 5, 2e-5, 0.2, 200.0);
+  compare(a, r, 40);
+  const auto& la = a.mem->ring_bonds().breakage_log();
+  const auto& lr = r.bonds->breakage_log();
+  INFO("broken " << la.size() << " of " << a.mem->ring_bonds().size() << ", first at step "
+                  << (la.empty() ? 0 : la.front().step) << ", last at step " << (la.empty() ? 0 : la.back().step));
+  REQUIRE(la.size() == lr.size());
+  CHECK(la.size() > 100);
+  CHECK(la.size() < a.mem->ring_bonds().size() / 2);
+  std::size_t n_tension = 0, n_shear = 0, n_open = 0;
+  for (std::size_t q = 0; q < la.size(); ++q) {
+    CHECK(la[q].step == lr[q].step);
+    CHECK(la[q].mode == lr[q].mode);
+    CHECK(la[q].id_a - m0 == lr[q].id_a);  // the reference balls have ids 0..n-1
+    CHECK(la[q].id_b - m0 == lr[q].id_b);
+    CHECK(la[q].x == Approx(lr[q].x).epsilon(1e-12));
+    CHECK(la[q].energy == Approx(lr[q].energy).epsilon(1e-9).margin(1e-18));
+    n_tension += la[q].mode == core::BreakMode::tension;
+    n_shear += la[q].mode == core::BreakMode::shear;
+    n_open += la[q].energy > 0;
+  }
+  INFO("tension " << n_tension << ", shear " << n_shear << ", dropped open " << n_open);
+  CHECK(n_tension > 0);
+  CHECK(n_shear > 0);
+  CHECK(a.mem->ring_bonds().n_broken() == r.bonds->n_broken());
+  CHECK(a.sim->energy().released_bonds == Approx(r.sim->energy().released_bonds).epsilon(1e-10));
+  CHECK(a.sim->energy().dissipated_friction == Approx(r.sim->energy().dissipated_friction).epsilon(1e-9));
+  CHECK(a.sim->energy().elastic_bonds == Approx(r.sim->energy().elastic_bonds).epsilon(1e-10));
+  CHECK(a.sim->critical_timestep() == Approx(r.sim->critical_timestep()).epsilon(1e-12));
+}
+
+TEST_CASE("ring bonds: bitwise identical at 1, 2 and 4 threads (with breakage)", "[regression][membrane][threads]") {
+  auto run = [](std::size_t threads, bool energy) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    auto s = make_membrane_scene(ring_params(6.0, 0.3), false);
+    SimParams p = s.sim->params();
+    p.track_energy = energy;
+    p.grain_particles = 256;
+    s.sim->set_params(p);
+    s.mem->ring_bonds().grain_rows = 2;  // many blocks
+    perturb(*s.sim, s.mem->begin(), s.mem->n_balls(), 5, 2e-5, 0.2, 200.0);
+    s.sim->run(60);
+    const auto& ps = s.sim->particles();
+    const auto& rb = s.mem->ring_bonds();
+    std::vector<Real> out;
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      out.insert(out.end(), {ps.x[i], ps.y[i], ps.z[i], ps.vx[i], ps.wz[i], ps.ax[i], ps.aty[i]});
+    for (const auto* v : {&rb.fs_x, &rb.fs_y, &rb.fs_z, &rb.n_x, &rb.f_z, &rb.m_y}) out.insert(out.end(), v->begin(), v->end());
+    for (const auto& rec : rb.breakage_log())
+      out.insert(out.end(), {static_cast<Real>(rec.step), static_cast<Real>(rec.bond), rec.x, rec.energy});
+    out.push_back(s.sim->energy().total());
+    out.push_back(s.sim->energy().elastic_bonds);
+    return out;
+  };
+  for (bool energy : {false, true}) {
+    INFO("track_energy " << energy);
+    const auto a = run(1, energy), b = run(2, energy), c = run(4, energy);
+    CHECK(a == b);
+    CHECK(a == c);
+  }
+}
+
+TEST_CASE("ring bonds: checkpoint state round trip", "[unit][membrane][bonds]") {
+  auto s = make_membrane_scene(ring_params(6.0, 0.3), false);
+  perturb(*s.sim, s.mem->begin(), s.mem->n_balls(), 5, 2e-5, 0.2, 200.0);
+  s.sim->run(20);
+  const auto& rb = s.mem->ring_bonds();
+  REQUIRE(rb.n_broken() > 0);
+  core::OutArchive out;
+  rb.save_state(out);
+  // Into a default-constructed object (restore path) and into an initialised one of the same shape.
+  membrane::RingBonds fresh;
+  {
+    core::InArchive in(out.bytes());
+    fresh.load_state(in);
+    CHECK(in.at_end());
+  }
+  auto s2 = make_membrane_scene(ring_params(6.0, 0.3), false);
+  {
+    core::InArchive in(out.bytes());
+    s2.mem->ring_bonds().load_state(in);
+  }
+  for (const membrane::RingBonds* q : {&fresh, &s2.mem->ring_bonds()}) {
+    CHECK(q->fs_x == rb.fs_x);
+    CHECK(q->fs_z == rb.fs_z);
+    CHECK(q->n_y == rb.n_y);
+    CHECK(q->is_intact == rb.is_intact);
+    CHECK(q->n_intact() == rb.n_intact());
+    CHECK(q->breakage_log().size() == rb.breakage_log().size());
+    CHECK(q->k_n() == rb.k_n());
+    CHECK(q->grid().rows == rb.grid().rows);
+  }
+  // A membrane of another shape refuses it.
+  auto s3 = make_membrane_scene(ring_params(6.0, 0.3), false, 1e-7, 0.02);
+  core::InArchive in(out.bytes());
+  CHECK_THROWS_AS(s3.mem->ring_bonds().load_state(in), core::ArchiveError);
+}
