@@ -17,7 +17,7 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr std::int64_t kIntMax = std::numeric_limits<std::int64_t>::max();
 
-enum class Kind : std::uint8_t { real, count, integer, boolean, text, area };
+enum class Kind : std::uint8_t { real, count, integer, boolean, text, area, path };
 
 /// One key of the scenario: where it lives in the struct, its type and its own range.
 struct Field {
@@ -63,6 +63,9 @@ const std::vector<Field>& fields() {
       real("sample", "ks", DEM_PTR(sample.ks), 0, true),
       real("sample", "friction", DEM_PTR(sample.friction), 0, true),
       real("sample", "damping", DEM_PTR(sample.damping), 0, true, 1, false),
+      real("sample", "consolidation_stress", DEM_PTR(sample.consolidation_stress), 0, false),
+      integer("sample", "max_consolidation_steps", Kind::count, DEM_PTR(sample.max_consolidation_steps), 0),
+      other("sample", "file", Kind::path, DEM_PTR(sample.file)),
       other("bonds", "enabled", Kind::boolean, DEM_PTR(bonds.enabled)),
       real("bonds", "radius", DEM_PTR(bonds.radius), 0, false),
       real("bonds", "kn", DEM_PTR(bonds.kn), 0, false),
@@ -79,6 +82,9 @@ const std::vector<Field>& fields() {
       other("membrane", "hoop_relief", Kind::boolean, DEM_PTR(membrane.hoop_relief)),
       real("membrane", "hoop_threshold", DEM_PTR(membrane.hoop_threshold), 0, false, 1, false),
       real("membrane", "hoop_growth", DEM_PTR(membrane.hoop_growth), 0, false, 1, false),
+      other("membrane", "hoop_shrink", Kind::boolean, DEM_PTR(membrane.hoop_shrink)),
+      real("membrane", "hoop_shrink_threshold", DEM_PTR(membrane.hoop_shrink_threshold), 0, false, 1, false),
+      real("membrane", "hoop_shrink_step", DEM_PTR(membrane.hoop_shrink_step), 0, false, 1, false),
       other("membrane", "vertical_pressure", Kind::boolean, DEM_PTR(membrane.vertical_pressure)),
       other("membrane", "area_convention", Kind::area, DEM_PTR(membrane.area_convention)),
       real("platens", "kn", DEM_PTR(platens.kn), 0, false),
@@ -88,12 +94,17 @@ const std::vector<Field>& fields() {
       integer("loading", "ramp_steps", Kind::count, DEM_PTR(loading.ramp_steps), 1),
       real("loading", "platen_velocity", DEM_PTR(loading.platen_velocity), 0, false),
       real("loading", "target_axial_strain", DEM_PTR(loading.target_axial_strain), 0, false, 0.5, true),
+      integer("loading", "confine_ramp_steps", Kind::count, DEM_PTR(loading.confine_ramp_steps), 1),
+      integer("loading", "max_hold_steps", Kind::count, DEM_PTR(loading.max_hold_steps), 0),
+      real("loading", "equilibrium_ratio", DEM_PTR(loading.equilibrium_ratio), 0, false, 1, true),
       real("numerics", "timestep_safety", DEM_PTR(numerics.timestep_safety), 0, false, 1, true),
       real("numerics", "density_scaling", DEM_PTR(numerics.density_scaling), 1, true),
       integer("numerics", "threads", Kind::integer, DEM_PTR(numerics.threads), 0, 1024),
       integer("output", "history_every", Kind::count, DEM_PTR(output.history_every), 1),
       real("output", "snapshot_every_strain", DEM_PTR(output.snapshot_every_strain), 0, true),
       real("output", "checkpoint_every_seconds", DEM_PTR(output.checkpoint_every_seconds), 0, true),
+      integer("output", "measurement_spheres", Kind::count, DEM_PTR(output.measurement_spheres), 0, 9),
+      real("output", "measurement_radius_ratio", DEM_PTR(output.measurement_radius_ratio), 0, false, 1, false),
   };
   return f;
 }
@@ -186,6 +197,11 @@ bool valid_name(std::string_view n) {
   });
 }
 
+bool valid_path(std::string_view n) {
+  if (n.size() > 4096) return false;
+  return std::all_of(n.begin(), n.end(), [](char c) { return static_cast<unsigned char>(c) >= 0x20 && c != 0x7f; });
+}
+
 std::string describe(const toml::node& n) {
   if (n.is_table()) return "a table";
   if (n.is_array()) return "an array";
@@ -207,6 +223,7 @@ const char* kind_text(Kind k) {
     case Kind::integer: return "an integer";
     case Kind::boolean: return "true or false";
     case Kind::text: return "a string";
+    case Kind::path: return "a string (file path)";
     case Kind::area: return "one of \"centre\", \"inner\"";
   }
   return "?";
@@ -239,6 +256,13 @@ void read_value(Scenario& s, const Field& f, const toml::node& n) {
       const auto* b = n.as_boolean();
       if (!b) wrong_type();
       *static_cast<bool*>(p) = b->get();
+      break;
+    }
+    case Kind::path: {
+      const auto* t = n.as_string();
+      if (!t) wrong_type();
+      if (!valid_path(t->get())) invalid(f.path(), describe(n), "a file path of at most 4096 printable characters, or \"\"");
+      *static_cast<std::string*>(p) = t->get();
       break;
     }
     case Kind::text: {
@@ -296,6 +320,14 @@ std::string value_text(const Scenario& s, const Field& f) {
     case Kind::integer: return std::to_string(*static_cast<const int*>(p));
     case Kind::boolean: return *static_cast<const bool*>(p) ? "true" : "false";
     case Kind::text: return "\"" + *static_cast<const std::string*>(p) + "\"";
+    case Kind::path: {
+      std::string out = "\"";
+      for (char ch : *static_cast<const std::string*>(p)) {
+        if (ch == '"' || ch == '\\') out += '\\';
+        out += ch;
+      }
+      return out + "\"";
+    }
     case Kind::area: return *static_cast<const AreaConvention*>(p) == AreaConvention::centre ? "\"centre\"" : "\"inner\"";
   }
   return {};
@@ -339,6 +371,11 @@ void validate(const Scenario& s) {
           invalid(f.path(), std::to_string(static_cast<int>(a)), kind_text(f.kind));
         break;
       }
+      case Kind::path:
+        if (!valid_path(*static_cast<const std::string*>(p)))
+          invalid(f.path(), "\"" + *static_cast<const std::string*>(p) + "\"",
+                  "a file path of at most 4096 printable characters, or \"\"");
+        break;
       case Kind::boolean: break;
     }
   }
@@ -447,7 +484,7 @@ void apply_override(Scenario& s, std::string_view assignment) {
     } catch (const toml::parse_error&) {
     }
   }
-  const bool stringy = f->kind == Kind::text || f->kind == Kind::area;
+  const bool stringy = f->kind == Kind::text || f->kind == Kind::area || f->kind == Kind::path;
   if (!parsed || (stringy && !t["v"].is_string())) {
     if (!stringy) throw ConfigError(ctx + f->path() + " = " + std::string(value) + " is invalid: must be " +
                                         kind_text(f->kind), f->path());

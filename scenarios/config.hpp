@@ -48,6 +48,9 @@ struct Scenario {
     double kn = 1e7, ks = 1e7;   ///< ball stiffness [N/m]
     double friction = 0.5;
     double damping = 0.7;        ///< local damping coefficient
+    double consolidation_stress = 5e4;  ///< isotropic servo stress at the end of generation [Pa]
+    std::uint64_t max_consolidation_steps = 100000;  ///< cap on the generation's servo stage
+    std::string file;            ///< saved sample: "" = generate; else load it, or generate and save it there
     bool operator==(const Sample&) const = default;
   } sample;
 
@@ -70,6 +73,9 @@ struct Scenario {
     bool hoop_relief = true;
     double hoop_threshold = 0.01;       ///< fraction of the row's mean radius
     double hoop_growth = 0.005;         ///< relative radius increment per event
+    bool hoop_shrink = true;            ///< D7: also shrink a row whose mean gap is below -hoop_shrink_threshold
+    double hoop_shrink_threshold = 0.001;  ///< fraction of the row's mean ball radius
+    double hoop_shrink_step = 0.001;       ///< relative radius decrement per shrink event
     bool vertical_pressure = true;
     AreaConvention area_convention = AreaConvention::centre;
     bool operator==(const Membrane&) const = default;
@@ -86,6 +92,9 @@ struct Scenario {
     std::uint64_t ramp_steps = 100000;  ///< steps of the linear platen-velocity ramp
     double platen_velocity = 0.05;      ///< top platen speed after the ramp [m/s]
     double target_axial_strain = 0.15;  ///< stop the shear here
+    std::uint64_t confine_ramp_steps = 50000;  ///< steps of the linear membrane-pressure ramp
+    std::uint64_t max_hold_steps = 200000;     ///< cap on the equilibrium hold after the ramp
+    double equilibrium_ratio = 1e-3;           ///< hold ends when unbalanced/contact force < this (and sigma_zz within 1 %)
     bool operator==(const Loading&) const = default;
   } loading;
 
@@ -100,6 +109,8 @@ struct Scenario {
     std::uint64_t history_every = 1000;     ///< steps between history.csv rows
     double snapshot_every_strain = 0.005;   ///< axial strain between snapshots (0 = none)
     double checkpoint_every_seconds = 600;  ///< wall seconds between checkpoints (0 = stage ends only)
+    std::uint64_t measurement_spheres = 3;  ///< number of measurement spheres (physics.md §4.10)
+    double measurement_radius_ratio = 0.8;  ///< sphere radius / sample radius
     bool operator==(const Output&) const = default;
   } output;
 

@@ -6,12 +6,15 @@
 #include <memory>
 #include <string>
 #include <system_error>
+#include <thread>
+#include <algorithm>
 #include <tbb/global_control.h>
 #include <vector>
 #include "config.hpp"
 #include "dem/config.hpp"
 #include "dem/kernels/simd.hpp"
 #include "demo.hpp"
+#include "triaxial.hpp"
 
 namespace {
 
@@ -24,12 +27,24 @@ constexpr const char* kFooter =
     "range are listed in scenarios/reference.toml; a missing key keeps its default (an empty file is the\n"
     "reference test), unknown keys are errors. Override any key with --set section.key=value, e.g.\n"
     "  triax run --set loading.confining_pressure=4e6 --set bonds.enabled=false\n"
-    "Exit codes: 0 success; 1 not implemented yet; 2 bad input (scenario, --set or command line);\n"
+    "Exit codes: 0 success; 2 bad input (scenario, --set or command line);\n"
     "3 numerical failure; 130 interrupted (SIGINT/SIGTERM).\n";
 
-/// The scenario file (or the built-in reference scenario), then every --set in order, then validation.
-Scenario resolve(const std::string& file, const std::vector<std::string>& sets) {
+/// The fast preset (README "Fast preset"): density scaling x1000 during confinement and shear (dt x31.6),
+/// with the step-counted ramps and the hold cap shortened by the same factor so that their physical
+/// durations stay those of the reference.
+const std::vector<std::string>& fast_preset() {
+  static const std::vector<std::string> v = {"numerics.density_scaling=1000", "loading.ramp_steps=3162",
+                                             "loading.confine_ramp_steps=1581", "loading.max_hold_steps=6325"};
+  return v;
+}
+
+/// The scenario file (or the built-in reference scenario), then the preset, then every --set in order,
+/// then validation.
+Scenario resolve(const std::string& file, const std::vector<std::string>& sets, const std::string& preset = "reference") {
   Scenario s = file.empty() ? Scenario{} : dem::scenarios::load_scenario(file);
+  if (preset == "fast")
+    for (const auto& a : fast_preset()) dem::scenarios::apply_override(s, a);
   for (const auto& a : sets) dem::scenarios::apply_override(s, a);
   dem::scenarios::validate(s);
   return s;
@@ -102,6 +117,14 @@ int main(int argc, char** argv) {
                                      "is DIR/config.toml)");
   resume_opt->excludes(run_file_opt)->excludes(out_opt)->excludes(run_set_opt);
   run->add_flag("--quiet", quiet, "no progress output");
+  std::string preset;
+  run->add_option("--preset", preset,
+                  "settings preset applied before --set: 'reference' (the scenario as written) or 'fast' (density "
+                  "scaling x1000, step-counted ramps 31.6x shorter; error against reference in the README). "
+                  "Default: fast without a scenario file, reference with one")
+      ->check(CLI::IsMember({"fast", "reference"}));
+  bool no_plots = false;
+  run->add_flag("--no-plots", no_plots, "do not run the plot script at the end");
 
   // triax check
   auto* check = app.add_subcommand("check", "validate a scenario (and any --set) without running it; prints the "
@@ -145,14 +168,16 @@ int main(int argc, char** argv) {
     }
   }
   if (*run) {
+    Scenario s;
     try {
-      Scenario s;
       if (!resume_dir.empty()) {
         std::error_code ec;
         if (!fs::is_directory(resume_dir, ec))
           throw ConfigError("--resume " + resume_dir + ": no such run directory", "--resume");
+        if (!preset.empty()) throw ConfigError("--preset cannot be combined with --resume", "--preset");
       } else {
-        s = resolve(run_file, run_sets);
+        if (preset.empty()) preset = run_file.empty() ? "fast" : "reference";
+        s = resolve(run_file, run_sets, preset);
         if (run_threads_opt->count() > 0) s.numerics.threads = run_threads;
         if (out_dir.empty()) out_dir = "out/" + s.name;
         check_output_dir(out_dir);
@@ -161,9 +186,17 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "triax run: %s\n", e.what());
       return 2;
     }
-    (void)quiet;
-    std::fprintf(stderr, "triax run: the triaxial pipeline is not implemented yet (issue 5)\n");
-    return 1;
+    const int nt = run_threads_opt->count() > 0 ? run_threads : (resume_dir.empty() ? s.numerics.threads : 0);
+    const int hw = static_cast<int>(std::thread::hardware_concurrency());
+    const int used = nt > 0 ? nt : std::max(1, hw);
+    tbb::global_control gc_run(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(used));
+    dem::scenarios::RunOptions ro;
+    ro.out_dir = out_dir, ro.quiet = quiet, ro.threads = used, ro.plots = !no_plots;
+    if (!resume_dir.empty()) return dem::scenarios::resume_triaxial(resume_dir, ro);
+    if (!quiet)
+      std::fprintf(stderr, "triax run: scenario %s (preset %s), %d threads, output in %s\n", s.name.c_str(),
+                   preset.c_str(), used, out_dir.c_str());
+    return dem::scenarios::run_triaxial(s, ro);
   }
 
   std::unique_ptr<tbb::global_control> gc;

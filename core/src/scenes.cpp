@@ -58,7 +58,9 @@ CylinderSample prepare_cylinder_sample(Simulation& sim, const CylinderSampleSpec
     throw InvalidInput("prepare_cylinder_sample: need n > 0, 0 < d_min <= d_max < radius / 2, porosity in (0, 1)");
   CylinderSample out;
   ParticleSpec mat;
-  mat.density = sp.density, mat.k_n = sp.k_n, mat.k_s = sp.k_s, mat.mu = sp.mu_generation, mat.group = sp.group;
+  if (!(sp.density_scaling >= 1) || !std::isfinite(sp.density_scaling))
+    throw InvalidInput("prepare_cylinder_sample: density_scaling must be finite, >= 1");
+  mat.density = sp.density * sp.density_scaling, mat.k_n = sp.k_n, mat.k_s = sp.k_s, mat.mu = sp.mu_generation, mat.group = sp.group;
   const Real mean_d3 = (std::pow(sp.d_max, 4) - std::pow(sp.d_min, 4)) / (4 * std::max(sp.d_max - sp.d_min, 1e-300));
   const Real d3 = sp.d_max > sp.d_min ? mean_d3 : sp.d_min * sp.d_min * sp.d_min;
   const Real area = std::numbers::pi * sp.radius * sp.radius;
@@ -81,35 +83,74 @@ CylinderSample prepare_cylinder_sample(Simulation& sim, const CylinderSampleSpec
   prm.dt = 0.8 * sim.nominal_timestep(6);
   sim.set_params(prm);
   const std::uint64_t step0 = sim.step_count();
+  // The top platen is a velocity servo toward the target stress (physics.md §4.9, gain 0.5 from the
+  // platen's contact stiffness) from the first growth step on, so the packing never floats free of the
+  // platens (a free-floating pack would be pushed across its gaps at the servo's speed limit). The
+  // wall force is one move old (forces are evaluated before walls move): the stress of that move is
+  // added, so the servo converges monotonically (servo.hpp).
+  // Both platens are servoed (each on its own stress), so the pack is never pushed off one of them.
+  Real v_prev[2] = {0, 0};
+  Real sig_top = 0, sig_bot = 0;
+  const Real v_max = 2.0;  // [m/s]: the affine field below strains the whole pack, so the platens may move fast
+  auto servo = [&](std::size_t w, Real sig, Real& vp, Real dir) {
+    const Real k_sum = std::max(sim.wall_props(w).sum_k_n, sp.k_n);
+    const Real sig_now = sig + sim.wall_props(w).sum_k_n * vp * prm.dt / area;
+    Real v = 0.9 * area * (sp.target_stress - sig_now) / (k_sum * prm.dt);
+    v = std::clamp(v, -v_max, v_max);
+    vp = v;
+    sim.set_wall_velocity(w, {0, 0, dir * v});
+  };
+  // Affine compaction: the packing is strained with the platens (every free sample ball moved by the
+  // platens' linear displacement field), so the stress builds through the whole height at once instead
+  // of a compaction front crawling through a loose pack at the servo's pace (static stage only).
+  const bool affine = true;
+  auto servo_step = [&] {
+    sig_top = sim.wall_props(out.top).force[2] / area;
+    sig_bot = -sim.wall_props(out.bottom).force[2] / area;
+    servo(out.top, sig_top, v_prev[0], -1);
+    servo(out.bottom, sig_bot, v_prev[1], +1);
+    if (affine) {
+      ParticleStore& ps = sim.particles();
+      const Real zb = sim.wall(out.bottom).pz, h = sim.wall(out.top).pz - zb;
+      const Real dzb = v_prev[1] * prm.dt, dzt = -v_prev[0] * prm.dt;
+      for (std::size_t i = 0; i < ps.size(); ++i)
+        if (ps.group[i] == sp.group && ps.free_t[i] > 0) ps.z[i] += dzb + (ps.z[i] - zb) / h * (dzt - dzb);
+    }
+    sim.step();
+  };
   const int n_growth = 50;
   const Real f = std::pow(1.0 / s0, 1.0 / n_growth);
   for (int g = 0; g < n_growth; ++g) {
     grow_radii(sim, f);
-    sim.run(400);
+    for (int k = 0; k < 400; ++k) servo_step();
   }
   prm.dt = 0.8 * std::min(sim.nominal_timestep(6), sim.critical_timestep());
   sim.set_params(prm);
-  // Consolidate: the top platen moves down, slowing as the stress approaches the target (a
-  // velocity servo, physics.md §4.9, with the gain from the platen's contact stiffness).
-  // The servo updates every step (its gain is per step): converged when both platens hold the
-  // target within 2 % for 200 consecutive steps.
+  // Consolidate: converged when both platens hold the target within 5 % for 200 consecutive steps
+  // (a low-friction pack keeps creeping toward its target slowly; the confinement stage that follows
+  // re-equilibrates it at the test pressure anyway).
   int settled = 0;
   for (std::uint64_t it = 0; it < sp.max_consolidation_steps && settled < 200; ++it) {
-    const Real sig_top = sim.wall_props(out.top).force[2] / area;
-    const Real sig_bot = -sim.wall_props(out.bottom).force[2] / area;
-    const bool ok = std::fabs(sig_top - sp.target_stress) < 0.02 * sp.target_stress &&
-                    std::fabs(sig_bot - sp.target_stress) < 0.02 * sp.target_stress;
+    servo_step();
+    const bool ok = std::fabs(sig_top - sp.target_stress) < 0.05 * sp.target_stress &&
+                    std::fabs(sig_bot - sp.target_stress) < 0.05 * sp.target_stress;
     settled = ok ? settled + 1 : 0;
-    const Real k_sum = std::max(sim.wall_props(out.top).sum_k_n, sp.k_n);
-    Real v = 0.5 * area * (sp.target_stress - sig_top) / (k_sum * prm.dt);
-    v = std::clamp(v, Real(-0.2), Real(0.2));
-    sim.set_wall_velocity(out.top, {0, 0, -v});
-    sim.step();
   }
   sim.set_wall_velocity(out.top, {0, 0, 0});
+  sim.set_wall_velocity(out.bottom, {0, 0, 0});
   ParticleStore& ps = sim.particles();
   for (std::size_t i = 0; i < ps.size(); ++i)
     if (ps.group[i] == sp.group) ps.mu[i] = sp.mu;
+  if (sp.density_scaling != 1) {  // back to the real masses, at rest
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      if (ps.group[i] != sp.group) continue;
+      ps.density[i] = sp.density;
+      ps.update_mass(i);
+      ps.vx[i] = ps.vy[i] = ps.vz[i] = ps.wx[i] = ps.wy[i] = ps.wz[i] = 0;
+    }
+    prm.dt = 0.8 * std::min(sim.nominal_timestep(6), sim.critical_timestep());
+    sim.set_params(prm);
+  }
   sim.request_rebuild();  // pair friction is set at rebuild
   sim.run(200);
   out.height = sim.wall(out.top).pz - sim.wall(out.bottom).pz;

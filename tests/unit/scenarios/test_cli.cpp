@@ -110,15 +110,20 @@ TEST_CASE("triax run: --resume of a nonexistent directory exits 2", "[cli]") {
   CHECK_THAT(r.err, Contains("--resume /nonexistent/run_dir"));
 }
 
-TEST_CASE("triax run: valid input reports that the pipeline is not implemented (exit 1)", "[cli]") {
+TEST_CASE("triax run: invalid --set and --preset values exit 2 before anything is written", "[cli]") {
   const fs::path out = work_dir() / "new" / "run";
-  const auto r = triax("run --out '" + out.string() + "' --threads 1 --set loading.confining_pressure=4e6 --quiet");
-  CHECK(r.rc == 1);
-  CHECK_THAT(r.err, Contains("not implemented"));
-  CHECK_FALSE(fs::exists(work_dir() / "new"));  // the validation leaves nothing behind
   const auto r2 = triax("run --set loading.confining_pressure=0 --out '" + out.string() + "'");
   CHECK(r2.rc == 2);
   CHECK_THAT(r2.err, Contains("loading.confining_pressure = 0"));
+  const auto r3 = triax("run --preset turbo --out '" + out.string() + "'");
+  CHECK(r3.rc == 2);
+  CHECK_THAT(r3.err, Contains("--preset"));
+  const auto r4 = triax("run --set membrane.enabled=false --out '" + out.string() + "' --quiet");
+  CHECK(r4.rc == 2);
+  CHECK_THAT(r4.err, Contains("membrane.enabled"));
+  const auto r5 = triax("run --resume '" + work_dir().string() + "' --preset fast");
+  CHECK(r5.rc == 2);
+  CHECK_FALSE(fs::exists(work_dir() / "new" / "run" / "history.csv"));
 }
 
 TEST_CASE("triax --version and --help exit 0", "[cli]") {

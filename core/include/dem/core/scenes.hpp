@@ -27,6 +27,10 @@ struct CylinderSampleSpec {
   Real wall_k = 1e8;                  ///< platen and cylinder stiffness [N/m], frictionless
   Real target_stress = 5e4;           ///< isotropic consolidation stress [Pa]
   std::uint64_t max_consolidation_steps = 300000;  ///< cap on the servo stage (a loose packing creeps)
+  /// Mass scaling during generation only (physics.md §4.8: allowed for static equilibration): the
+  /// packing rearranges and the platen travels sqrt(f) times further per step. Masses are restored
+  /// and velocities zeroed at the end. 1 = none.
+  Real density_scaling = 1;
   std::uint64_t seed = 1;
   std::uint8_t group = 0;
 };

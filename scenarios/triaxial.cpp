@@ -1,0 +1,855 @@
+// The triaxial pipeline (see triaxial.hpp): stages, control loops, outputs, checkpoints.
+#include "triaxial.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <numbers>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "dem/config.hpp"
+#include "dem/core/archive.hpp"
+#include "dem/core/bond_store.hpp"
+#include "dem/core/measure.hpp"
+#include "dem/core/scenes.hpp"
+#include "dem/core/servo.hpp"
+#include "dem/core/simulation.hpp"
+#include "dem/membrane/membrane.hpp"
+#include "output.hpp"
+
+namespace dem::scenarios {
+namespace {
+
+namespace fs = std::filesystem;
+using core::ArchiveError;
+using core::BondStore;
+using core::InArchive;
+using core::NumericalError;
+using core::OutArchive;
+using core::Simulation;
+using dem::Real;
+using membrane::Membrane;
+
+constexpr std::string_view kSampleMagic = "TRXSAMP1";
+constexpr std::string_view kCheckpointMagic = "TRXCKPT1";
+constexpr std::uint32_t kFormatVersion = 1;
+
+std::atomic<int> g_signal{0};
+extern "C" void on_signal(int sig) { g_signal.store(sig); }
+
+/// Bad input discovered while running (saved sample, checkpoint): exit 2.
+struct BadInput : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+enum Stage : std::int32_t { kGenerate = 0, kConfine = 1, kHold = 2, kShear = 3, kDone = 4 };
+const char* stage_name(std::int32_t s) {
+  static const char* n[] = {"generate", "confine", "hold", "shear", "done"};
+  return s >= 0 && s <= 4 ? n[s] : "?";
+}
+
+/// Everything of the run beyond the engine objects that must survive a checkpoint (trivially copyable).
+struct RunState {
+  std::int32_t stage = kGenerate;
+  std::uint64_t stage_steps = 0;                 // steps taken in the current stage
+  std::uint64_t w_bot = 0, w_top = 0, w_cyl = 0;  // wall indices
+  double h0 = 0, h_s = 0, v_s = 0, v_s_inner = 0;  // height after generation; height and volumes at shear start
+  double p_applied = 0;
+  std::uint64_t bonds_initial = 0, bonds_broken_confine = 0, log_seen = 0, broken_tension = 0, broken_shear = 0;
+  double next_snapshot = 0;
+  std::uint64_t n_snapshots = 0;
+  std::uint64_t history_bytes = 0;  // size of history.csv at the checkpoint
+  std::uint64_t n_sample = 0, n_membrane = 0;
+  std::uint64_t gen_steps = 0, steps_confine = 0, steps_hold = 0;
+  std::uint64_t monitor_warnings = 0;
+  double dt_shear = 0;
+  double servo_v = 0;                 // inward top-platen velocity of the last servo update [m/s]
+  double wall_seconds = 0;            // accumulated over the processes of this run (timing only)
+  std::uint64_t steps_timed = 0;      // steps run by those processes
+};
+struct ShearRow {
+  double ea, ev, q, s3m;
+};
+
+std::string fmt(double v) {
+  char b[40];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+
+std::string sample_fingerprint(const Scenario& s) {
+  const auto& m = s.sample;
+  std::ostringstream os;
+  os.precision(17);
+  os << "seed=" << s.seed << " diameter=" << m.diameter << " height=" << m.height << " n=" << m.n_particles
+     << " porosity=" << m.porosity << " d=" << m.d_min << "," << m.d_max << " density=" << m.density << " kn=" << m.kn
+     << " ks=" << m.ks << " friction=" << m.friction << " damping=" << m.damping
+     << " consolidation_stress=" << m.consolidation_stress << " max_consolidation_steps=" << m.max_consolidation_steps << " platens=" << s.platens.kn << "," << s.platens.ks;
+  return os.str();
+}
+
+/// N from the porosity when n_particles = 0: (1 - n) V / (pi/6 E[d^3]), d uniform by number.
+std::size_t particle_count(const Scenario::Sample& m) {
+  if (m.n_particles > 0) return static_cast<std::size_t>(m.n_particles);
+  const double d3 = m.d_max > m.d_min ? (std::pow(m.d_max, 4) - std::pow(m.d_min, 4)) / (4 * (m.d_max - m.d_min))
+                                      : m.d_min * m.d_min * m.d_min;
+  const double v = std::numbers::pi * 0.25 * m.diameter * m.diameter * m.height;
+  return static_cast<std::size_t>(std::llround((1 - m.porosity) * v / (std::numbers::pi / 6 * d3)));
+}
+
+class TriaxialRun {
+ public:
+  TriaxialRun(Scenario s, RunOptions o) : sc_(std::move(s)), opt_(std::move(o)) {
+    sim_ = std::make_unique<Simulation>();
+    bonds_ = std::make_unique<BondStore>(*sim_);
+  }
+  ~TriaxialRun() {
+    if (hist_) std::fclose(hist_);
+  }
+
+  int start_fresh();
+  int resume();
+
+ private:
+  int main_loop();
+  void generate();
+  void install_bonds_and_membrane();
+  void control();
+  void after_step();
+  void history_row();
+  void begin_shear();
+  void finish();
+  void snapshot(double time_value);
+  void write_checkpoint();
+  void load_checkpoint(const std::string& payload);
+  void write_summary(const std::string& status, const std::string& message);
+  void progress(bool force);
+  void open_history(bool truncate_to_checkpoint);
+  void fail_numerical(const std::string& what);
+  double area_ref() const;
+  double axial_strain() const;
+  membrane::AreaConvention conv() const {
+    return sc_.membrane.area_convention == AreaConvention::inner ? membrane::AreaConvention::inner
+                                                                 : membrane::AreaConvention::centre;
+  }
+  std::vector<core::MeasureSphere> spheres() const;
+  std::string path(const std::string& rel) const { return (fs::path(opt_.out_dir) / rel).string(); }
+
+  Scenario sc_;
+  RunOptions opt_;
+  std::unique_ptr<Simulation> sim_;
+  std::unique_ptr<BondStore> bonds_;
+  std::unique_ptr<Membrane> mem_;
+  RunState st_;
+  std::vector<ShearRow> rows_;
+  std::vector<double> pvd_times_;
+  std::FILE* hist_ = nullptr;
+  std::unique_ptr<PvdIndex> pvd_;
+  // timing / progress (not state)
+  std::chrono::steady_clock::time_point t_start_ = std::chrono::steady_clock::now(), t_ckpt_ = t_start_,
+                                        t_progress_ = t_start_;
+  std::chrono::steady_clock::time_point t_loop_ = t_start_;
+  std::uint64_t steps_start_ = 0, progress_steps_ = 0, loop_steps_ = 0;
+  double last_logged_fraction_ = -1;
+  bool tty_ = false;
+  bool progress_line_open_ = false;
+};
+
+// --- set-up ---------------------------------------------------------------------------------------
+
+void TriaxialRun::generate() {
+  const auto& m = sc_.sample;
+  const std::string file = m.file.empty() ? path("sample.bin") : m.file;
+  const bool reuse = !m.file.empty() && fs::exists(m.file);
+  if (reuse) {
+    std::string payload;
+    try {
+      payload = core::read_archive_file(m.file, kSampleMagic, kFormatVersion);
+      InArchive ar(payload, m.file);
+      ar.tag("sample");
+      std::string fp;
+      ar.io(fp);
+      if (fp != sample_fingerprint(sc_))
+        throw BadInput("sample.file " + m.file + " was made with other sample settings:\n  file:     " + fp +
+                       "\n  scenario: " + sample_fingerprint(sc_) + "\n(use another sample.file, or the same [sample] settings and seed)");
+      ar.io(st_.w_bot), ar.io(st_.w_top), ar.io(st_.w_cyl), ar.io(st_.h0), ar.io(st_.gen_steps);
+      sim_->load_state(ar);
+      if (!ar.at_end()) throw ArchiveError(m.file + ": trailing bytes (corrupted)");
+    } catch (const ArchiveError& e) {
+      throw BadInput(std::string("sample.file: ") + e.what());
+    }
+    if (!opt_.quiet) std::fprintf(stderr, "[generate] loaded the sample from %s\n", m.file.c_str());
+    return;
+  }
+  core::CylinderSampleSpec spec;
+  spec.n_particles = particle_count(m);
+  spec.d_min = m.d_min, spec.d_max = m.d_max, spec.radius = 0.5 * m.diameter, spec.porosity = m.porosity;
+  spec.density = m.density, spec.k_n = m.kn, spec.k_s = m.ks, spec.mu = m.friction;
+  spec.wall_k = sc_.platens.kn;
+  spec.target_stress = m.consolidation_stress;
+  spec.max_consolidation_steps = m.max_consolidation_steps;
+  spec.seed = sc_.seed;
+  if (!opt_.quiet)
+    std::fprintf(stderr, "[generate] %zu spheres, d in [%g, %g] mm, radius expansion + servo to %g kPa\n",
+                 spec.n_particles, m.d_min * 1e3, m.d_max * 1e3, m.consolidation_stress * 1e-3);
+  {
+    core::SimParams p = sim_->params();
+    p.local_damping = m.damping;
+    sim_->set_params(p);
+  }
+  const core::CylinderSample cs = core::prepare_cylinder_sample(*sim_, spec);
+  st_.w_bot = cs.bottom, st_.w_top = cs.top, st_.w_cyl = cs.cylinder, st_.h0 = cs.height, st_.gen_steps = cs.steps;
+  OutArchive ar;
+  ar.tag("sample");
+  ar.io(sample_fingerprint(sc_));
+  ar.io(st_.w_bot), ar.io(st_.w_top), ar.io(st_.w_cyl), ar.io(st_.h0), ar.io(st_.gen_steps);
+  sim_->save_state(ar);
+  try {
+    core::write_archive_file(file, kSampleMagic, kFormatVersion, ar.bytes());
+  } catch (const ArchiveError& e) {
+    throw BadInput(std::string("sample.file: ") + e.what());
+  }
+  if (!opt_.quiet)
+    std::fprintf(stderr, "[generate] done in %llu steps: height %.2f mm; sample saved to %s\n",
+                 static_cast<unsigned long long>(cs.steps), cs.height * 1e3, file.c_str());
+}
+
+void TriaxialRun::install_bonds_and_membrane() {
+  auto& ps = sim_->particles();
+  st_.n_sample = ps.size();
+  {
+    core::SimParams p = sim_->params();
+    p.local_damping = sc_.sample.damping;
+    p.check_timestep = true;
+    sim_->set_params(p);
+  }
+  if (sc_.bonds.enabled) {
+    core::ParallelBondParams bp;
+    bp.r_bar = sc_.bonds.radius, bp.k_n_bar = sc_.bonds.kn, bp.k_s_bar = sc_.bonds.ks;
+    bp.sigma_c = sc_.bonds.normal_strength, bp.tau_c = sc_.bonds.shear_strength;
+    st_.bonds_initial = bonds_->install_parallel_bonds(0, 0, 1e-6, bp);
+    if (!opt_.quiet)
+      std::fprintf(stderr, "[bond] %llu parallel bonds at the sample contacts\n",
+                   static_cast<unsigned long long>(st_.bonds_initial));
+  }
+  membrane::MembraneGeometry g;
+  g.r_sample = 0.5 * sc_.sample.diameter, g.d_min = sc_.sample.d_min;
+  g.bottom_wall = st_.w_bot, g.top_wall = st_.w_top;
+  membrane::MembraneParams mp;
+  const auto& m = sc_.membrane;
+  mp.diameter_ratio = m.diameter_ratio, mp.extension = m.extension, mp.k_n = m.kn, mp.k_s = m.ks;
+  mp.density = m.density, mp.friction = m.friction, mp.vertical_pressure = m.vertical_pressure;
+  mp.area_convention = conv();
+  mp.hoop_relief = m.hoop_relief, mp.hoop_threshold = m.hoop_threshold, mp.hoop_growth = m.hoop_growth;
+  mp.hoop_shrink = m.hoop_shrink, mp.hoop_shrink_threshold = m.hoop_shrink_threshold;
+  mp.hoop_shrink_step = m.hoop_shrink_step;
+  mem_ = std::make_unique<Membrane>(*sim_, *bonds_, g, mp);
+  st_.n_membrane = mem_->n_balls();
+  sim_->remove_wall(st_.w_cyl);
+  // Density scaling (the fast preset): every mass and inertia times f, so dt grows by sqrt(f).
+  if (sc_.numerics.density_scaling != 1.0) {
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      ps.density[i] *= sc_.numerics.density_scaling;
+      ps.update_mass(i);
+    }
+  }
+  st_.p_applied = sc_.sample.consolidation_stress;
+  mem_->set_pressure(st_.p_applied);
+  // dt from the current contacts and bonds plus the nominal estimate (the membrane balls have no
+  // contacts yet), then again once the membrane contacts exist.
+  sim_->set_timestep(sc_.numerics.timestep_safety * std::min(sim_->nominal_timestep(6), sim_->critical_timestep()));
+  sim_->step();
+  const double crit = sim_->critical_timestep();
+  sim_->set_timestep(sc_.numerics.timestep_safety * std::min(sim_->nominal_timestep(6), crit));
+  if (!opt_.quiet)
+    std::fprintf(stderr, "[membrane] %zu x %zu balls (d = %.3f mm), dt = %.3g s%s\n", mem_->grid().rows,
+                 mem_->grid().cols, 2e3 * mem_->ball_radius0(), sim_->params().dt,
+                 sc_.numerics.density_scaling != 1.0 ? " (density scaled)" : "");
+}
+
+double TriaxialRun::area_ref() const {
+  const double a = mem_ ? mem_->mean_area(conv()) : 0.0;
+  return a > 0 ? a : std::numbers::pi * 0.25 * sc_.sample.diameter * sc_.sample.diameter;
+}
+
+double TriaxialRun::axial_strain() const {
+  const double h = sim_->wall(st_.w_top).pz - sim_->wall(st_.w_bot).pz;
+  return st_.h_s > 0 ? (st_.h_s - h) / st_.h_s : 0.0;
+}
+
+std::vector<core::MeasureSphere> TriaxialRun::spheres() const {
+  std::vector<core::MeasureSphere> out;
+  const std::size_t n = static_cast<std::size_t>(sc_.output.measurement_spheres);
+  if (n == 0) return out;
+  const double zb = sim_->wall(st_.w_bot).pz, zt = sim_->wall(st_.w_top).pz, h = zt - zb, zm = 0.5 * (zb + zt);
+  const double spacing = n == 1 ? 0.0 : h / static_cast<double>(n + 1);
+  double r = sc_.output.measurement_radius_ratio * 0.5 * sc_.sample.diameter;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double zc = zm + (static_cast<double>(k) - 0.5 * static_cast<double>(n - 1)) * spacing;
+    r = std::min(r, std::min(zc - zb, zt - zc));  // as large as fits between the platens
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    const double zc = zm + (static_cast<double>(k) - 0.5 * static_cast<double>(n - 1)) * spacing;
+    out.push_back({{0.0, 0.0, zc}, std::max(r, 1e-9)});
+  }
+  return out;
+}
+
+// --- the loop -------------------------------------------------------------------------------------
+
+void TriaxialRun::control() {
+  if (st_.stage == kConfine || st_.stage == kHold) {
+    const double p = sc_.loading.confining_pressure, p0 = sc_.sample.consolidation_stress;
+    const double f = st_.stage == kHold ? 1.0
+                                        : std::min(1.0, static_cast<double>(st_.stage_steps + 1) /
+                                                            static_cast<double>(sc_.loading.confine_ramp_steps));
+    st_.p_applied = p0 + (p - p0) * f;
+    mem_->set_pressure(st_.p_applied);
+    const double a = area_ref();
+    const double sig = sim_->wall_props(st_.w_top).force[2] / a;
+    core::ServoParams sp;
+    sp.gain_factor = 0.5, sp.v_max = 0.1;
+    const double d_mean = 0.5 * (sc_.sample.d_min + sc_.sample.d_max);
+    sp.fallback_k = 0.5 * sc_.sample.kn * std::max(1.0, a / (d_mean * d_mean));
+    // The wall force is one platen move old (forces are evaluated before the walls move): add the
+    // stress of that move, so the servo converges monotonically at alpha_s = 0.5 (core/servo.hpp).
+    const double k_sum = sim_->wall_props(st_.w_top).sum_k_n, dt = sim_->params().dt;
+    const double sig_now = core::servo_stress_at_wall(sig, st_.servo_v, k_sum, dt, a);
+    st_.servo_v = core::servo_velocity(st_.p_applied, sig_now, a, k_sum, dt, sp);
+    sim_->set_wall_velocity(st_.w_top, {0, 0, -st_.servo_v});
+  } else if (st_.stage == kShear) {
+    const double f = std::min(1.0, static_cast<double>(st_.stage_steps + 1) / static_cast<double>(sc_.loading.ramp_steps));
+    sim_->set_wall_velocity(st_.w_top, {0, 0, -sc_.loading.platen_velocity * f});
+  }
+}
+
+void TriaxialRun::begin_shear() {
+  st_.stage = kShear;
+  st_.stage_steps = 0;
+  st_.h_s = sim_->wall(st_.w_top).pz - sim_->wall(st_.w_bot).pz;
+  mem_->update_geometry();
+  st_.v_s = mem_->volume(conv());
+  st_.v_s_inner = mem_->volume(membrane::AreaConvention::inner);
+  st_.bonds_broken_confine = st_.bonds_initial - bonds_->n_intact(core::BondKind::parallel);
+  st_.dt_shear = sim_->params().dt;
+  sim_->set_wall_velocity(st_.w_top, {0, 0, 0});
+  st_.servo_v = 0;
+  st_.next_snapshot = 0;
+  if (!opt_.quiet) {
+    if (progress_line_open_) std::fputc('\n', stderr), progress_line_open_ = false;
+    std::fprintf(stderr, "[shear] start: H = %.3f mm, V = %.4g m^3, %llu bonds broken during confinement\n",
+                 st_.h_s * 1e3, st_.v_s, static_cast<unsigned long long>(st_.bonds_broken_confine));
+  }
+}
+
+void TriaxialRun::fail_numerical(const std::string& what) { throw NumericalError(what); }
+
+void TriaxialRun::history_row() {
+  const auto& ps = sim_->particles();
+  const double zb = sim_->wall(st_.w_bot).pz, zt = sim_->wall(st_.w_top).pz, h = zt - zb;
+  const double v = mem_->volume(conv()), v_in = mem_->volume(membrane::AreaConvention::inner);
+  const double a = h > 0 ? v / h : area_ref();
+  const double ft = sim_->wall_props(st_.w_top).force[2], fb = -sim_->wall_props(st_.w_bot).force[2];
+  const double sigma1 = 0.5 * (ft + fb) / a;
+  const double a0 = std::numbers::pi * 0.25 * sc_.sample.diameter * sc_.sample.diameter;
+  const double ea = st_.stage == kShear ? axial_strain() : 0.0;
+  const double ev = st_.stage == kShear && st_.v_s > 0 ? (st_.v_s - v) / st_.v_s : 0.0;
+  // measurement spheres
+  double s3m = 0, s1m = 0, por = 0, cn = 0, s3l = 0, srr = 0;
+  const auto sph = spheres();
+  for (const auto& s : sph) {
+    const core::MeasureResult r = core::measure(*sim_, bonds_.get(), s, 0);
+    s1m += r.principal[0], s3m += r.principal[2], por += r.porosity, cn += r.coordination;
+    s3l += core::symmetric_eigenvalues(r.stress_love)[2];
+    srr += 0.5 * (r.stress_pfc[0] + r.stress_pfc[4]);
+  }
+  if (!sph.empty()) {
+    const double k = static_cast<double>(sph.size());
+    s1m /= k, s3m /= k, por /= k, cn /= k, s3l /= k, srr /= k;
+  }
+  // contacts, unbalanced force, kinetic energy
+  const auto& pl = sim_->pairs();
+  double sum_fc = 0, f_radial = 0;
+  std::size_t n_fc = 0;
+  for (std::size_t c = 0; c < pl.size(); ++c)
+    if (pl.overlap[c] >= 0) {
+      sum_fc += std::sqrt(pl.f_x[c] * pl.f_x[c] + pl.f_y[c] * pl.f_y[c] + pl.f_z[c] * pl.f_z[c]);
+      ++n_fc;
+      const Index i = pl.i[c], j = pl.j[c];
+      if ((ps.group[i] == 0) != (ps.group[j] == 0)) {  // membrane-sample: inward force on the sample ball
+        const Index s = ps.group[i] == 0 ? i : j;
+        const double sg = s == j ? 1.0 : -1.0, rr = std::hypot(ps.x[s], ps.y[s]);
+        if (rr > 0) f_radial -= sg * (pl.f_x[c] * ps.x[s] + pl.f_y[c] * ps.y[s]) / rr;
+      }
+    }
+  const double sigma3_contact = f_radial / (2 * std::numbers::pi * 0.5 * sc_.sample.diameter * h);
+  double sum_fu = 0, ke = 0;
+  std::size_t n_free = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    if (ps.free_t[i] > 0) {
+      const double v2 = ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i] + ps.vz[i] * ps.vz[i];
+      ke += 0.5 * ps.mass[i] * v2;
+      if (ps.group[i] == 0) {
+        sum_fu += std::sqrt(ps.fx[i] * ps.fx[i] + ps.fy[i] * ps.fy[i] + ps.fz[i] * ps.fz[i]);
+        ++n_free;
+      }
+    }
+    if (ps.free_r[i] > 0 && ps.inv_inertia[i] > 0)
+      ke += 0.5 * (ps.wx[i] * ps.wx[i] + ps.wy[i] * ps.wy[i] + ps.wz[i] * ps.wz[i]) / ps.inv_inertia[i];
+  }
+  const double unbalanced =
+      n_fc > 0 && n_free > 0 ? (sum_fu / static_cast<double>(n_free)) / (sum_fc / static_cast<double>(n_fc)) : 0.0;
+  // bonds broken since the last row, by mode
+  const auto& log = bonds_->breakage_log();
+  for (; st_.log_seen < log.size(); ++st_.log_seen) {
+    const auto& b = log[st_.log_seen];
+    if (bonds_->kind[b.bond] != core::BondKind::parallel) continue;
+    if (b.mode == core::BreakMode::tension) ++st_.broken_tension;
+    else ++st_.broken_shear;
+  }
+  const std::uint64_t intact = bonds_->n_intact(core::BondKind::parallel);
+  const std::uint64_t broken = st_.bonds_initial - intact;
+  const double q = sigma1 - st_.p_applied;
+  std::fprintf(hist_, "%llu,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%zu,%llu,%llu,%s,%s,%s,%s,%s,%s,%s,%s,%llu,%llu,%llu,%s,%s,%s,%s\n",
+               static_cast<unsigned long long>(sim_->step_count()), fmt(sim_->time()).c_str(), stage_name(st_.stage),
+               fmt(ea).c_str(), fmt(ev).c_str(), fmt(q).c_str(), fmt(sigma1).c_str(), fmt(st_.p_applied).c_str(),
+               fmt(s3m).c_str(), fmt(v).c_str(), fmt(ft).c_str(), fmt(fb).c_str(), sim_->count_contacts(),
+               static_cast<unsigned long long>(intact), static_cast<unsigned long long>(broken), fmt(cn).c_str(),
+               fmt(por).c_str(), fmt(ke).c_str(), fmt(unbalanced).c_str(), fmt(sim_->params().dt).c_str(),
+               fmt(0.5 * (ft + fb) / a0).c_str(), fmt(s1m - s3m).c_str(), fmt(v_in).c_str(),
+               static_cast<unsigned long long>(st_.broken_tension), static_cast<unsigned long long>(st_.broken_shear),
+               static_cast<unsigned long long>(mem_->n_growth_events()), fmt(s1m).c_str(), fmt(s3l).c_str(),
+               fmt(srr).c_str(), fmt(sigma3_contact).c_str());
+  if (st_.stage == kShear) rows_.push_back({ea, ev, q, s3m});
+
+  // health: engine checks, then the membrane monitors
+  core::Simulation::HealthLimits lim;
+  const double r0 = 0.5 * sc_.sample.diameter;
+  lim.lo = {-4 * r0, -4 * r0, zb - 0.5 * st_.h0};
+  lim.hi = {4 * r0, 4 * r0, zb + 1.5 * st_.h0};
+  sim_->check_health(lim);
+  for (const auto& e : mem_->check_health()) {
+    if (e.kind == membrane::MonitorEvent::penetration || e.kind == membrane::MonitorEvent::gap)
+      fail_numerical("membrane monitor: " + e.describe());
+    ++st_.monitor_warnings;
+  }
+  // the timestep follows the contact stiffness (new contacts): lower it when needed, never raise it
+  const double crit = sim_->critical_timestep();
+  if (std::isfinite(crit) && sim_->params().dt > sc_.numerics.timestep_safety * crit)
+    sim_->set_timestep(sc_.numerics.timestep_safety * crit);
+
+  // stage transition of the hold: equilibrium (physics.md §2.3)
+  if (st_.stage == kHold) {
+    const double sig_zz = ft / a;
+    const bool eq = unbalanced < sc_.loading.equilibrium_ratio &&
+                    std::fabs(sig_zz - sc_.loading.confining_pressure) < 0.01 * sc_.loading.confining_pressure;
+    if (eq || st_.stage_steps >= sc_.loading.max_hold_steps) {
+      st_.steps_hold = st_.stage_steps;
+      begin_shear();
+      snapshot(0.0);
+      write_checkpoint();
+    }
+  }
+}
+
+void TriaxialRun::snapshot(double time_value) {
+  if (sc_.output.snapshot_every_strain <= 0) return;
+  char name[64];
+  std::snprintf(name, sizeof name, "snap_%05llu.vtp", static_cast<unsigned long long>(st_.n_snapshots));
+  SnapshotFields f;
+  f.bonds_intact = bonds_per_particle(sim_->particles(), *bonds_);
+  write_vtp(path(std::string("snapshots/") + name), sim_->particles(), f);
+  pvd_times_.push_back(time_value);
+  pvd_->add(time_value, name);
+  ++st_.n_snapshots;
+}
+
+void TriaxialRun::after_step() {
+  ++st_.stage_steps;
+  const bool row = sim_->step_count() % sc_.output.history_every == 0;
+  if (st_.stage == kConfine && st_.stage_steps >= sc_.loading.confine_ramp_steps) {
+    st_.steps_confine = st_.stage_steps;
+    st_.stage = kHold;
+    st_.stage_steps = 0;
+    if (sc_.loading.max_hold_steps == 0) {
+      begin_shear();
+      snapshot(0.0);
+    }
+    write_checkpoint();
+  }
+  if (row) history_row();
+  if (st_.stage == kShear) {
+    const double ea = axial_strain();
+    if (sc_.output.snapshot_every_strain > 0 && ea >= st_.next_snapshot + sc_.output.snapshot_every_strain) {
+      st_.next_snapshot += sc_.output.snapshot_every_strain;
+      snapshot(ea);
+    }
+    if (ea >= sc_.loading.target_axial_strain) {
+      if (!row) history_row();
+      st_.stage = kDone;
+      if (sc_.output.snapshot_every_strain > 0) snapshot(ea);
+      write_checkpoint();
+    }
+  }
+  if (row && sc_.output.checkpoint_every_seconds > 0 && st_.stage != kDone) {
+    const auto now = std::chrono::steady_clock::now();
+    if (std::chrono::duration<double>(now - t_ckpt_).count() >= sc_.output.checkpoint_every_seconds)
+      write_checkpoint();
+  }
+}
+
+void TriaxialRun::progress(bool force) {
+  if (opt_.quiet) return;
+  const auto now = std::chrono::steady_clock::now();
+  const double since = std::chrono::duration<double>(now - t_progress_).count();
+  double frac = 0;
+  std::string what;
+  char buf[200];
+  if (st_.stage == kConfine) {
+    frac = static_cast<double>(st_.stage_steps) / static_cast<double>(sc_.loading.confine_ramp_steps);
+    std::snprintf(buf, sizeof buf, "p = %.3f MPa", st_.p_applied * 1e-6);
+  } else if (st_.stage == kHold) {
+    frac = sc_.loading.max_hold_steps ? static_cast<double>(st_.stage_steps) / static_cast<double>(sc_.loading.max_hold_steps) : 1;
+    std::snprintf(buf, sizeof buf, "hold %llu steps", static_cast<unsigned long long>(st_.stage_steps));
+  } else if (st_.stage == kShear) {
+    frac = axial_strain() / sc_.loading.target_axial_strain;
+    std::snprintf(buf, sizeof buf, "axial strain %.2f %%", 100 * axial_strain());
+  } else {
+    return;
+  }
+  what = buf;
+  if (tty_) {
+    if (!force && since < 0.5) return;
+    const double rate = static_cast<double>(sim_->step_count() - progress_steps_) / std::max(since, 1e-9);
+    progress_steps_ = sim_->step_count();
+    t_progress_ = now;
+    std::string eta;
+    if (st_.stage == kShear && frac > 0) {
+      const double el = std::chrono::duration<double>(now - t_start_).count();
+      (void)el;
+      const double rem_strain = sc_.loading.target_axial_strain - axial_strain();
+      const double dt_strain = sc_.loading.platen_velocity * sim_->params().dt / std::max(st_.h_s, 1e-12);
+      const double rem_s = rem_strain / std::max(dt_strain, 1e-30) / std::max(rate, 1e-9);
+      char e[64];
+      std::snprintf(e, sizeof e, " | ETA %dm%02ds", static_cast<int>(rem_s / 60), static_cast<int>(std::fmod(rem_s, 60)));
+      eta = e;
+    }
+    std::fprintf(stderr, "\r[%s] %s | step %llu | %.0f steps/s%s   ", stage_name(st_.stage), what.c_str(),
+                 static_cast<unsigned long long>(sim_->step_count()), rate, eta.c_str());
+    std::fflush(stderr);
+    progress_line_open_ = true;
+  } else {
+    if (!force && frac < last_logged_fraction_ + 0.05) return;
+    last_logged_fraction_ = std::floor(frac * 20) / 20;
+    const double el = std::chrono::duration<double>(now - t_loop_).count();
+    const double rate = static_cast<double>(sim_->step_count() - loop_steps_) / std::max(el, 1e-9);
+    std::fprintf(stderr, "[%s] %s | step %llu | %.0f steps/s\n", stage_name(st_.stage), what.c_str(),
+                 static_cast<unsigned long long>(sim_->step_count()), rate);
+  }
+}
+
+int TriaxialRun::main_loop() {
+  tty_ = isatty(fileno(stderr)) != 0;
+  progress_steps_ = loop_steps_ = sim_->step_count();
+  t_loop_ = t_progress_ = std::chrono::steady_clock::now();
+  std::int32_t last_stage = st_.stage;
+  try {
+    while (st_.stage != kDone) {
+      if (const int sig = g_signal.load()) {
+        write_checkpoint();
+        write_summary("interrupted", std::string("signal ") + std::to_string(sig));
+        if (progress_line_open_) std::fputc('\n', stderr);
+        std::fprintf(stderr, "triax run: interrupted by signal %d at step %llu; checkpoint written; continue with "
+                             "triax run --resume %s\n",
+                     sig, static_cast<unsigned long long>(sim_->step_count()), opt_.out_dir.c_str());
+        return kExitInterrupted;
+      }
+      control();
+      sim_->step();
+      after_step();
+      if (st_.stage != last_stage) {
+        last_logged_fraction_ = -1;
+        last_stage = st_.stage;
+        if (!tty_) progress(true);
+      }
+      progress(false);
+    }
+  } catch (const NumericalError& e) {
+    if (progress_line_open_) std::fputc('\n', stderr);
+    if (hist_) std::fflush(hist_);
+    write_summary("numerical_failure", e.what());
+    std::fprintf(stderr, "triax run: numerical failure in stage %s: %s\nThe last good checkpoint is kept in %s\n",
+                 stage_name(st_.stage), e.what(), path("checkpoint").c_str());
+    return kExitNumerical;
+  }
+  if (progress_line_open_) std::fputc('\n', stderr), progress_line_open_ = false;
+  finish();
+  return kExitOk;
+}
+
+// --- outputs --------------------------------------------------------------------------------------
+
+void TriaxialRun::open_history(bool truncate_to_checkpoint) {
+  const std::string p = path("history.csv");
+  if (truncate_to_checkpoint) {
+    std::error_code ec;
+    if (!fs::exists(p, ec) || fs::file_size(p, ec) < st_.history_bytes)
+      throw BadInput(p + ": shorter than the checkpoint says (" + std::to_string(st_.history_bytes) +
+                     " bytes); the run folder was modified");
+    fs::resize_file(p, st_.history_bytes, ec);
+    if (ec) throw BadInput(p + ": cannot truncate: " + ec.message());
+    hist_ = std::fopen(p.c_str(), "ab");
+  } else {
+    hist_ = std::fopen(p.c_str(), "wb");
+    if (hist_)
+      std::fputs("step,time,stage,axial_strain,volumetric_strain,deviatoric_stress,sigma1,sigma3_applied,"
+                 "sigma3_measured,sample_volume,platen_force_top,platen_force_bottom,n_contacts,n_bonds_intact,"
+                 "n_bonds_broken,coordination_number,porosity,kinetic_energy,unbalanced_force_ratio,dt,sigma1_A0,"
+                 "deviatoric_stress_measured,sample_volume_inner,n_bonds_broken_tension,n_bonds_broken_shear,"
+                 "hoop_growth_events,sigma1_measured,sigma3_measured_love,sigma_radial_measured,sigma3_membrane_contact\n",
+                 hist_);
+  }
+  if (!hist_) throw BadInput(p + ": cannot open for writing");
+}
+
+void TriaxialRun::write_checkpoint() {
+  std::fflush(hist_);
+  st_.history_bytes = static_cast<std::uint64_t>(std::ftell(hist_));
+  const auto now = std::chrono::steady_clock::now();
+  OutArchive ar;
+  ar.tag("run");
+  ar.io(to_toml(sc_));
+  RunState s = st_;
+  s.wall_seconds += std::chrono::duration<double>(now - t_start_).count();
+  s.steps_timed += sim_->step_count() - steps_start_;
+  ar.io(s);
+  ar.io(rows_);
+  ar.io(pvd_times_);
+  sim_->save_state(ar);
+  bonds_->save_state(ar);
+  ar.io(static_cast<std::uint8_t>(mem_ ? 1 : 0));
+  if (mem_) mem_->save_state(ar);
+  core::write_archive_file(path("checkpoint/state.bin"), kCheckpointMagic, kFormatVersion, ar.bytes());
+  t_ckpt_ = std::chrono::steady_clock::now();
+}
+
+void TriaxialRun::load_checkpoint(const std::string& payload) {
+  const std::string origin = path("checkpoint/state.bin");
+  InArchive ar(payload, origin);
+  ar.tag("run");
+  std::string cfg;
+  ar.io(cfg);
+  if (cfg != to_toml(sc_))
+    throw ArchiveError(origin + ": the checkpoint was written for another configuration than " +
+                       path("config.toml") + " (was the file edited?)");
+  ar.io(st_);
+  ar.io(rows_);
+  ar.io(pvd_times_);
+  sim_->load_state(ar);
+  bonds_->load_state(ar);
+  std::uint8_t has_mem = 0;
+  ar.io(has_mem);
+  if (has_mem) mem_ = Membrane::restore(*sim_, *bonds_, ar);
+  if (!ar.at_end()) throw ArchiveError(origin + ": trailing bytes (corrupted)");
+  if (st_.stage < kGenerate || st_.stage > kDone || (st_.stage >= kConfine && !mem_))
+    throw ArchiveError(origin + ": inconsistent run state (corrupted)");
+}
+
+void TriaxialRun::write_summary(const std::string& status, const std::string& message) {
+  JsonObject j;
+  j.add("name", sc_.name);
+  j.add("status", status);
+  if (!message.empty()) j.add("message", message);
+  // shear-curve results
+  double q_peak = 0, ea_peak = 0, ea_dil = 0, s3dev = 0;
+  for (const auto& r : rows_) {
+    if (r.q > q_peak) q_peak = r.q, ea_peak = r.ea;
+    const double p = sc_.loading.confining_pressure;
+    s3dev = std::max(s3dev, std::fabs(r.s3m - p) / p);
+  }
+  // maximum rate of dilation -d(eps_v)/d(eps_a): eps_v resampled on a 0.1 % strain grid, slope over +-0.25 %
+  if (rows_.size() >= 2) {
+    const double de = 0.001, half = 0.0025;
+    const double e_end = rows_.back().ea;
+    std::vector<double> grid_ev;
+    std::size_t k = 0;
+    for (double e = 0; e <= e_end; e += de) {
+      while (k + 1 < rows_.size() && rows_[k + 1].ea < e) ++k;
+      const auto& a = rows_[k];
+      const auto& b = rows_[std::min(k + 1, rows_.size() - 1)];
+      const double t = b.ea > a.ea ? std::clamp((e - a.ea) / (b.ea - a.ea), 0.0, 1.0) : 0.0;
+      grid_ev.push_back(a.ev + t * (b.ev - a.ev));
+    }
+    const auto w = static_cast<std::size_t>(std::lround(half / de));
+    double best = -1e300;
+    for (std::size_t i = w; i + w < grid_ev.size(); ++i) {
+      const double rate = -(grid_ev[i + w] - grid_ev[i - w]) / (2 * half);
+      if (rate > best) best = rate, ea_dil = static_cast<double>(i) * de;
+    }
+  }
+  j.add("peak_deviatoric_stress", q_peak);
+  j.add("axial_strain_at_peak", ea_peak);
+  j.add("axial_strain_at_max_dilation_rate", ea_dil);
+  j.add("max_sigma3_deviation", s3dev);
+  j.add("final_axial_strain", rows_.empty() ? 0.0 : rows_.back().ea);
+  j.add("final_volumetric_strain", rows_.empty() ? 0.0 : rows_.back().ev);
+  j.add("final_deviatoric_stress", rows_.empty() ? 0.0 : rows_.back().q);
+  j.add("confining_pressure", sc_.loading.confining_pressure);
+  j.add("steps", static_cast<std::uint64_t>(sim_->step_count()));
+  j.add("steps_generation", st_.gen_steps);
+  j.add("steps_confinement", st_.steps_confine + st_.steps_hold);
+  j.add("dt_shear", st_.dt_shear);
+  j.add("n_sample", st_.n_sample);
+  j.add("n_membrane", st_.n_membrane);
+  j.add("bonds_initial", st_.bonds_initial);
+  const std::uint64_t broken = st_.bonds_initial - bonds_->n_intact(core::BondKind::parallel);
+  j.add("bonds_broken", broken);
+  j.add("bonds_broken_confinement", st_.stage >= kShear ? st_.bonds_broken_confine : broken);
+  j.add("bonds_broken_shear", st_.stage >= kShear ? broken - st_.bonds_broken_confine : std::uint64_t(0));
+  j.add("hoop_growth_events", static_cast<std::uint64_t>(mem_ ? mem_->n_growth_events() : 0));
+  j.add("monitor_warnings", st_.monitor_warnings);
+  j.add("density_scaling", sc_.numerics.density_scaling);
+  j.add("version", std::string(DEM_VERSION) + " (git " + DEM_GIT_HASH + ")");
+  // timing (differs between runs; everything above is a pure function of the input)
+  const double wall = st_.wall_seconds +
+                      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count();
+  // particle-steps of this run's processes: generation steps with the sample only, then everything
+  const double steps = static_cast<double>(st_.steps_timed + sim_->step_count() - steps_start_);
+  const double gen = std::min(steps, static_cast<double>(st_.gen_steps));
+  const double pst = gen * static_cast<double>(st_.n_sample) + (steps - gen) * static_cast<double>(sim_->particles().size());
+  j.add("threads", static_cast<std::int64_t>(opt_.threads));
+  j.add("wall_seconds", wall);
+  j.add("particle_steps_per_second", wall > 0 ? pst / wall : 0.0);
+  write_text_atomic(path("summary.json"), j.str());
+}
+
+void TriaxialRun::finish() {
+  std::fflush(hist_);
+  write_summary("completed", "");
+  std::string msg;
+  const bool plotted = opt_.plots && run_plots(opt_.out_dir, msg);
+  if (!opt_.quiet) {
+    const double wall = st_.wall_seconds +
+                        std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count();
+    std::fprintf(stderr, "[done] %llu steps, %.1f s wall; outputs in %s (history.csv, summary.json, snapshots/%s)\n",
+                 static_cast<unsigned long long>(sim_->step_count()), wall, opt_.out_dir.c_str(),
+                 plotted ? ", plots/" : "");
+    if (!plotted && opt_.plots) std::fprintf(stderr, "[done] %s\n", msg.c_str());
+  }
+}
+
+int TriaxialRun::start_fresh() {
+  fs::create_directories(path("checkpoint"));
+  fs::create_directories(path("snapshots"));
+  fs::create_directories(path("plots"));
+  write_text_atomic(path("config.toml"), to_toml(sc_));
+  pvd_ = std::make_unique<PvdIndex>(path("snapshots/triax.pvd"));
+  open_history(false);
+  t_start_ = std::chrono::steady_clock::now();
+  generate();
+  install_bonds_and_membrane();
+  st_.stage = kConfine;
+  st_.stage_steps = 0;
+  write_checkpoint();
+  return main_loop();
+}
+
+int TriaxialRun::resume() {
+  const std::string ck = path("checkpoint/state.bin");
+  if (!fs::exists(ck)) {
+    if (!opt_.quiet) std::fprintf(stderr, "[resume] no checkpoint in %s: starting the run from the beginning\n",
+                                  opt_.out_dir.c_str());
+    return start_fresh();
+  }
+  std::string payload;
+  try {
+    payload = core::read_archive_file(ck, kCheckpointMagic, kFormatVersion);
+    load_checkpoint(payload);
+  } catch (const ArchiveError& e) {
+    throw BadInput(std::string("--resume: ") + e.what());
+  }
+  pvd_ = std::make_unique<PvdIndex>(path("snapshots/triax.pvd"));
+  for (std::size_t k = 0; k < pvd_times_.size(); ++k) {
+    char name[64];
+    std::snprintf(name, sizeof name, "snap_%05zu.vtp", k);
+    pvd_->add(pvd_times_[k], name);
+  }
+  open_history(true);
+  t_start_ = t_ckpt_ = std::chrono::steady_clock::now();
+  steps_start_ = sim_->step_count();
+  if (!opt_.quiet)
+    std::fprintf(stderr, "[resume] stage %s, step %llu\n", stage_name(st_.stage),
+                 static_cast<unsigned long long>(sim_->step_count()));
+  if (st_.stage == kDone) {
+    finish();
+    return kExitOk;
+  }
+  return main_loop();
+}
+
+int guarded(const std::function<int()>& body) {
+  g_signal.store(0);
+  auto old_int = std::signal(SIGINT, on_signal);
+  auto old_term = std::signal(SIGTERM, on_signal);
+  int rc = kExitOk;
+  try {
+    rc = body();
+  } catch (const BadInput& e) {
+    std::fprintf(stderr, "triax run: %s\n", e.what());
+    rc = kExitBadInput;
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "triax run: %s\n", e.what());
+    rc = kExitBadInput;
+  } catch (const core::InvalidInput& e) {
+    std::fprintf(stderr, "triax run: invalid input: %s\n", e.what());
+    rc = kExitBadInput;
+  } catch (const NumericalError& e) {
+    std::fprintf(stderr, "triax run: numerical failure during set-up: %s\n", e.what());
+    rc = kExitNumerical;
+  } catch (const ArchiveError& e) {
+    std::fprintf(stderr, "triax run: %s\n", e.what());
+    rc = kExitBadInput;
+  }
+  std::signal(SIGINT, old_int);
+  std::signal(SIGTERM, old_term);
+  return rc;
+}
+
+}  // namespace
+
+int run_triaxial(const Scenario& s, const RunOptions& opt) {
+  return guarded([&] {
+    if (!s.membrane.enabled)
+      throw BadInput("membrane.enabled = false: a rigid-wall triaxial test is not implemented; the pipeline needs the "
+                     "membrane (allowed: true)");
+    TriaxialRun r(s, opt);
+    return r.start_fresh();
+  });
+}
+
+int resume_triaxial(const std::string& dir, RunOptions opt) {
+  opt.out_dir = dir;
+  return guarded([&] {
+    Scenario s;
+    try {
+      s = load_scenario((fs::path(dir) / "config.toml").string());
+    } catch (const ConfigError& e) {
+      throw BadInput(std::string("--resume ") + dir + ": " + e.what());
+    }
+    TriaxialRun r(s, opt);
+    return r.resume();
+  });
+}
+
+}  // namespace dem::scenarios

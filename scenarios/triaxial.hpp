@@ -1,0 +1,30 @@
+// The triaxial test, end to end (issue 5; physics.md §4.13): generate (or load) the sample, bond it,
+// install the membrane, confine with the servo platen, shear under strain control, with measurement
+// spheres, history, summary, snapshots, plots and checkpoints. Configuration and orchestration only:
+// the physics lives in core/ and membrane/.
+#pragma once
+#include <string>
+#include "config.hpp"
+
+namespace dem::scenarios {
+
+struct RunOptions {
+  std::string out_dir;   ///< output folder (created)
+  bool quiet = false;    ///< no progress output
+  int threads = 0;       ///< worker threads actually used (reported in summary.json)
+  bool plots = true;     ///< run the plot script at the end
+};
+
+/// Process exit codes of `triax run` (the CLI contract).
+enum ExitCode : int { kExitOk = 0, kExitBadInput = 2, kExitNumerical = 3, kExitInterrupted = 130 };
+
+/// Runs scenario `s` from the start into opt.out_dir. Returns an ExitCode. Bad input found late (an
+/// unreadable or incompatible saved sample) gives kExitBadInput with a message on stderr.
+int run_triaxial(const Scenario& s, const RunOptions& opt);
+
+/// Continues the run in `dir` from its last checkpoint (DIR/config.toml is the scenario). A missing
+/// checkpoint restarts the run from the beginning; a truncated, corrupted, foreign or incompatible one
+/// is refused with kExitBadInput.
+int resume_triaxial(const std::string& dir, RunOptions opt);
+
+}  // namespace dem::scenarios

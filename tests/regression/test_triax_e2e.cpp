@@ -1,0 +1,343 @@
+// `triax run` end to end on a CI-sized scenario (issue 5): stage order, signs, every output file,
+// byte-identical history for 1 and 2 threads, exact resume after SIGKILL and after SIGINT, and refusal
+// (exit 2) of truncated, corrupted, foreign and incompatible checkpoints and sample files.
+#include <catch2/catch.hpp>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <chrono>
+#include <csignal>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+using Catch::Matchers::Contains;
+namespace fs = std::filesystem;
+
+namespace {
+
+// 1,100 spheres of 1.5-3 mm in a 20 x 40 mm cylinder, 3,828 membrane balls; density scaling so that
+// the 1 % shear takes ~10 k steps. The hold is capped, not converged: CI checks mechanics and files.
+constexpr const char* kScenario = R"(name = "ci"
+seed = 7
+[sample]
+diameter = 0.02
+height = 0.04
+n_particles = 0
+d_min = 0.0015
+d_max = 0.003
+max_consolidation_steps = 30000
+[loading]
+confining_pressure = 1e6
+target_axial_strain = 0.01
+confine_ramp_steps = 2000
+max_hold_steps = 3000
+ramp_steps = 1000
+[numerics]
+density_scaling = 100
+[output]
+history_every = 200
+snapshot_every_strain = 0.005
+checkpoint_every_seconds = 1
+)";
+
+fs::path work_dir() {
+  static const fs::path d = [] {
+    fs::path p = fs::temp_directory_path() / ("triax_e2e_" + std::to_string(::getpid()));
+    fs::remove_all(p);
+    fs::create_directories(p);
+    return p;
+  }();
+  return d;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string scenario_file() {
+  static const std::string p = [] {
+    const fs::path f = work_dir() / "ci.toml";
+    std::ofstream(f) << kScenario;
+    return f.string();
+  }();
+  return p;
+}
+
+/// The sample is generated once (by the first run) and shared by every run (sample.file).
+std::string sample_set() { return "--set 'sample.file=" + (work_dir() / "sample.bin").string() + "'"; }
+
+struct Result {
+  int rc = -1;
+  std::string err;
+};
+
+std::string command(const std::string& args) {
+  return std::string("'") + TRIAX_EXE + "' " + args + " 2>'" + (work_dir() / "stderr.txt").string() + "' </dev/null";
+}
+
+Result triax(const std::string& args) {
+  const int st = std::system(command(args).c_str());
+  Result r;
+  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  r.err = slurp(work_dir() / "stderr.txt");
+  return r;
+}
+
+/// Starts triax in the background and sends `sig` after `seconds`; returns the exit status (or -signal).
+int triax_signalled(const std::string& args, double seconds, int sig) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::execl("/bin/sh", "sh", "-c", ("exec " + command(args)).c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+  ::kill(pid, sig);
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -WTERMSIG(st);
+}
+
+std::vector<std::vector<std::string>> read_csv(const fs::path& p) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream in(slurp(p));
+  std::string line;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) f.push_back(cell);
+    rows.push_back(f);
+  }
+  return rows;
+}
+
+/// summary.json without its timing fields (they differ between runs by design).
+std::string summary_without_timing(const fs::path& dir) {
+  std::istringstream in(slurp(dir / "summary.json"));
+  std::string line, out;
+  while (std::getline(in, line))
+    if (line.find("wall_seconds") == std::string::npos && line.find("particle_steps_per_second") == std::string::npos &&
+        line.find("\"threads\"") == std::string::npos && line.find("\"version\"") == std::string::npos)
+      out += line + "\n";
+  return out;
+}
+
+/// The reference uninterrupted run (2 threads), made once.
+const fs::path& reference_run() {
+  static const fs::path dir = [] {
+    const fs::path d = work_dir() / "ref";
+    const auto r = triax("run '" + scenario_file() + "' --out '" + d.string() + "' --threads 2 --quiet " + sample_set());
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    return d;
+  }();
+  return dir;
+}
+
+}  // namespace
+
+TEST_CASE("triax run: stages in order, compression-positive signs, every output written and parseable", "[e2e]") {
+  const fs::path& d = reference_run();
+  for (const char* f : {"config.toml", "history.csv", "summary.json", "checkpoint/state.bin", "snapshots/triax.pvd"})
+    CHECK(fs::exists(d / f));
+  CHECK(fs::exists(work_dir() / "sample.bin"));
+
+  const auto rows = read_csv(d / "history.csv");
+  REQUIRE(rows.size() > 10);
+  std::map<std::string, std::size_t> col;
+  for (std::size_t k = 0; k < rows[0].size(); ++k) col[rows[0][k]] = k;
+  for (const char* c : {"step", "time", "stage", "axial_strain", "volumetric_strain", "deviatoric_stress", "sigma1",
+                        "sigma3_applied", "sigma3_measured", "sample_volume", "platen_force_top",
+                        "platen_force_bottom", "n_contacts", "n_bonds_intact", "n_bonds_broken",
+                        "coordination_number", "porosity", "kinetic_energy", "unbalanced_force_ratio", "dt"})
+    CHECK(col.count(c) == 1);
+  // stage order confine -> hold -> shear, steps increasing, strain monotone in shear
+  const std::vector<std::string> order = {"confine", "hold", "shear"};
+  std::size_t stage_idx = 0;
+  double last_step = -1, last_ea = -1;
+  int shear_rows = 0;
+  for (std::size_t r = 1; r < rows.size(); ++r) {
+    REQUIRE(rows[r].size() == rows[0].size());
+    const std::string& st = rows[r][col["stage"]];
+    while (stage_idx < order.size() && order[stage_idx] != st) ++stage_idx;
+    REQUIRE(stage_idx < order.size());  // never goes back to an earlier stage
+    const double step = std::stod(rows[r][col["step"]]);
+    CHECK(step > last_step);
+    last_step = step;
+    CHECK(std::stod(rows[r][col["sigma1"]]) > 0);  // compression positive
+    // once the pressure is on, the measurement spheres feel compression in every direction
+    if (st != "confine") CHECK(std::stod(rows[r][col["sigma3_measured"]]) > 0);
+    if (st == "shear") {
+      const double ea = std::stod(rows[r][col["axial_strain"]]);
+      CHECK(ea >= last_ea);
+      last_ea = ea;
+      ++shear_rows;
+      if (ea > 0.002) CHECK(std::stod(rows[r][col["deviatoric_stress"]]) > 0);  // q > 0 once loading
+    }
+  }
+  CHECK(stage_idx == 2);
+  CHECK(shear_rows >= 5);
+  // physics.md §6 case 16 (hydrostatic hold, measurement spheres): sigma3 within 5 % of p at the end of the
+  // hold. 5 % is the paper's own bound; the hoop-shrink relief keeps the ring's share of p below
+  // k_m/2 x hoop_shrink_threshold x r_m / (R dz) = 0.3 % here (README "Membrane hoop stress").
+  double s3_hold = -1;
+  for (std::size_t r = 1; r < rows.size(); ++r)
+    if (rows[r][col["stage"]] == "hold") s3_hold = std::stod(rows[r][col["sigma3_measured"]]);
+  CHECK(std::fabs(s3_hold - 1e6) / 1e6 < 0.05);
+  CHECK(last_ea >= 0.01);
+
+  const std::string js = slurp(d / "summary.json");
+  for (const char* k : {"peak_deviatoric_stress", "axial_strain_at_peak", "axial_strain_at_max_dilation_rate",
+                        "max_sigma3_deviation", "final_volumetric_strain", "steps", "wall_seconds",
+                        "particle_steps_per_second", "n_sample", "n_membrane", "bonds_initial", "bonds_broken",
+                        "threads", "version", "status"})
+    CHECK_THAT(js, Contains(std::string("\"") + k + "\""));
+  CHECK_THAT(js, Contains("\"status\": \"completed\""));
+
+  // snapshots: the .pvd lists existing .vtp files, each with every particle
+  const std::string pvd = slurp(d / "snapshots/triax.pvd");
+  int n_vtp = 0;
+  for (const auto& e : fs::directory_iterator(d / "snapshots"))
+    if (e.path().extension() == ".vtp") {
+      ++n_vtp;
+      CHECK_THAT(pvd, Contains(e.path().filename().string()));
+      const std::string v = slurp(e.path());
+      CHECK_THAT(v, Contains("NumberOfPoints=\"4928\""));  // 1,100 sample + 3,828 membrane
+      CHECK_THAT(v, Contains("rotation") && Contains("bonds_intact") && Contains("kind"));
+    }
+  CHECK(n_vtp >= 3);  // shear start, 0.5 %, 1 %
+  // plots: written when matplotlib is available (the run succeeds without it and says so)
+  if (std::system("/usr/bin/python3 -c 'import matplotlib' >/dev/null 2>&1") == 0) {
+    for (const char* p : {"q_vs_strain.png", "volumetric_strain.png", "sigma3.png", "bonds_broken.png"})
+      CHECK(fs::exists(d / "plots" / p));
+  } else {
+    WARN("matplotlib not found: plots not checked");
+  }
+  // the resolved configuration re-runs as is
+  CHECK(triax("check '" + (d / "config.toml").string() + "'").rc == 0);
+}
+
+TEST_CASE("triax run: numerical trouble (membrane far too soft at 12 MPa) stops with exit 3 and a diagnosis",
+          "[e2e][numerical]") {
+  reference_run();  // makes the shared sample
+  const fs::path d = work_dir() / "soft";
+  const auto r = triax("run '" + scenario_file() + "' --out '" + d.string() + "' --quiet --no-plots " + sample_set() +
+                       " --set membrane.kn=1e3 --set membrane.ks=1e3 --set loading.confining_pressure=12e6");
+  CHECK(r.rc == 3);
+  CHECK_THAT(r.err, Contains("numerical failure") && Contains("step") && Contains("particle"));
+  CHECK(fs::exists(d / "checkpoint/state.bin"));  // the last good checkpoint is kept
+  CHECK_THAT(slurp(d / "summary.json"), Contains("\"status\": \"numerical_failure\""));
+}
+
+TEST_CASE("triax run: --threads 1 and --threads 2 give byte-identical history.csv", "[e2e][threads]") {
+  const fs::path& ref = reference_run();
+  const fs::path d = work_dir() / "t1";
+  const auto r = triax("run '" + scenario_file() + "' --out '" + d.string() + "' --threads 1 --quiet --no-plots " +
+                       sample_set());
+  REQUIRE(r.rc == 0);
+  CHECK(slurp(d / "history.csv") == slurp(ref / "history.csv"));
+  CHECK(summary_without_timing(d) == summary_without_timing(ref));
+}
+
+TEST_CASE("triax run: killed with SIGKILL and resumed, the run ends byte-identical", "[e2e][resume]") {
+  const fs::path& ref = reference_run();
+  for (double t : {2.5, 5.5}) {
+    const fs::path d = work_dir() / ("kill_" + std::to_string(static_cast<int>(t * 10)));
+    const int rc = triax_signalled("run '" + scenario_file() + "' --out '" + d.string() + "' --threads 2 --quiet --no-plots " +
+                                       sample_set(),
+                                   t, SIGKILL);
+    CHECK(rc == -SIGKILL);
+    REQUIRE(fs::exists(d / "checkpoint/state.bin"));
+    const auto r = triax("run --resume '" + d.string() + "' --quiet --no-plots");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    CHECK(slurp(d / "history.csv") == slurp(ref / "history.csv"));
+    CHECK(summary_without_timing(d) == summary_without_timing(ref));
+  }
+}
+
+TEST_CASE("triax run: SIGINT writes a checkpoint and exits 130; the resumed run ends byte-identical", "[e2e][resume]") {
+  const fs::path& ref = reference_run();
+  const fs::path d = work_dir() / "sigint";
+  const int rc = triax_signalled("run '" + scenario_file() + "' --out '" + d.string() + "' --threads 2 --quiet --no-plots " +
+                                     sample_set(),
+                                 4.0, SIGINT);
+  CHECK(rc == 130);
+  CHECK_THAT(slurp(d / "summary.json"), Contains("\"status\": \"interrupted\""));
+  const auto r = triax("run --resume '" + d.string() + "' --quiet --no-plots");
+  REQUIRE(r.rc == 0);
+  CHECK(slurp(d / "history.csv") == slurp(ref / "history.csv"));
+  CHECK(summary_without_timing(d) == summary_without_timing(ref));
+}
+
+TEST_CASE("triax run: bad checkpoints and sample files are refused with exit 2", "[e2e][malformed]") {
+  const fs::path& ref = reference_run();
+  const std::string good = slurp(ref / "checkpoint/state.bin");
+  auto with_checkpoint = [&](const std::string& name, const std::string& bytes) {
+    const fs::path d = work_dir() / name;
+    fs::create_directories(d / "checkpoint");
+    fs::copy_file(ref / "config.toml", d / "config.toml", fs::copy_options::overwrite_existing);
+    fs::copy_file(ref / "history.csv", d / "history.csv", fs::copy_options::overwrite_existing);
+    std::ofstream(d / "checkpoint/state.bin", std::ios::binary | std::ios::trunc) << bytes;
+    return triax("run --resume '" + d.string() + "' --quiet --no-plots");
+  };
+  SECTION("truncated") {
+    const auto r = with_checkpoint("ck_trunc", good.substr(0, good.size() / 2));
+    CHECK(r.rc == 2);
+    CHECK_THAT(r.err, Contains("truncated"));
+  }
+  SECTION("corrupted") {
+    std::string bad = good;
+    bad[bad.size() / 2] = static_cast<char>(bad[bad.size() / 2] ^ 0x5a);
+    const auto r = with_checkpoint("ck_corrupt", bad);
+    CHECK(r.rc == 2);
+    CHECK_THAT(r.err, Contains("checksum"));
+  }
+  SECTION("foreign") {
+    const auto r = with_checkpoint("ck_foreign", slurp(work_dir() / "sample.bin"));
+    CHECK(r.rc == 2);
+    CHECK_THAT(r.err, Contains("not a TRXCKPT1 file"));
+    const auto r2 = with_checkpoint("ck_garbage", std::string(100, '\x07'));
+    CHECK(r2.rc == 2);
+  }
+  SECTION("incompatible version") {
+    std::string bad = good;
+    bad[8] = static_cast<char>(bad[8] + 1);  // the header's version field
+    const auto r = with_checkpoint("ck_version", bad);
+    CHECK(r.rc == 2);
+    CHECK_THAT(r.err, Contains("version"));
+  }
+  SECTION("checkpoint of another configuration") {
+    const fs::path d = work_dir() / "ck_other";
+    with_checkpoint("ck_other", good);
+    std::string cfg = slurp(d / "config.toml");
+    const auto pos = cfg.find("confining_pressure = ");
+    REQUIRE(pos != std::string::npos);
+    cfg.replace(pos, cfg.find('\n', pos) - pos, "confining_pressure = 2e6");
+    std::ofstream(d / "config.toml", std::ios::trunc) << cfg;
+    const auto r = triax("run --resume '" + d.string() + "' --quiet --no-plots");
+    CHECK(r.rc == 2);
+    CHECK_THAT(r.err, Contains("another configuration"));
+  }
+  SECTION("corrupted or mismatched sample file") {
+    const std::string s = slurp(work_dir() / "sample.bin");
+    const fs::path bad = work_dir() / "bad_sample.bin";
+    std::ofstream(bad, std::ios::binary | std::ios::trunc) << s.substr(0, s.size() - 10);
+    auto r = triax("run '" + scenario_file() + "' --out '" + (work_dir() / "bs").string() + "' --quiet --set 'sample.file=" +
+                   bad.string() + "'");
+    CHECK(r.rc == 2);
+    CHECK_THAT(r.err, Contains("sample.file") && Contains("truncated"));
+    r = triax("run '" + scenario_file() + "' --out '" + (work_dir() / "bs2").string() + "' --quiet " + sample_set() +
+              " --set sample.friction=0.4");
+    CHECK(r.rc == 2);
+    CHECK_THAT(r.err, Contains("other sample settings"));
+  }
+}
