@@ -1,4 +1,5 @@
-# TriaxDEM front door. `make run`: deps + release build + main job. `make test`: deps + tests.
+# TriaxDEM front door. `make run`: deps + release build + the default triaxial test (the paper's bonded
+# 1 MPa test, fast preset) into out/default. `make test`: deps + tests.
 JOBS ?= $(shell nproc)
 .PHONY: run test deps release build-test bench clean sanitize-asan sanitize-tsan
 
@@ -10,7 +11,7 @@ release: deps
 	@cmake --build --preset release -j $(JOBS)
 
 run: release
-	./build/release/triax demo
+	./build/release/triax run --out out/default
 
 build-test: deps
 	@cmake --preset test > /dev/null

@@ -27,8 +27,11 @@ constexpr const char* kFooter =
     "range are listed in scenarios/reference.toml; a missing key keeps its default (an empty file is the\n"
     "reference test), unknown keys are errors. Override any key with --set section.key=value, e.g.\n"
     "  triax run --set loading.confining_pressure=4e6 --set bonds.enabled=false\n"
-    "Exit codes: 0 success; 2 bad input (scenario, --set or command line);\n"
-    "3 numerical failure; 130 interrupted (SIGINT/SIGTERM).\n";
+    "Outputs in --out DIR: config.toml, history.csv, summary.json, snapshots/ (ParaView: open\n"
+    "snapshots/triax.pvd), plots/, checkpoint/ (continue with triax run --resume DIR), sample.bin.\n"
+    "Exit codes: 0 success; 2 bad input (scenario, --set, command line, saved sample or checkpoint);\n"
+    "3 numerical failure (diagnosis: step, particle or row, quantity; the last good checkpoint is kept);\n"
+    "130 interrupted (SIGINT/SIGTERM; a checkpoint is written first).\n";
 
 /// The fast preset (README "Fast preset"): density scaling x1000 during confinement and shear (dt x31.6),
 /// with the step-counted ramps and the hold cap shortened by the same factor so that their physical
@@ -103,7 +106,7 @@ int main(int argc, char** argv) {
   auto* run_file_opt =
       run->add_option("SCENARIO", run_file,
                       "scenario file (TOML); without one, the built-in reference scenario (the paper's bonded 1 MPa "
-                      "test, physics.md §5.1) is run");
+                      "test, physics.md §5.1) is run with the fast preset");
   auto* out_opt = run->add_option("--out", out_dir, "output directory (default: out/<name>); created if missing");
   auto* run_threads_opt = run->add_option("--threads", run_threads,
                                           "worker threads, overrides numerics.threads (0 = all cores)")
