@@ -351,9 +351,11 @@ std::vector<MonitorEvent> Membrane::check_health() {
     if (st.geom.is_self_intersecting)
       out.push_back({MonitorEvent::self_intersection, step, row, ps.id[begin_ + row * n], 0, 0});
   }
-  // Penetration (Fig. 4a): a membrane ball that has entered the sample, i.e. whose centre is nearer
-  // the axis than the centre of a sample sphere it touches (a healthy membrane ball always lies
-  // radially outside the spheres it confines).
+  // Penetration (Fig. 4a): a membrane ball between the platen faces that has entered the sample, i.e.
+  // whose centre is nearer the axis than the centre of a sample sphere it touches (a healthy membrane
+  // ball lies radially outside the spheres it confines). Balls beyond the platens rest on the skirts
+  // and may touch a corner sphere from above or below: they are not tested.
+  const Real z_lo = z_bottom(), z_hi = z_top();
   {
     const auto& pl = sim_->pairs();
     const std::size_t m0 = begin_, m1 = begin_ + grid_.size();
@@ -363,6 +365,7 @@ std::vector<MonitorEvent> Membrane::check_health() {
       const bool a_mem = a >= m0 && a < m1, b_mem = b >= m0 && b < m1;
       if (a_mem == b_mem) continue;
       const std::size_t mb = a_mem ? a : b, sb = a_mem ? b : a;
+      if (ps.z[mb] < z_lo || ps.z[mb] > z_hi) continue;
       const std::size_t row = (mb - begin_) / n;
       const Real rho_m = norm2d(ps.x[mb] - rows_[row].geom.cx, ps.y[mb] - rows_[row].geom.cy);
       const Real rho_s = norm2d(ps.x[sb] - rows_[row].geom.cx, ps.y[sb] - rows_[row].geom.cy);
