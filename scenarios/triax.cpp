@@ -33,12 +33,12 @@ constexpr const char* kFooter =
     "3 numerical failure (diagnosis: step, particle or row, quantity; the last good checkpoint is kept);\n"
     "130 interrupted (SIGINT/SIGTERM; a checkpoint is written first).\n";
 
-/// The fast preset (README "Fast preset"): density scaling x1000 during confinement and shear (dt x31.6),
-/// with the step-counted ramps and the hold cap shortened by the same factor so that their physical
-/// durations stay those of the reference.
+/// The fast preset (README "Fast preset"): density scaling x100 during confinement and shear (dt x10,
+/// physics.md §4.8), with the step-counted ramps and the hold cap shortened by the same factor so that
+/// their physical durations stay those of the reference.
 const std::vector<std::string>& fast_preset() {
-  static const std::vector<std::string> v = {"numerics.density_scaling=1000", "loading.ramp_steps=3162",
-                                             "loading.confine_ramp_steps=1581", "loading.max_hold_steps=6325"};
+  static const std::vector<std::string> v = {"numerics.density_scaling=100", "loading.ramp_steps=10000",
+                                             "loading.confine_ramp_steps=5000", "loading.max_hold_steps=20000"};
   return v;
 }
 
@@ -123,7 +123,7 @@ int main(int argc, char** argv) {
   std::string preset;
   run->add_option("--preset", preset,
                   "settings preset applied before --set: 'reference' (the scenario as written) or 'fast' (density "
-                  "scaling x1000, step-counted ramps 31.6x shorter; error against reference in the README). "
+                  "scaling x100, step-counted ramps 10x shorter; error against reference in the README). "
                   "Default: fast without a scenario file, reference with one")
       ->check(CLI::IsMember({"fast", "reference"}));
   bool no_plots = false;

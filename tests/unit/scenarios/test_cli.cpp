@@ -5,6 +5,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -71,6 +72,52 @@ TEST_CASE("triax check: a bad file exits 2 naming the key", "[cli]") {
   const auto r2 = triax("check '" + g + "' --set sample.diamter=1");
   CHECK(r2.rc == 2);
   CHECK_THAT(r2.err, Contains("sample.diameter"));
+}
+
+TEST_CASE("triax run: 24 malformed scenario files exit 2 naming the problem, and write nothing", "[cli][malformed]") {
+  struct Bad {
+    const char* name;
+    std::string text;
+    const char* must_contain;
+  };
+  const std::vector<Bad> cases = {
+      {"unknown_key", "[sample]\ndiamter = 0.05\n", "sample.diameter"},
+      {"unknown_section", "[samples]\ndiameter = 0.05\n", "samples"},
+      {"unknown_top", "nmae = \"x\"\n", "name"},
+      {"wrong_type_real", "[sample]\ndiameter = \"wide\"\n", "sample.diameter"},
+      {"wrong_type_bool", "[bonds]\nenabled = 1\n", "bonds.enabled"},
+      {"wrong_type_int", "[output]\nhistory_every = 1.5\n", "output.history_every"},
+      {"negative_size", "[sample]\nheight = -0.1\n", "sample.height"},
+      {"zero_size", "[sample]\ndiameter = 0\n", "sample.diameter"},
+      {"zero_d_min", "[sample]\nd_min = 0.0\n", "sample.d_min"},
+      {"dmin_gt_dmax", "[sample]\nd_min = 0.005\nd_max = 0.004\n", "sample.d_min"},
+      {"dmax_too_big", "[sample]\nd_max = 0.02\n", "sample.d_max"},
+      {"pressure_zero", "[loading]\nconfining_pressure = 0\n", "loading.confining_pressure"},
+      {"pressure_negative", "[loading]\nconfining_pressure = -1e6\n", "loading.confining_pressure"},
+      {"nan", "[sample]\nkn = nan\n", "sample.kn"},
+      {"inf", "[membrane]\nkn = inf\n", "membrane.kn"},
+      {"porosity_one", "[sample]\nporosity = 1.0\n", "sample.porosity"},
+      {"damping_one", "[sample]\ndamping = 1.0\n", "sample.damping"},
+      {"strain_too_big", "[loading]\ntarget_axial_strain = 0.9\n", "loading.target_axial_strain"},
+      {"safety_too_big", "[numerics]\ntimestep_safety = 1.5\n", "numerics.timestep_safety"},
+      {"scaling_below_one", "[numerics]\ndensity_scaling = 0.5\n", "numerics.density_scaling"},
+      {"bad_convention", "[membrane]\narea_convention = \"outer\"\n", "membrane.area_convention"},
+      {"bad_name", "name = \"a b/c\"\n", "name"},
+      {"syntax", "[sample\ndiameter = 0.05\n", "syntax"},
+      {"binary_garbage", std::string("\x7f\x45\x4c\x46\x02\x01\x01\x00\xff\xfe\x00\x13", 12), "error"},
+  };
+  REQUIRE(cases.size() >= 20);
+  for (const auto& c : cases) {
+    INFO(c.name);
+    const auto f = write_file(std::string("bad_") + c.name + ".toml", c.text);
+    const fs::path out = work_dir() / "never" / c.name;
+    const auto r = triax("run '" + f + "' --out '" + out.string() + "' --quiet");
+    CHECK(r.rc == 2);
+    CHECK_THAT(r.err, Contains(c.must_contain));
+    CHECK_FALSE(fs::exists(out));
+  }
+  const auto e = write_file("empty.toml", "");  // an empty file is the reference scenario (all defaults)
+  CHECK(triax("check '" + e + "'").rc == 0);
 }
 
 TEST_CASE("triax check: missing file exits 2", "[cli]") {
