@@ -96,3 +96,68 @@ TEST_CASE("bond kernel: a fresh parallel bond at rest carries nothing; classific
   check_bond_breakage(BlockRange{0, 1}, v);
   CHECK(b.mode == BreakMode::none);  // broken bonds are never re-broken
 }
+
+TEST_CASE("bond kernel: the SIMD path of intact parallel bonds equals the scalar path", "[unit][bonds][simd]") {
+  // 3 batches of intact parallel bonds between random bodies, stepped 5 times from a stressed state;
+  // both paths do the same operations lane by lane, so they agree to round-off (1e-12 relative: FMA
+  // contraction may differ between the scalar and the vector code).
+  constexpr std::size_t nb = 3 * kBatch + 3, np = nb + 1;  // + a scalar tail
+  std::vector<Real> x(np), y(np), z(np), vx(np), vy(np), vz(np), wx(np), wy(np), wz(np), r(np);
+  std::uint64_t s = 12345;
+  auto rnd = [&] {
+    s = s * 6364136223846793005ull + 1442695040888963407ull;
+    return static_cast<Real>(static_cast<double>(s >> 11) * (1.0 / 9007199254740992.0)) - 0.5;
+  };
+  for (std::size_t k = 0; k < np; ++k) {
+    x[k] = 0.003 * static_cast<Real>(k) + 1e-4 * rnd(), y[k] = 2e-4 * rnd(), z[k] = 2e-4 * rnd();
+    vx[k] = 0.02 * rnd(), vy[k] = 0.02 * rnd(), vz[k] = 0.02 * rnd();
+    wx[k] = 5 * rnd(), wy[k] = 5 * rnd(), wz[k] = 5 * rnd(), r[k] = 1.5e-3 + 1e-4 * rnd();
+  }
+  struct Bonds {
+    std::vector<Index> i, j;
+    std::vector<BondKind> kind;
+    std::vector<std::uint8_t> intact;
+    std::vector<Real> kn, ks, mu, rb, sn, ss, fn, fsx, fsy, fsz, mn, msx, msy, msz, nx, ny, nz, fx, fy, fz, tix, tiy,
+        tiz, tjx, tjy, tjz, ov, el, sl;
+    std::vector<BreakMode> mode;
+    BondView view() {
+      return {i.size(), i.data(),  j.data(),  kind.data(), intact.data(), kn.data(),  ks.data(),  mu.data(),
+              rb.data(), sn.data(), ss.data(), fn.data(),   fsx.data(),    fsy.data(), fsz.data(), mn.data(),
+              msx.data(), msy.data(), msz.data(), nx.data(), ny.data(),    nz.data(),  fx.data(),  fy.data(),
+              fz.data(), tix.data(), tiy.data(), tiz.data(), tjx.data(),   tjy.data(), tjz.data(), ov.data(),
+              el.data(), sl.data(),  mode.data()};
+    }
+  } a;
+  for (std::size_t k = 0; k < nb; ++k) {
+    a.i.push_back(static_cast<Index>(k)), a.j.push_back(static_cast<Index>(k + 1));
+    a.kind.push_back(BondKind::parallel), a.intact.push_back(1), a.mode.push_back(BreakMode::none);
+    a.kn.push_back(3.2e12), a.ks.push_back(2.1e12), a.mu.push_back(0.5), a.rb.push_back(1e-3 * (1 + 0.2 * rnd()));
+    a.sn.push_back(1e100), a.ss.push_back(1e100), a.fn.push_back(5 * rnd()), a.mn.push_back(1e-3 * rnd());
+    for (auto* v : {&a.fsx, &a.fsy, &a.fsz, &a.msx, &a.msy, &a.msz, &a.nx, &a.ny, &a.nz, &a.fx, &a.fy, &a.fz, &a.tix,
+                    &a.tiy, &a.tiz, &a.tjx, &a.tjy, &a.tjz, &a.ov, &a.el, &a.sl})
+      v->push_back(0);
+  }
+  Bonds b = a;
+  const BodyView body{x.data(), y.data(), z.data(), vx.data(), vy.data(), vz.data(), wx.data(), wy.data(), wz.data(), r.data()};
+  for (int step = 0; step < 5; ++step) {
+    compute_bond_forces<true>(BlockRange{0, nb}, body, a.view(), 1e-6);
+    compute_bond_forces_simd<true>(BlockRange{0, nb}, body, b.view(), 1e-6);
+  }
+  auto close = [](const std::vector<Real>& p, const std::vector<Real>& q) {
+    Real scale = 0, diff = 0;
+    for (std::size_t k = 0; k < p.size(); ++k) scale = std::max(scale, std::fabs(p[k])), diff = std::max(diff, std::fabs(p[k] - q[k]));
+    return diff <= 1e-12 * scale + 1e-300;
+  };
+  CHECK(close(a.fx, b.fx));
+  CHECK(close(a.fy, b.fy));
+  CHECK(close(a.fz, b.fz));
+  CHECK(close(a.tix, b.tix));
+  CHECK(close(a.tjz, b.tjz));
+  CHECK(close(a.mn, b.mn));
+  CHECK(close(a.msx, b.msx));
+  CHECK(close(a.fn, b.fn));
+  CHECK(close(a.el, b.el));
+  Real fmax = 0;
+  for (Real f : a.fx) fmax = std::max(fmax, std::fabs(f));
+  CHECK(fmax > 0);  // the bonds do carry load
+}

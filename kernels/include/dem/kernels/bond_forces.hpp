@@ -116,21 +116,113 @@ template <bool Rotation, class T>
   store<T>(p.e_elastic + c, e_el);
   store<T>(p.e_slip + c, zero);
 }
+
+template <class T>
+inline T safe_half_sq_over_v(const T& f2, const T& k) noexcept {
+  const auto pos = k > T(0);
+  return select(pos, T(0.5) * f2 / select(pos, k, T(1)), T(0));
+}
+
+/// SIMD lanes [c, c + lanes) of intact parallel bonds (the cemented sample's): the same arithmetic as
+/// the scalar intact-parallel branch below, lane by lane. ~26 gathers, ~300 flops, 3 sqrt, 1 sincos.
+template <bool Rotation, class T>
+[[gnu::flatten]] inline void intact_parallel_bond_lanes(std::size_t c, const BodyView& b, const BondView& p,
+                                                        Real dt) noexcept {
+  constexpr Real pi = 3.14159265358979323846;
+  const auto ii = load_index<T>(p.i + c);
+  const auto jj = load_index<T>(p.j + c);
+  const Vec3<T> dx{gather<T>(b.x, jj) - gather<T>(b.x, ii), gather<T>(b.y, jj) - gather<T>(b.y, ii),
+                   gather<T>(b.z, jj) - gather<T>(b.z, ii)};
+  const T ri = gather<T>(b.r, ii), rj = gather<T>(b.r, jj);
+  const T d = vsqrt(dot(dx, dx));
+  const auto has_d = d > T(0);
+  const T inv_d = select(has_d, T(1) / select(has_d, d, T(1)), T(0));
+  const Vec3<T> n{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
+  const T u_n = ri + rj - d;
+  store<T>(p.overlap + c, u_n);
+  const T l_i = ri - T(0.5) * u_n, l_j = rj - T(0.5) * u_n;
+  const Vec3<T> v_tr{gather<T>(b.vx, jj) - gather<T>(b.vx, ii), gather<T>(b.vy, jj) - gather<T>(b.vy, ii),
+                     gather<T>(b.vz, jj) - gather<T>(b.vz, ii)};
+  Vec3<T> v = v_tr;
+  Vec3<T> wi{T(0), T(0), T(0)}, wj{T(0), T(0), T(0)};
+  T phi(0);
+  if constexpr (Rotation) {
+    wi = Vec3<T>{gather<T>(b.wx, ii), gather<T>(b.wy, ii), gather<T>(b.wz, ii)};
+    wj = Vec3<T>{gather<T>(b.wx, jj), gather<T>(b.wy, jj), gather<T>(b.wz, jj)};
+    const Vec3<T> w_sum{l_i * wi.x + l_j * wj.x, l_i * wi.y + l_j * wj.y, l_i * wi.z + l_j * wj.z};
+    v = v - cross(w_sum, n);
+    phi = T(0.5) * dot(wi + wj, n) * T(dt);
+  }
+  const T v_n = dot(v, n);
+  const Vec3<T> v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
+  const Vec3<T> n_old{load<T>(p.n_x + c), load<T>(p.n_y + c), load<T>(p.n_z + c)};
+  const T rb = load<T>(p.r_bar + c), kn_bar = load<T>(p.k_n + c), ks_bar = load<T>(p.k_s + c);
+  const T r2 = rb * rb;
+  const T area = T(pi) * r2, inertia = T(0.25 * pi) * r2 * r2, polar = T(0.5 * pi) * r2 * r2;
+  const T kn_a = kn_bar * area, ks_a = ks_bar * area, kn_i = kn_bar * inertia, ks_j = ks_bar * polar;
+  T s_phi, c_phi;
+  vsincos(phi, s_phi, c_phi);
+  Vec3<T> fs{load<T>(p.fs_x + c), load<T>(p.fs_y + c), load<T>(p.fs_z + c)};
+  rotate_shear(fs, n_old, n, s_phi, c_phi);
+  const Vec3<T> n_sum{n_old.x + n.x, n_old.y + n.y, n_old.z + n.z};
+  const T n_sum2 = dot(n_sum, n_sum);
+  const auto use_mid = (dot(n_old, n_old) > T(0)) & (n_sum2 > T(0));
+  const T inv_s = T(1) / vsqrt(select(use_mid, n_sum2, T(1)));
+  const Vec3<T> n_mid{select(use_mid, inv_s * n_sum.x, n.x), select(use_mid, inv_s * n_sum.y, n.y),
+                      select(use_mid, inv_s * n_sum.z, n.z)};
+  const T fn = load<T>(p.fn_bar + c) - kn_a * dot(v_tr, n_mid) * T(dt);
+  const T ksdt = ks_a * T(dt);
+  fs = Vec3<T>{fs.x - ksdt * v_s.x, fs.y - ksdt * v_s.y, fs.z - ksdt * v_s.z};
+  T mn(0);
+  Vec3<T> ms{T(0), T(0), T(0)}, m{T(0), T(0), T(0)};
+  if constexpr (Rotation) {
+    ms = Vec3<T>{load<T>(p.ms_x + c), load<T>(p.ms_y + c), load<T>(p.ms_z + c)};
+    rotate_shear(ms, n_old, n, s_phi, c_phi);
+    const Vec3<T> dth{(wj.x - wi.x) * T(dt), (wj.y - wi.y) * T(dt), (wj.z - wi.z) * T(dt)};
+    const T dth_n = dot(dth, n);
+    const Vec3<T> dth_s{dth.x - dth_n * n.x, dth.y - dth_n * n.y, dth.z - dth_n * n.z};
+    mn = load<T>(p.mn_bar + c) - ks_j * dth_n;
+    ms = Vec3<T>{ms.x - kn_i * dth_s.x, ms.y - kn_i * dth_s.y, ms.z - kn_i * dth_s.z};
+    store<T>(p.mn_bar + c, mn);
+    store<T>(p.ms_x + c, ms.x), store<T>(p.ms_y + c, ms.y), store<T>(p.ms_z + c, ms.z);
+    m = Vec3<T>{mn * n.x + ms.x, mn * n.y + ms.y, mn * n.z + ms.z};
+  }
+  store<T>(p.fn_bar + c, fn);
+  const T e_el = safe_half_sq_over_v(fn * fn, kn_a) + safe_half_sq_over_v(dot(fs, fs), ks_a) +
+                 safe_half_sq_over_v(mn * mn, ks_j) + safe_half_sq_over_v(dot(ms, ms), kn_i);
+  store<T>(p.fs_x + c, fs.x), store<T>(p.fs_y + c, fs.y), store<T>(p.fs_z + c, fs.z);
+  store<T>(p.n_x + c, n.x), store<T>(p.n_y + c, n.y), store<T>(p.n_z + c, n.z);
+  store<T>(p.f_x + c, fn * n.x + fs.x), store<T>(p.f_y + c, fn * n.y + fs.y), store<T>(p.f_z + c, fn * n.z + fs.z);
+  if constexpr (Rotation) {
+    const Vec3<T> nxf = cross(n, fs);
+    store<T>(p.ti_x + c, -l_i * nxf.x - m.x), store<T>(p.ti_y + c, -l_i * nxf.y - m.y),
+        store<T>(p.ti_z + c, -l_i * nxf.z - m.z);
+    store<T>(p.tj_x + c, -l_j * nxf.x + m.x), store<T>(p.tj_y + c, -l_j * nxf.y + m.y),
+        store<T>(p.tj_z + c, -l_j * nxf.z + m.z);
+  }
+  store<T>(p.e_elastic + c, e_el);
+  store<T>(p.e_slip + c, T(0));
+}
 }  // namespace detail
 
 template <bool Rotation>
 inline void compute_bond_forces(BlockRange r, const BodyView& b, const BondView& p, Real dt) noexcept;
 
-/// Bonds [r.begin, r.end): full SIMD batches of intact contact bonds take the vector path, all others
-/// (and tails) the scalar one. Which path a bond takes depends only on the bond list, never on threads.
+/// Bonds [r.begin, r.end): full SIMD batches of intact bonds of one kind take the vector path, all
+/// others (and tails) the scalar one. Which path a bond takes depends only on the bond list (kinds
+/// and intact flags), never on threads.
 template <bool Rotation>
 inline void compute_bond_forces_simd(BlockRange r, const BodyView& b, const BondView& p, Real dt) noexcept {
   std::size_t c = r.begin;
   while (c + kBatch <= r.end) {
-    bool all = true;
-    for (std::size_t l = 0; l < kBatch; ++l)
-      all = all && p.kind[c + l] == BondKind::contact && p.is_intact[c + l] != 0;
-    if (all) detail::intact_contact_bond_lanes<Rotation, RealBatch>(c, b, p, dt);
+    bool all_contact = true, all_parallel = true;
+    for (std::size_t l = 0; l < kBatch; ++l) {
+      const bool intact = p.is_intact[c + l] != 0;
+      all_contact = all_contact && intact && p.kind[c + l] == BondKind::contact;
+      all_parallel = all_parallel && intact && p.kind[c + l] == BondKind::parallel;
+    }
+    if (all_contact) detail::intact_contact_bond_lanes<Rotation, RealBatch>(c, b, p, dt);
+    else if (all_parallel) detail::intact_parallel_bond_lanes<Rotation, RealBatch>(c, b, p, dt);
     else compute_bond_forces<Rotation>(BlockRange{c, c + kBatch}, b, p, dt);
     c += kBatch;
   }
