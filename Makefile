@@ -1,7 +1,7 @@
 # TriaxDEM front door. `make run`: deps + release build + the default triaxial test (the paper's bonded
 # 1 MPa test, fast preset) into out/default. `make test`: deps + tests.
 JOBS ?= $(shell nproc)
-.PHONY: run test deps release build-test bench clean sanitize-asan sanitize-tsan
+.PHONY: run test deps release build-test bench clean sanitize-asan sanitize-tsan paper paper-fast
 
 deps:
 	@bash scripts/install-deps.sh
@@ -12,6 +12,14 @@ release: deps
 
 run: release
 	./build/release/triax run --out out/default
+
+# The paper's figures (issue 6, scenarios/paper/): every scenario, one after the other with all
+# threads; figures in out/paper*/figures/, numbers in out/paper*/results.json (paper.py prints both).
+paper: release
+	/usr/bin/python3 scenarios/paper/paper.py out/paper
+
+paper-fast: release
+	/usr/bin/python3 scenarios/paper/paper.py --fast out/paper-fast
 
 build-test: deps
 	@cmake --preset test > /dev/null

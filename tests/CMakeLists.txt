@@ -45,3 +45,11 @@ if(TARGET triax_config)
   target_link_libraries(test_output PRIVATE triax_output)
   target_compile_definitions(test_output PRIVATE TRIAX_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/scenarios/plot_history.py")
 endif()
+
+# Issue 6: the CI-sized paper reproduction (scenarios/paper/paper.py --ci, ~1.5 min on 2 idle cores):
+# a shell script with python asserts on results.json; exit 77 = skipped (no /usr/bin/python3 + matplotlib).
+if(TARGET triax)
+  add_test(NAME test_paper_ci COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/regression/test_paper_ci.sh
+                                      $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(test_paper_ci PROPERTIES LABELS regression TIMEOUT 900 SKIP_RETURN_CODE 77)
+endif()

@@ -1,0 +1,138 @@
+#!/usr/bin/env bash
+# CI-sized paper reproduction (issue 6): runs scenarios/paper/paper.py --ci on a subset of the paper's
+# scenarios and checks, with python asserts on its results.json, the qualitative claims of
+# de Bono, McDowell & Wanatowski (2012) that hold at CI size (20 x 40 mm sample, ~1100 spheres of
+# 1.5-3 mm, ~3900 membrane balls, 2 % axial strain, density scaling 100).
+#
+# Usage: test_paper_ci.sh TRIAX_EXE SOURCE_DIR [WORK_DIR]
+#   ctest registers it as test_paper_ci (label regression). ~1.5 min on an idle 2-core machine.
+#   Exit 0 pass, 1 fail, 77 skipped (no /usr/bin/python3 with matplotlib).
+#
+# Every run is bitwise deterministic (any thread count), so the assertions below have no noise to
+# absorb: tolerances are the paper's (5 %) or strict orderings, and each can fail when the physics
+# changes. Claims that do NOT hold at CI size are listed in KNOWN_FAILURES (strict: if one starts to
+# hold, the test fails and asks for it to be moved to the asserted claims).
+set -u
+TRIAX=${1:?usage: test_paper_ci.sh TRIAX_EXE SOURCE_DIR [WORK_DIR]}
+SRC=${2:?usage: test_paper_ci.sh TRIAX_EXE SOURCE_DIR [WORK_DIR]}
+PY=/usr/bin/python3
+if ! [ -x "$PY" ] || ! "$PY" -c "import matplotlib" 2>/dev/null; then
+  echo "test_paper_ci: SKIPPED: /usr/bin/python3 with matplotlib is needed (apt-get install python3-matplotlib)"
+  exit 77
+fi
+if [ $# -ge 3 ]; then
+  WORK=$3
+  mkdir -p "$WORK"
+else
+  WORK=$(mktemp -d "${TMPDIR:-/tmp}/test_paper_ci.XXXXXX")
+fi
+
+# One run at a time with one thread: ctest may run other tests beside this one (ctest -j).
+"$PY" "$SRC/scenarios/paper/paper.py" --ci --jobs 1 --threads 1 --triax "$TRIAX" \
+  --only fig6,fig7_p1,fig7_p4,fig7_p12,fig4a "$WORK"
+rc=$?
+echo "test_paper_ci: paper.py exit $rc"
+
+"$PY" - "$WORK/results.json" "$rc" <<'PYEOF'
+import json
+import sys
+
+doc = json.load(open(sys.argv[1]))
+paper_rc = int(sys.argv[2])
+R = doc["runs"]
+failures = []
+
+
+def check(ok, what):
+    print("  [%s] %s" % ("ok" if ok else "FAIL", what))
+    if not ok:
+        failures.append(what)
+
+
+def g(name, key):
+    return R.get(name, {}).get(key)
+
+
+# --- the runs ended as the paper says ----------------------------------------------------------------
+check(paper_rc == 0, "paper.py exit 0 (every run ended with its expected exit code, every figure made): %d" % paper_rc)
+reference = ["fig6_relief", "fig6_norelief", "fig6_noexpand", "fig7_p1", "fig7_p4", "fig7_p12"]
+for n in reference:
+    # the reference membrane (kn = 1e6 N/m, >= 0.05 MN/m per MPa up to 20 MPa): no monitor may fire,
+    # neither as a failure (exit 3) nor as a warning (radial scatter)
+    check(g(n, "exit_code") == 0 and g(n, "status") == "completed",
+          "%s (reference membrane) completes: exit %s, %s" % (n, g(n, "exit_code"), g(n, "status")))
+    check(g(n, "monitor_warnings") == 0, "%s: no membrane monitor warning (%s)" % (n, g(n, "monitor_warnings")))
+# Fig. 4a: a membrane 6x below the stiffness rule at 12 MPa must be stopped during confinement by the
+# membrane penetration monitor or by the engine's overlap limit (membrane balls entering the sample).
+msg = g("fig4a_soft", "message") or ""
+check(g("fig4a_soft", "exit_code") == 3 and g("fig4a_soft", "status") == "numerical_failure",
+      "fig4a_soft (kn = 1e5 at 12 MPa) exits 3: exit %s, %s" % (g("fig4a_soft", "exit_code"), g("fig4a_soft", "status")))
+check("membrane" in msg or "overlap" in msg, "fig4a_soft diagnosis names membrane penetration or overlap: %r" % msg)
+check(g("fig4a_soft", "final_axial_strain") is None, "fig4a_soft stopped before shear (during confinement)")
+
+# --- Fig. 6: hoop relief -------------------------------------------------------------------------------
+# σ3 and q climb without relief (slope fitted over the last 3/4 of the shear, MPa per 1 % strain), and
+# faster than with relief; > 0 and > are strict (no noise: deterministic runs).
+on_s3 = g("fig6_relief", "sigma3_slope_MPa_per_pct")
+for off in ("fig6_norelief", "fig6_noexpand"):
+    s3, q = g(off, "sigma3_slope_MPa_per_pct"), g(off, "q_slope_MPa_per_pct")
+    check(s3 is not None and s3 > 0, "%s: σ3 climbs with strain: %s MPa/%%" % (off, s3))
+    check(q is not None and q > 0, "%s: q climbs with strain: %s MPa/%%" % (off, q))
+    check(s3 is not None and on_s3 is not None and s3 > on_s3,
+          "%s: σ3 climbs faster than with relief: %s > %s MPa/%%" % (off, s3, on_s3))
+# fig6_noexpand starts shear in the relief-on state (the D7 shrink on) and only lacks the expansion
+# relief: the paper's mechanism. Its σ3 and q end above the relief-on run's.
+a, b = g("fig6_noexpand", "sigma3_measured_final"), g("fig6_relief", "sigma3_measured_final")
+check(a is not None and b is not None and a > b, "fig6_noexpand σ3 above relief-on at the end: %s > %s Pa" % (a, b))
+a, b = g("fig6_noexpand", "q_final"), g("fig6_relief", "q_final")
+check(a is not None and b is not None and a > b, "fig6_noexpand q above relief-on at the end: %s > %s Pa" % (a, b))
+
+# --- Fig. 7: bonded sample at 1, 4, 12 MPa ---------------------------------------------------------------
+P = ["fig7_p1", "fig7_p4", "fig7_p12"]
+qp = [g(n, "q_peak") for n in P]
+check(None not in qp and qp[0] < qp[1] < qp[2], "q_peak increases with p (1, 4, 12 MPa): %s Pa" % qp)
+ea = [g(n, "axial_strain_at_q_peak") for n in P]
+# 1 and 4 MPa only: at 12 MPa q still rises at the end of the 2 % CI shear (no peak yet)
+check(None not in ea and ea[0] < ea[1], "axial strain at q_peak increases with p (1 -> 4 MPa): %s" % ea[:2])
+pr = [g(n, "q_peak_over_q_final") for n in P]
+check(None not in pr and pr[0] > pr[1] > pr[2], "the peak becomes less prominent with p (q_peak / q_final): %s" % pr)
+ev = [g(n, "volumetric_strain_final") for n in P]
+check(None not in ev and ev[0] < ev[1] < ev[2], "dilation decreases with p (final ε_v, compression +): %s" % ev)
+# Fig. 10: rotation more concentrated at 1 MPa (shear band) than at 12 MPa (share of the total shear-stage
+# rotation carried by the most-rotated 10 % of the sample spheres, snapshot nearest the max dilation rate)
+l1, l12 = g("fig7_p1", "rotation_localisation_index"), g("fig7_p12", "rotation_localisation_index")
+check(l1 is not None and l12 is not None and l1 > l12, "rotation localisation index 1 MPa > 12 MPa: %s > %s" % (l1, l12))
+
+# --- claims that do not hold at CI size (reported to the owner; strict: a pass here is a failure) ----------
+KNOWN_FAILURES = {
+    # 0.32 at CI size: the paper's expansion relief only acts once a row's mean gap exceeds 1 % r_m, so the
+    # membrane carries up to (k_m/2)(0.01 r_m)/(p R_c Δz) of p as hoop tension before it grows: 27 % on the
+    # 20 mm CI sample at 1 MPa (11 % on the 50 mm reference sample), and σ3 climbs to 1.32 p in 2 % strain.
+    "relief-on σ3 within 5 % of p during shear":
+        (g("fig6_relief", "max_sigma3_deviation") or 1) <= 0.05,
+    # hoop_relief = false also switches the D7 shrink off: the membrane keeps the ring compression of the
+    # confinement and starts shear at 0.65 p; at 2 % strain its σ3 (1.08 p) is still below relief-on's (1.32 p).
+    "fig6_norelief σ3 above relief-on at the end":
+        (g("fig6_norelief", "sigma3_measured_final") or 0) > (g("fig6_relief", "sigma3_measured_final") or 0),
+    # the CI samples contract over the 2 % shear: the max of -dε_v/dε_a falls at the end of its window (1.7 %)
+    "max dilation rate of fig7_p1 within ±50 % of 1.0 %":
+        abs((g("fig7_p1", "axial_strain_at_max_dilation_rate") or 1) - 0.010) <= 0.005,
+}
+for what, holds in KNOWN_FAILURES.items():
+    print("  [%s] known CI-size failure: %s" % ("XPASS" if holds else "xfail", what))
+    if holds:
+        failures.append("known failure now holds (move it to the asserted claims): " + what)
+
+print("test_paper_ci: runs: " + ", ".join("%s %.0f s" % (n, R[n]["wall_seconds"] or 0) for n in R))
+if failures:
+    print("test_paper_ci: FAILED:\n  " + "\n  ".join(failures))
+    sys.exit(1)
+print("test_paper_ci: all checks passed")
+PYEOF
+status=$?
+if [ $status -eq 0 ] && [ $# -lt 3 ]; then
+  rm -rf "$WORK"
+else
+  echo "test_paper_ci: outputs kept in $WORK (figures in $WORK/figures)"
+fi
+exit $status
