@@ -172,6 +172,14 @@ void TriaxialRun::generate() {
   const auto& m = sc_.sample;
   const std::string file = m.file.empty() ? path("sample.bin") : m.file;
   const bool reuse = !m.file.empty() && fs::exists(m.file);
+  if (!reuse) {  // fail now, not after the generation, if the sample cannot be written
+    std::error_code ec;
+    const fs::path parent = fs::path(file).parent_path();
+    if (!parent.empty()) fs::create_directories(parent, ec);
+    if (ec) throw BadInput("sample.file " + file + ": cannot create its folder: " + ec.message());
+    if (::access(parent.empty() ? "." : parent.c_str(), W_OK) != 0)
+      throw BadInput("sample.file " + file + ": its folder is not writable");
+  }
   if (reuse) {
     std::string payload;
     try {
@@ -434,16 +442,18 @@ void TriaxialRun::history_row() {
   if (st_.stage == kShear) rows_.push_back({ea, ev, q, s3m});
 
   // health: engine checks, then the membrane monitors
-  core::Simulation::HealthLimits lim;
-  const double r0 = 0.5 * sc_.sample.diameter;
-  lim.lo = {-4 * r0, -4 * r0, zb - 0.5 * st_.h0};
-  lim.hi = {4 * r0, 4 * r0, zb + 1.5 * st_.h0};
-  sim_->check_health(lim);
+  // (the membrane monitors first: a membrane failure also shows up as an engine overlap, and the
+  // membrane diagnosis names the mechanism)
   for (const auto& e : mem_->check_health()) {
     if (e.kind == membrane::MonitorEvent::penetration || e.kind == membrane::MonitorEvent::gap)
       fail_numerical("membrane monitor: " + e.describe());
     ++st_.monitor_warnings;
   }
+  core::Simulation::HealthLimits lim;
+  const double r0 = 0.5 * sc_.sample.diameter;
+  lim.lo = {-4 * r0, -4 * r0, zb - 0.5 * st_.h0};
+  lim.hi = {4 * r0, 4 * r0, zb + 1.5 * st_.h0};
+  sim_->check_health(lim);
   // the timestep follows the contact stiffness (new contacts): lower it when needed, never raise it
   const double crit = sim_->critical_timestep();
   if (std::isfinite(crit) && sim_->params().dt > sc_.numerics.timestep_safety * crit)
@@ -498,7 +508,7 @@ void TriaxialRun::after_step() {
     if (ea >= sc_.loading.target_axial_strain) {
       if (!row) history_row();
       st_.stage = kDone;
-      if (sc_.output.snapshot_every_strain > 0) snapshot(ea);
+      if (sc_.output.snapshot_every_strain > 0 && (pvd_times_.empty() || pvd_times_.back() != ea)) snapshot(ea);
       write_checkpoint();
     }
   }
@@ -588,9 +598,16 @@ int TriaxialRun::main_loop() {
   } catch (const NumericalError& e) {
     if (progress_line_open_) std::fputc('\n', stderr);
     if (hist_) std::fflush(hist_);
+    try {  // the state that failed, for a look in ParaView (not a checkpoint: it is not resumable)
+      SnapshotFields f;
+      f.bonds_intact = bonds_per_particle(sim_->particles(), *bonds_);
+      write_vtp(path("snapshots/failure.vtp"), sim_->particles(), f);
+    } catch (const std::exception&) {
+    }
     write_summary("numerical_failure", e.what());
-    std::fprintf(stderr, "triax run: numerical failure in stage %s: %s\nThe last good checkpoint is kept in %s\n",
-                 stage_name(st_.stage), e.what(), path("checkpoint").c_str());
+    std::fprintf(stderr, "triax run: numerical failure in stage %s: %s\nThe last good checkpoint is kept in %s; the "
+                 "failed state is in %s\n",
+                 stage_name(st_.stage), e.what(), path("checkpoint").c_str(), path("snapshots/failure.vtp").c_str());
     return kExitNumerical;
   }
   if (progress_line_open_) std::fputc('\n', stderr), progress_line_open_ = false;
@@ -678,9 +695,9 @@ void TriaxialRun::write_summary(const std::string& status, const std::string& me
     const double p = sc_.loading.confining_pressure;
     s3dev = std::max(s3dev, std::fabs(r.s3m - p) / p);
   }
-  // maximum rate of dilation -d(eps_v)/d(eps_a): eps_v resampled on a 0.1 % strain grid, slope over +-0.25 %
+  // maximum rate of dilation -d(eps_v)/d(eps_a): eps_v resampled on a 0.05 % strain grid, slope over +-0.25 %
   if (rows_.size() >= 2) {
-    const double de = 0.001, half = 0.0025;
+    const double de = 0.0005, half = 0.0025;
     const double e_end = rows_.back().ea;
     std::vector<double> grid_ev;
     std::size_t k = 0;

@@ -1,7 +1,10 @@
 // Checkpoint state of the engine objects (archive.hpp): archive files and the save/load pairs of
 // ParticleStore, Simulation and BondStore. Every member that carries state from one step to the next
 // is written, in declaration order, so a restored object steps bit-identically.
+#include <unistd.h>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -39,10 +42,12 @@ void write_archive_file(const std::string& path, std::string_view magic, std::ui
   h.version = version;
   h.size = payload.size();
   h.checksum = fnv1a64(payload);
-  const std::string tmp = path + ".tmp";
+  // A temporary name unique to this process: concurrent writers of the same file (a pressure sweep
+  // generating one shared sample) each rename a complete file.
+  const std::string tmp = path + ".tmp." + std::to_string(static_cast<long long>(::getpid()));
   {
     std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw ArchiveError(path + ": cannot open for writing");
+    if (!f) throw ArchiveError(path + ": cannot open for writing: " + std::strerror(errno));
     f.write(reinterpret_cast<const char*>(&h), sizeof h);
     f.write(payload.data(), static_cast<std::streamsize>(payload.size()));
     f.flush();
