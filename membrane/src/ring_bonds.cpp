@@ -21,13 +21,27 @@ namespace {
 struct Body {
   const Real *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *r;
 };
-struct SlotView {
-  Real *fs_x, *fs_y, *fs_z, *n_x, *n_y, *n_z, *f_x, *f_y, *f_z, *m_x, *m_y, *m_z, *un;
+/// Slot state (global, index k = slot * n_balls + ball).
+struct StateView {
+  Real *fs_x, *fs_y, *fs_z, *n_x, *n_y, *n_z, *un;
   const std::uint8_t* intact;
   std::uint8_t* mode;
 };
+/// Slot outputs F (force on B) and n x F_s, at index slot * stride + local (a block's scratch or an
+/// edge buffer).
+struct OutView {
+  Real *f_x, *f_y, *f_z, *m_x, *m_y, *m_z;
+  std::size_t stride;
+  std::size_t at(std::size_t slot, std::size_t local) const noexcept { return slot * stride + local; }
+};
+OutView out_view(Real* base, std::size_t stride) noexcept {
+  const std::size_t c = RingBonds::kSlots * stride;
+  return {base, base + c, base + 2 * c, base + 3 * c, base + 4 * c, base + 5 * c, stride};
+}
+constexpr std::size_t kOutComponents = 6;
 struct Consts {
   Real k_n, k_s, mu, dt, strength_n, strength_s;
+  Real shear_safe2;  // f2 below this proves |F_s| < strength_s without the square root
 };
 
 inline bool any_of(bool m) noexcept { return m; }
@@ -47,13 +61,15 @@ inline void mark_failures(std::size_t k, const M& ten, const M& fail, std::uint8
   }
 }
 
-/// Intact contact bonds, lanes [k, k + lanes) of the slot arrays: A at store indices [i, i + lanes),
-/// B at [j, j + lanes) (contiguous for a batch; any j for a scalar). The arithmetic of
-/// kernels::detail::intact_contact_bond_lanes (and of the scalar intact-contact branch), with the
-/// breakage test of check_bond_breakage. Returns true if a lane failed (its mode is set).
+/// Intact contact bonds, lanes [kk, kk + lanes) of the slot state and [lo, lo + lanes) of the outputs:
+/// A at store indices [i, i + lanes), B at [j, j + lanes) (contiguous for a batch; any j for a
+/// scalar). The arithmetic of kernels::detail::intact_contact_bond_lanes (and of the scalar
+/// intact-contact branch), with the breakage test of check_bond_breakage. Returns true if a lane
+/// failed (its mode is set).
 template <bool Rotation, bool Energy, class T>
-[[gnu::always_inline]] inline bool intact_lanes(std::size_t i, std::size_t j, std::size_t kk, const Body& b,
-                                                const SlotView& s, const Consts& c, T& e_el) noexcept {
+[[gnu::always_inline]] inline bool intact_lanes(std::size_t i, std::size_t j, std::size_t kk, std::size_t lo,
+                                                const Body& b, const StateView& s, const OutView& o, const Consts& c,
+                                                T& e_el) noexcept {
   using k::load;
   using k::store;
   const Vec3<T> dx{load<T>(b.x + j) - load<T>(b.x + i), load<T>(b.y + j) - load<T>(b.y + i),
@@ -85,10 +101,10 @@ template <bool Rotation, bool Energy, class T>
   const T fn = T(c.k_n) * u_n;
   store<T>(s.fs_x + kk, fs.x), store<T>(s.fs_y + kk, fs.y), store<T>(s.fs_z + kk, fs.z);
   store<T>(s.n_x + kk, n.x), store<T>(s.n_y + kk, n.y), store<T>(s.n_z + kk, n.z);
-  store<T>(s.f_x + kk, fn * n.x + fs.x), store<T>(s.f_y + kk, fn * n.y + fs.y), store<T>(s.f_z + kk, fn * n.z + fs.z);
+  store<T>(o.f_x + lo, fn * n.x + fs.x), store<T>(o.f_y + lo, fn * n.y + fs.y), store<T>(o.f_z + lo, fn * n.z + fs.z);
   if constexpr (Rotation) {
     const Vec3<T> nxf = k::cross(n, fs);
-    store<T>(s.m_x + kk, nxf.x), store<T>(s.m_y + kk, nxf.y), store<T>(s.m_z + kk, nxf.z);
+    store<T>(o.m_x + lo, nxf.x), store<T>(o.m_y + lo, nxf.y), store<T>(o.m_z + lo, nxf.z);
   }
   const T f2 = k::dot(fs, fs);
   if constexpr (Energy) {
@@ -99,7 +115,9 @@ template <bool Rotation, bool Energy, class T>
   }
   // Breakage (check_bond_breakage): tension if -F_n >= F_n^c, else shear if |F_s| >= F_s^c.
   const auto ten = -fn >= T(c.strength_n);
-  const auto fail = ten || k::vsqrt(f2) >= T(c.strength_s);
+  auto fail = ten;
+  if (any_of(!(f2 < T(c.shear_safe2)))) [[unlikely]]  // some lane near or above the shear strength
+    fail = fail || k::vsqrt(f2) >= T(c.strength_s);
   if (!any_of(fail)) [[likely]]
     return false;
   mark_failures<T>(kk, ten, fail, s.mode);
@@ -109,8 +127,8 @@ template <bool Rotation, bool Energy, class T>
 /// One broken contact bond (a frictional contact, compression only): the contact branch of
 /// kernels::compute_bond_forces for is_intact == 0.
 template <bool Rotation, bool Energy>
-inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, const Body& b, const SlotView& s,
-                        const Consts& c, Real& e_el, Real& e_slip) noexcept {
+inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_t lo, const Body& b,
+                        const StateView& s, const OutView& o, const Consts& c, Real& e_el, Real& e_slip) noexcept {
   using V3 = Vec3<Real>;
   const V3 dx{b.x[j] - b.x[i], b.y[j] - b.y[i], b.z[j] - b.z[i]};
   const Real d = std::sqrt(k::dot(dx, dx));
@@ -138,10 +156,10 @@ inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, const Body
   if (!active) fs = V3{0, 0, 0}, fn = 0, slip = 0;
   s.fs_x[kk] = fs.x, s.fs_y[kk] = fs.y, s.fs_z[kk] = fs.z;
   s.n_x[kk] = active ? n.x : 0, s.n_y[kk] = active ? n.y : 0, s.n_z[kk] = active ? n.z : 0;
-  s.f_x[kk] = fn * n.x + fs.x, s.f_y[kk] = fn * n.y + fs.y, s.f_z[kk] = fn * n.z + fs.z;
+  o.f_x[lo] = fn * n.x + fs.x, o.f_y[lo] = fn * n.y + fs.y, o.f_z[lo] = fn * n.z + fs.z;
   if constexpr (Rotation) {
     const V3 nxf = k::cross(n, fs);
-    s.m_x[kk] = nxf.x, s.m_y[kk] = nxf.y, s.m_z[kk] = nxf.z;
+    o.m_x[lo] = nxf.x, o.m_y[lo] = nxf.y, o.m_z[lo] = nxf.z;
   }
   if constexpr (Energy) {
     if (active)
@@ -150,42 +168,110 @@ inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, const Body
   }
 }
 
-/// Per-ball resultant of lanes [b, b + lanes) (ball indices; store index i = begin + b): as B of the
-/// down-neighbours' up_b slot (at ball db) and up_a slot (at ball da), as B of the west neighbour's
-/// east slot (ball w), as A of the own east, up_a and up_b slots; summed in that order.
-template <bool Rotation, class T> struct Resultant {
+/// Per-ball resultant of lanes [b, b + lanes) (ball indices b, w, db, da index U_n; the *_lo indices
+/// the outputs): as B of the down-neighbours' up_b slot (ball db) and up_a slot (ball da), as B of
+/// the west neighbour's east slot (ball w), as A of the own east, up_a and up_b slots; in that order.
+template <class T> struct Resultant {
   Vec3<T> f{T(0), T(0), T(0)}, t{T(0), T(0), T(0)};
 };
+struct GatherIdx {
+  std::size_t b, w, db, da;           // ball indices (U_n at slot * n_balls + ball)
+  std::size_t b_lo, w_lo, db_lo, da_lo;  // output indices (own view: b, w; down view: db, da)
+};
 template <bool Rotation, class T>
-[[gnu::always_inline]] inline Resultant<Rotation, T> gather_lanes(std::size_t i, std::size_t nb, std::size_t b,
-                                                                  std::size_t db, std::size_t da, std::size_t w,
-                                                                  bool has_down, bool has_up, const Real* radius,
-                                                                  const SlotView& s) noexcept {
+[[gnu::always_inline]] inline Resultant<T> gather_lanes(const Real* r_b, const Real* un, std::size_t nb,
+                                                        const GatherIdx& g, const OutView& own, const OutView& down,
+                                                        bool has_down, bool has_up) noexcept {
   using k::load;
-  Resultant<Rotation, T> out;
-  T r_b(0);
-  if constexpr (Rotation) r_b = load<T>(radius + i);
-  auto add = [&](std::size_t kk, bool as_b) {
-    const Vec3<T> f{load<T>(s.f_x + kk), load<T>(s.f_y + kk), load<T>(s.f_z + kk)};
+  Resultant<T> out;
+  T rb(0);
+  if constexpr (Rotation) rb = load<T>(r_b);
+  auto add = [&](const OutView& o, std::size_t slot, std::size_t lo, std::size_t ball, bool as_b) {
+    const std::size_t q = o.at(slot, lo);
+    const Vec3<T> f{load<T>(o.f_x + q), load<T>(o.f_y + q), load<T>(o.f_z + q)};
     out.f = as_b ? out.f + f : out.f - f;
     if constexpr (Rotation) {
-      const T l = r_b - T(0.5) * load<T>(s.un + kk);
-      out.t.x += -l * load<T>(s.m_x + kk);
-      out.t.y += -l * load<T>(s.m_y + kk);
-      out.t.z += -l * load<T>(s.m_z + kk);
+      const T l = rb - T(0.5) * load<T>(un + slot * nb + ball);
+      out.t.x += -l * load<T>(o.m_x + q);
+      out.t.y += -l * load<T>(o.m_y + q);
+      out.t.z += -l * load<T>(o.m_z + q);
     }
   };
   if (has_down) {
-    add(RingBonds::up_b * nb + db, true);
-    add(RingBonds::up_a * nb + da, true);
+    add(down, RingBonds::up_b, g.db_lo, g.db, true);
+    add(down, RingBonds::up_a, g.da_lo, g.da, true);
   }
-  add(RingBonds::east * nb + w, true);
-  add(RingBonds::east * nb + b, false);
+  add(own, RingBonds::east, g.w_lo, g.w, true);
+  add(own, RingBonds::east, g.b_lo, g.b, false);
   if (has_up) {
-    add(RingBonds::up_a * nb + b, false);
-    add(RingBonds::up_b * nb + b, false);
+    add(own, RingBonds::up_a, g.b_lo, g.b, false);
+    add(own, RingBonds::up_b, g.b_lo, g.b, false);
   }
   return out;
+}
+
+struct Applied {
+  Real *ax, *ay, *az, *atx, *aty, *atz;
+  Real *rfx, *rfy, *rfz, *rtx, *rty, *rtz;  // ball-indexed resultants (track_energy), else null
+};
+
+/// The resultants of one row: ball b = row * cols + c gathers from `own` (its row at own_lo + c) and
+/// `down` (the row below at down_lo + c).
+template <bool Rotation, bool Energy>
+void gather_row(std::size_t row, const RingGrid& grid, std::size_t begin, const Real* radius, const Real* un,
+                const OutView& own, std::size_t own_lo, const OutView& down, std::size_t down_lo, const Applied& ap,
+                RingApply apply) {
+  const std::size_t cols = grid.cols, nb = grid.size();
+  const bool has_down = row > 0, has_up = row + 1 < grid.rows;
+  const bool down_even = has_down && (row - 1) % 2 == 0;
+  const std::size_t o = row * cols, od = has_down ? o - cols : 0;
+  const bool add_f = apply.add_forces, add_t = apply.add_moments;
+  auto write = [&]<class T>(std::size_t b, const Resultant<T>& res) {
+    using k::load;
+    using k::store;
+    const std::size_t i = begin + b;
+    store<T>(ap.ax + i, add_f ? load<T>(ap.ax + i) + res.f.x : res.f.x);
+    store<T>(ap.ay + i, add_f ? load<T>(ap.ay + i) + res.f.y : res.f.y);
+    store<T>(ap.az + i, add_f ? load<T>(ap.az + i) + res.f.z : res.f.z);
+    if (Rotation || !add_t) {
+      store<T>(ap.atx + i, add_t ? load<T>(ap.atx + i) + res.t.x : res.t.x);
+      store<T>(ap.aty + i, add_t ? load<T>(ap.aty + i) + res.t.y : res.t.y);
+      store<T>(ap.atz + i, add_t ? load<T>(ap.atz + i) + res.t.z : res.t.z);
+    }
+    if constexpr (Energy) {
+      store<T>(ap.rfx + b, res.f.x), store<T>(ap.rfy + b, res.f.y), store<T>(ap.rfz + b, res.f.z);
+      store<T>(ap.rtx + b, res.t.x), store<T>(ap.rty + b, res.t.y), store<T>(ap.rtz + b, res.t.z);
+    }
+  };
+  // Down-neighbour columns of column c: (even row below) up_b of c, up_a of c + 1; (odd) up_b of
+  // c - 1, up_a of c.
+  auto scalar = [&](std::size_t c) {
+    const std::size_t wc = c == 0 ? cols - 1 : c - 1;
+    std::size_t dbc = 0, dac = 0;
+    if (has_down) {
+      if (down_even) dbc = c, dac = c + 1 == cols ? 0 : c + 1;
+      else dbc = c == 0 ? cols - 1 : c - 1, dac = c;
+    }
+    const GatherIdx g{o + c, o + wc, od + dbc, od + dac, own_lo + c, own_lo + wc, down_lo + dbc, down_lo + dac};
+    write(o + c, gather_lanes<Rotation, Real>(radius + begin + o + c, un, nb, g, own, down, has_down, has_up));
+  };
+  // Columns [1, hi): all neighbours at constant offsets.
+  const std::size_t hi = down_even ? cols - 1 : cols;
+  const std::ptrdiff_t db_off = down_even ? 0 : -1, da_off = down_even ? 1 : 0;
+  scalar(0);
+  std::size_t c = 1;
+  for (; c + k::kBatch <= hi; c += k::kBatch) {
+    const GatherIdx g{o + c,
+                      o + c - 1,
+                      od + static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + db_off),
+                      od + static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + da_off),
+                      own_lo + c,
+                      own_lo + c - 1,
+                      down_lo + static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + db_off),
+                      down_lo + static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + da_off)};
+    write(o + c, gather_lanes<Rotation, RealBatch>(radius + begin + o + c, un, nb, g, own, down, has_down, has_up));
+  }
+  for (; c < cols; ++c) scalar(c);
 }
 
 void require(bool ok, const std::string& msg) {
@@ -200,6 +286,18 @@ std::size_t RingBonds::partner(std::size_t ball, std::size_t slot) const noexcep
   std::size_t a = 0, b = 0;
   grid_.up_neighbours(row, col, a, b);
   return slot == up_a ? a : b;
+}
+
+k::Vec3<Real> RingBonds::force(std::size_t ball, std::size_t slot) const noexcept {
+  const std::size_t kk = slot_index(ball, slot);
+  const Real fn = k_n_ * overlap[kk];
+  if (!is_intact[kk] && overlap[kk] < 0) return {0, 0, 0};
+  return {fn * n_x[kk] + fs_x[kk], fn * n_y[kk] + fs_y[kk], fn * n_z[kk] + fs_z[kk]};
+}
+
+k::Vec3<Real> RingBonds::lever_moment(std::size_t ball, std::size_t slot) const noexcept {
+  const std::size_t kk = slot_index(ball, slot);
+  return k::cross(k::Vec3<Real>{n_x[kk], n_y[kk], n_z[kk]}, k::Vec3<Real>{fs_x[kk], fs_y[kk], fs_z[kk]});
 }
 
 void RingBonds::init(const core::Simulation& sim, std::size_t begin, const RingGrid& grid, Real strength_n,
@@ -219,8 +317,7 @@ void RingBonds::init(const core::Simulation& sim, std::size_t begin, const RingG
   mu_ = ps.mu[begin];
   strength_n_ = strength_n, strength_s_ = strength_s;
   const std::size_t m = kSlots * nb_;
-  for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z, &f_x, &f_y, &f_z, &m_x, &m_y, &m_z, &overlap})
-    v->assign(m, Real(0));
+  for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z, &overlap}) v->assign(m, Real(0));
   is_intact.assign(m, 0);
   for (std::size_t b = 0; b < nb_; ++b)
     for (std::size_t s = 0; s < kSlots; ++s) is_intact[slot_index(b, s)] = has_slot(b, s) ? 1 : 0;
@@ -230,127 +327,68 @@ void RingBonds::init(const core::Simulation& sim, std::size_t begin, const RingG
   elastic_ = released_ = slip_ = 0;
 }
 
-template <bool Rotation, bool Energy>
-void RingBonds::gather_rows(core::Simulation& sim, std::size_t r0, std::size_t r1, Apply apply) {
-  auto& ps = sim.particles();
-  const SlotView sv{fs_x.data(), fs_y.data(), fs_z.data(), n_x.data(), n_y.data(), n_z.data(), f_x.data(),
-                    f_y.data(),  f_z.data(),  m_x.data(),  m_y.data(),  m_z.data(), overlap.data(), is_intact.data(),
-                    mode_.data()};
-  const std::size_t cols = grid_.cols, rows = grid_.rows, nb = nb_;
-  const Real* radius = ps.radius.data();
-  Real *ax = ps.ax.data(), *ay = ps.ay.data(), *az = ps.az.data();
-  Real *atx = ps.atx.data(), *aty = ps.aty.data(), *atz = ps.atz.data();
-  const bool add_f = apply.add_forces, add_t = apply.add_moments;
-  auto write = [&]<class T>(std::size_t b, const Resultant<Rotation, T>& res) {
-    using k::load;
-    using k::store;
-    const std::size_t i = begin_ + b;
-    store<T>(ax + i, add_f ? load<T>(ax + i) + res.f.x : res.f.x);
-    store<T>(ay + i, add_f ? load<T>(ay + i) + res.f.y : res.f.y);
-    store<T>(az + i, add_f ? load<T>(az + i) + res.f.z : res.f.z);
-    if (Rotation || !add_t) {
-      store<T>(atx + i, add_t ? load<T>(atx + i) + res.t.x : res.t.x);
-      store<T>(aty + i, add_t ? load<T>(aty + i) + res.t.y : res.t.y);
-      store<T>(atz + i, add_t ? load<T>(atz + i) + res.t.z : res.t.z);
-    }
-    if constexpr (Energy) {
-      store<T>(res_.fx.data() + b, res.f.x), store<T>(res_.fy.data() + b, res.f.y), store<T>(res_.fz.data() + b, res.f.z);
-      store<T>(res_.tx.data() + b, res.t.x), store<T>(res_.ty.data() + b, res.t.y), store<T>(res_.tz.data() + b, res.t.z);
-    }
-  };
-  for (std::size_t row = r0; row < r1; ++row) {
-    const bool has_down = row > 0, has_up = row + 1 < rows;
-    const bool down_even = has_down && (row - 1) % 2 == 0;
-    const std::size_t o = row * cols;
-    // Scalar ball with wrapped neighbour indices.
-    auto scalar = [&](std::size_t c) {
-      const std::size_t b = o + c;
-      const std::size_t w = o + (c == 0 ? cols - 1 : c - 1);
-      std::size_t db = 0, da = 0;
-      if (has_down) {
-        const std::size_t od = o - cols;
-        if (down_even) db = od + c, da = od + (c + 1 == cols ? 0 : c + 1);
-        else da = od + c, db = od + (c == 0 ? cols - 1 : c - 1);
-      }
-      write(b, gather_lanes<Rotation, Real>(begin_ + b, nb, b, db, da, w, has_down, has_up, radius, sv));
-    };
-    // Contiguous neighbours for columns [1, hi): west b - 1; down (even row below) b - cols and
-    // b - cols + 1, (odd row below) b - cols - 1 and b - cols.
-    const std::size_t hi = down_even ? cols - 1 : cols;
-    std::size_t c = 1;
-    scalar(0);
-    for (; c + k::kBatch <= hi; c += k::kBatch) {
-      const std::size_t b = o + c;
-      const std::size_t db = has_down ? (down_even ? b - cols : b - cols - 1) : 0;
-      const std::size_t da = has_down ? (down_even ? b - cols + 1 : b - cols) : 0;
-      write(b, gather_lanes<Rotation, RealBatch>(begin_ + b, nb, b, db, da, b - 1, has_down, has_up, radius, sv));
-    }
-    for (; c < cols; ++c) scalar(c);
-  }
-}
-
-template <bool Rotation, bool Energy> void RingBonds::compute_impl(core::Simulation& sim, Apply apply) {
+template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulation& sim, std::size_t blk, Apply apply) {
   auto& ps = sim.particles();
   const Body body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
                   ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
-  const SlotView sv{fs_x.data(), fs_y.data(), fs_z.data(), n_x.data(), n_y.data(), n_z.data(), f_x.data(),
-                    f_y.data(),  f_z.data(),  m_x.data(),  m_y.data(),  m_z.data(), overlap.data(), is_intact.data(),
-                    mode_.data()};
-  const Consts cst{k_n_, k_s_, mu_, sim.params().dt, strength_n_, strength_s_};
+  const StateView st{fs_x.data(), fs_y.data(), fs_z.data(), n_x.data(), n_y.data(), n_z.data(), overlap.data(),
+                     is_intact.data(), mode_.data()};
+  // (1 - 1e-9)^2 margin: f2 < safe2 implies the correctly rounded sqrt(f2) < strength_s.
+  const Real safe = strength_s_ * (1 - 1e-9);
+  const Consts cst{k_n_, k_s_, mu_, sim.params().dt, strength_n_, strength_s_, safe * safe};
   const std::size_t cols = grid_.cols, rows = grid_.rows, nb = nb_, L = k::kBatch;
-  const std::size_t nblk = n_blocks();
-  block_broke_.assign(nblk, 0);
-  if constexpr (Energy) {
-    block_el_.assign(nblk, 0), block_slip_.assign(nblk, 0);
-    for (auto* v : {&res_.fx, &res_.fy, &res_.fz, &res_.tx, &res_.ty, &res_.tz}) v->resize(nb_);
-  }
-  // 1. Slot forces and breakage tests, rows in fixed blocks.
-  k::for_each_block(nblk, 1, [&](k::BlockRange br) {
-    for (std::size_t blk = br.begin; blk < br.end; ++blk) {
-      const std::size_t r0 = blk * grain_rows, r1 = std::min(rows, r0 + grain_rows);
-      RealBatch e_vec(0);
-      Real e_sc = 0, e_slip = 0;
-      bool broke = false;
-      auto scalar = [&](std::size_t bb, std::size_t s, std::size_t partner_ball) {
-        const std::size_t kk = s * nb + bb;
-        if (is_intact[kk]) broke |= intact_lanes<Rotation, Energy, Real>(begin_ + bb, begin_ + partner_ball, kk, body, sv, cst, e_sc);
-        else broken_bond<Rotation, Energy>(begin_ + bb, begin_ + partner_ball, kk, body, sv, cst, e_sc, e_slip);
-      };
-      for (std::size_t row = r0; row < r1; ++row) {
-        const std::size_t o = row * cols;
-        const bool even = row % 2 == 0;
-        const std::size_t n_slots = row + 1 < rows ? kSlots : 1;
-        for (std::size_t s = 0; s < n_slots; ++s) {
-          // Columns [lo, hi) have the partner at ball + off (no wrap).
-          std::size_t off = 1, lo = 0, hi = cols - 1;
-          if (s == up_a) off = even ? cols - 1 : cols, lo = even ? 1 : 0, hi = cols;
-          if (s == up_b) off = even ? cols : cols + 1, lo = 0, hi = even ? cols : cols - 1;
-          for (std::size_t c = 0; c < lo; ++c) scalar(o + c, s, partner(o + c, s));
-          std::size_t c = lo;
-          for (; c + L <= hi; c += L) {
-            const std::size_t bb = o + c, kk = s * nb + bb;
-            bool all = true;
-            for (std::size_t l = 0; l < L; ++l) all = all && is_intact[kk + l] != 0;
-            if (all) [[likely]]
-              broke |= intact_lanes<Rotation, Energy, RealBatch>(begin_ + bb, begin_ + bb + off, kk, body, sv, cst, e_vec);
-            else
-              for (std::size_t l = 0; l < L; ++l) scalar(bb + l, s, bb + l + off);
-          }
-          for (; c < hi; ++c) scalar(o + c, s, o + c + off);
-          for (c = hi; c < cols; ++c) scalar(o + c, s, partner(o + c, s));
-        }
+  const std::size_t r0 = blk * grain_rows, r1 = std::min(rows, r0 + grain_rows);
+  const std::size_t b0 = r0 * cols, nloc = (r1 - r0) * cols;
+  // Outputs of the block's slots, per thread (stays in cache from one block to the next).
+  thread_local std::vector<Real> scratch;
+  if (scratch.size() < kOutComponents * kSlots * nloc) scratch.resize(kOutComponents * kSlots * nloc);
+  const OutView sc = out_view(scratch.data(), nloc);
+  std::vector<core::BreakRecord>& broken = blk_broken_[blk];
+  broken.clear();
+  RealBatch e_vec(0);
+  Real e_sc = 0, e_slip = 0;
+  bool broke = false;
+  // 1. Slot forces and breakage tests.
+  auto scalar = [&](std::size_t bb, std::size_t s, std::size_t partner_ball) {
+    const std::size_t kk = s * nb + bb, lo = sc.at(s, bb - b0);
+    if (is_intact[kk])
+      broke |= intact_lanes<Rotation, Energy, Real>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc);
+    else
+      broken_bond<Rotation, Energy>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc, e_slip);
+  };
+  for (std::size_t row = r0; row < r1; ++row) {
+    const std::size_t o = row * cols;
+    const bool even = row % 2 == 0;
+    const std::size_t n_slots = row + 1 < rows ? kSlots : 1;
+    for (std::size_t s = 0; s < n_slots; ++s) {
+      // Columns [lo, hi) have the partner at ball + off (no wrap).
+      std::size_t off = 1, lo = 0, hi = cols - 1;
+      if (s == up_a) off = even ? cols - 1 : cols, lo = even ? 1 : 0, hi = cols;
+      if (s == up_b) off = even ? cols : cols + 1, lo = 0, hi = even ? cols : cols - 1;
+      for (std::size_t c = 0; c < lo; ++c) scalar(o + c, s, partner(o + c, s));
+      std::size_t c = lo;
+      for (; c + L <= hi; c += L) {
+        const std::size_t bb = o + c, kk = s * nb + bb;
+        bool all = true;
+        for (std::size_t l = 0; l < L; ++l) all = all && is_intact[kk + l] != 0;
+        if (all) [[likely]]
+          broke |= intact_lanes<Rotation, Energy, RealBatch>(begin_ + bb, begin_ + bb + off, kk, sc.at(s, bb - b0), body,
+                                                             st, sc, cst, e_vec);
+        else
+          for (std::size_t l = 0; l < L; ++l) scalar(bb + l, s, bb + l + off);
       }
-      block_broke_[blk] = broke ? 1 : 0;
-      if constexpr (Energy) block_el_[blk] = xsimd::hadd(e_vec) + e_sc, block_slip_[blk] = e_slip;
+      for (; c < hi; ++c) scalar(o + c, s, o + c + off);
+      for (c = hi; c < cols; ++c) scalar(o + c, s, partner(o + c, s));
     }
-  });
-  // 2. Breakage bookkeeping, serial in (ball, slot) order (BondStore's semantics: a contact bond
-  // becomes a frictional contact; if it is open its force and energy are dropped at once).
-  Real released = 0;
-  for (std::size_t blk = 0; blk < nblk; ++blk) {
-    if (!block_broke_[blk]) continue;
-    const std::size_t b0 = blk * grain_rows * cols, b1 = std::min(rows, (blk + 1) * grain_rows) * cols;
-    for (std::size_t bb = b0; bb < b1; ++bb)
+    if constexpr (Energy) {  // per row, so that the totals do not depend on the blocks
+      row_el_[row] = xsimd::hadd(e_vec) + e_sc, row_slip_[row] = e_slip, row_released_[row] = 0;
+      e_vec = RealBatch(0), e_sc = 0, e_slip = 0;
+    }
+  }
+  // 2. Breakage of this block's bonds, in (ball, slot) order (BondStore's semantics: a contact bond
+  // becomes a frictional contact; if it is open its force, moment and energy are dropped at once).
+  if (broke) {
+    for (std::size_t bb = b0; bb < b0 + nloc; ++bb)
       for (std::size_t s = 0; s < kSlots; ++s) {
         const std::size_t kk = slot_index(bb, s);
         if (mode_[kk] == 0) continue;
@@ -362,35 +400,80 @@ template <bool Rotation, bool Energy> void RingBonds::compute_impl(core::Simulat
         rec.id_a = ps.id[a], rec.id_b = ps.id[q];
         const Real ex = ps.x[q] - ps.x[a], ey = ps.y[q] - ps.y[a], ez = ps.z[q] - ps.z[a];
         const Real d = std::sqrt(ex * ex + ey * ey + ez * ez);
-        const Real sc = d > 0 ? (ps.radius[a] - 0.5 * overlap[kk]) / d : Real(0);
-        rec.x = ps.x[a] + sc * ex, rec.y = ps.y[a] + sc * ey, rec.z = ps.z[a] + sc * ez;
+        const Real f = d > 0 ? (ps.radius[a] - 0.5 * overlap[kk]) / d : Real(0);
+        rec.x = ps.x[a] + f * ex, rec.y = ps.y[a] + f * ey, rec.z = ps.z[a] + f * ez;
         is_intact[kk] = 0;
-        --n_intact_;
         mode_[kk] = 0;
         if (overlap[kk] < 0) {
           const Real fn = k_n_ * overlap[kk];
           const Real f2 = fs_x[kk] * fs_x[kk] + fs_y[kk] * fs_y[kk] + fs_z[kk] * fs_z[kk];
           rec.energy = k::detail::safe_half_sq_over(fn * fn, k_n_) + k::detail::safe_half_sq_over(f2, k_s_);
-          released += rec.energy;
-          for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z, &f_x, &f_y, &f_z, &m_x, &m_y, &m_z}) (*v)[kk] = 0;
+          if constexpr (Energy) row_released_[bb / cols] += rec.energy;
+          for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z}) (*v)[kk] = 0;
+          const std::size_t lo = sc.at(s, bb - b0);
+          sc.f_x[lo] = sc.f_y[lo] = sc.f_z[lo] = sc.m_x[lo] = sc.m_y[lo] = sc.m_z[lo] = 0;
         }
-        log_.push_back(rec);
+        broken.push_back(rec);
       }
   }
-  // 3. Per-ball resultants into the applied arrays.
+  // 3. Resultants of the rows above the block's first (their down-neighbours are in the block).
+  const Applied ap{ps.ax.data(),  ps.ay.data(),  ps.az.data(),  ps.atx.data(), ps.aty.data(), ps.atz.data(),
+                   res_.fx.data(), res_.fy.data(), res_.fz.data(), res_.tx.data(), res_.ty.data(), res_.tz.data()};
+  for (std::size_t row = r0 + 1; row < r1; ++row)
+    gather_row<Rotation, Energy>(row, grid_, begin_, ps.radius.data(), overlap.data(), sc, (row - r0) * cols, sc,
+                                 (row - 1 - r0) * cols, ap, apply);
+  // 4. Edge buffers: the first row (for its own resultants) and the top row (for the block above).
+  const std::size_t e = kOutComponents * kSlots * cols;
+  const OutView first = out_view(edge_.data() + (2 * blk) * e, cols), top = out_view(edge_.data() + (2 * blk + 1) * e, cols);
+  for (std::size_t s = 0; s < kSlots; ++s)
+    for (std::size_t c = 0; c < cols; ++c) {
+      const std::size_t q0 = sc.at(s, c), q1 = sc.at(s, (r1 - 1 - r0) * cols + c), t = first.at(s, c);
+      first.f_x[t] = sc.f_x[q0], first.f_y[t] = sc.f_y[q0], first.f_z[t] = sc.f_z[q0];
+      first.m_x[t] = sc.m_x[q0], first.m_y[t] = sc.m_y[q0], first.m_z[t] = sc.m_z[q0];
+      top.f_x[t] = sc.f_x[q1], top.f_y[t] = sc.f_y[q1], top.f_z[t] = sc.f_z[q1];
+      top.m_x[t] = sc.m_x[q1], top.m_y[t] = sc.m_y[q1], top.m_z[t] = sc.m_z[q1];
+    }
+}
+
+template <bool Rotation, bool Energy> void RingBonds::edge_pass(core::Simulation& sim, std::size_t blk, Apply apply) {
+  auto& ps = sim.particles();
+  const std::size_t cols = grid_.cols, row = blk * grain_rows;
+  const std::size_t e = kOutComponents * kSlots * cols;
+  const OutView first = out_view(edge_.data() + (2 * blk) * e, cols);
+  const OutView below = blk > 0 ? out_view(edge_.data() + (2 * blk - 1) * e, cols) : first;
+  const Applied ap{ps.ax.data(),  ps.ay.data(),  ps.az.data(),  ps.atx.data(), ps.aty.data(), ps.atz.data(),
+                   res_.fx.data(), res_.fy.data(), res_.fz.data(), res_.tx.data(), res_.ty.data(), res_.tz.data()};
+  gather_row<Rotation, Energy>(row, grid_, begin_, ps.radius.data(), overlap.data(), first, 0, below, 0, ap, apply);
+}
+
+template <bool Rotation, bool Energy> void RingBonds::compute_impl(core::Simulation& sim, Apply apply) {
+  const std::size_t nblk = n_blocks();
+  blk_broken_.resize(nblk);
+  if constexpr (Energy)
+    for (auto* v : {&row_el_, &row_slip_, &row_released_}) v->resize(grid_.rows);
+  edge_.resize(2 * nblk * kOutComponents * kSlots * grid_.cols);
+  if constexpr (Energy)
+    for (auto* v : {&res_.fx, &res_.fy, &res_.fz, &res_.tx, &res_.ty, &res_.tz}) v->resize(nb_);
+  // Blocks: slot forces, breakage, resultants of all rows but the first, edge buffers.
   k::for_each_block(nblk, 1, [&](k::BlockRange br) {
-    for (std::size_t blk = br.begin; blk < br.end; ++blk)
-      gather_rows<Rotation, Energy>(sim, blk * grain_rows, std::min(rows, (blk + 1) * grain_rows), apply);
+    for (std::size_t blk = br.begin; blk < br.end; ++blk) block_pass<Rotation, Energy>(sim, blk, apply);
   });
-  released_ = released;
-  if constexpr (Energy) {
-    Real el = 0, sl = 0;
-    for (std::size_t blk = 0; blk < nblk; ++blk) el += block_el_[blk], sl += block_slip_[blk];
-    elastic_ = el - released;
-    slip_ = sl;
-  } else {
-    slip_ = 0;
+  // Breakage log and counters in block order, energy partials in row order.
+  for (const auto& broken : blk_broken_) {
+    log_.insert(log_.end(), broken.begin(), broken.end());
+    n_intact_ -= broken.size();
   }
+  Real released = 0, el = 0, sl = 0;
+  if constexpr (Energy)
+    for (std::size_t row = 0; row < grid_.rows; ++row)
+      released += row_released_[row], el += row_el_[row] - row_released_[row], sl += row_slip_[row];
+  // The first row of every block.
+  k::for_each_block(nblk, 1, [&](k::BlockRange br) {
+    for (std::size_t blk = br.begin; blk < br.end; ++blk) edge_pass<Rotation, Energy>(sim, blk, apply);
+  });
+  released_ = released;  // (booked only with track_energy)
+  slip_ = sl;
+  if constexpr (Energy) elastic_ = el;
 }
 
 void RingBonds::compute(core::Simulation& sim, Apply apply) {
@@ -482,7 +565,7 @@ void RingBonds::load_state(core::InArchive& ar) {
   if (is_intact.size() != m || n_intact > size())
     throw core::ArchiveError(ar.origin() + ": ring bonds: inconsistent intact flags");
   n_intact_ = static_cast<std::size_t>(n_intact);
-  for (auto* v : {&f_x, &f_y, &f_z, &m_x, &m_y, &m_z, &overlap}) v->assign(m, Real(0));
+  overlap.assign(m, Real(0));
   mode_.assign(m, 0);
   released_ = slip_ = 0;
 }

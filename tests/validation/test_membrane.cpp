@@ -115,7 +115,7 @@ TEST_CASE("case 17: hoop relief under 5 % inflation; without relief hoop tension
           if (ps.x[i] <= 0 || ps.x[j] <= 0 || (ps.y[i] > 0) == (ps.y[j] > 0)) continue;
           const Real zc = 0.5 * (ps.z[i] + ps.z[j]);
           if (zc < z0 || zc > z1) continue;
-          hoop += std::fabs(bonds.f_y[bonds.slot_index(ball, slot)]);
+          hoop += std::fabs(bonds.force(ball, slot).y);
         }
       const Real tension = hoop / (z1 - z0);
       Real f_core = 0;

@@ -107,6 +107,14 @@ void compare(const MembraneScene& a, const Reference& r, int steps) {
   }
 }
 
+/// Index of the first difference (bitwise), or -1 if equal (and of equal size).
+long first_difference(const std::vector<Real>& a, const std::vector<Real>& b) {
+  if (a.size() != b.size()) return static_cast<long>(std::min(a.size(), b.size()));
+  for (std::size_t q = 0; q < a.size(); ++q)
+    if (!(a[q] == b[q]) && !(std::isnan(a[q]) && std::isnan(b[q]))) return static_cast<long>(q);
+  return -1;
+}
+
 }  // namespace
 
 TEST_CASE("ring bonds: same forces, moments, energy and timestep as the BondStore contact-bond path",
@@ -144,6 +152,25 @@ TEST_CASE("ring bonds: same forces, moments, energy and timestep as the BondStor
   CHECK(std::fabs(r.sim->energy().work_body) < 1e-12 * r.sim->energy().elastic_bonds);
   CHECK(a.sim->critical_timestep() == Approx(r.sim->critical_timestep()).epsilon(1e-12));
   CHECK(std::isfinite(a.sim->critical_timestep()));
+  // Per-bond forces and lever moments (RingBonds::force, lever_moment) against the bond list's.
+  const auto& rb = a.mem->ring_bonds();
+  Real df = 0, f_ref = 0, dm = 0, m_ref = 0;
+  std::size_t c = 0;
+  for (std::size_t b = 0; b < n; ++b)
+    for (std::size_t s = 0; s < rb.kSlots; ++s) {
+      if (!rb.has_slot(b, s)) continue;
+      const auto f = rb.force(b, s);
+      const auto m = rb.lever_moment(b, s);
+      // The bond list stores the moment on B, -l_B (n x F_s).
+      const Real l_b = pr.radius[r.bonds->j[c]] - 0.5 * r.bonds->overlap[c];
+      df = std::max({df, std::fabs(f.x - r.bonds->f_x[c]), std::fabs(f.y - r.bonds->f_y[c]), std::fabs(f.z - r.bonds->f_z[c])});
+      f_ref = std::max({f_ref, std::fabs(r.bonds->f_x[c]), std::fabs(r.bonds->f_y[c]), std::fabs(r.bonds->f_z[c])});
+      dm = std::max(dm, std::fabs(-l_b * m.z - r.bonds->tj_z[c]));
+      m_ref = std::max(m_ref, std::fabs(r.bonds->tj_z[c]));
+      ++c;
+    }
+  CHECK(df < 1e-9 * f_ref);
+  CHECK(dm < 1e-9 * m_ref);
 }
 
 TEST_CASE("ring bonds: breakage (tension and shear), frictional contact after breakage, as the BondStore",
@@ -189,14 +216,14 @@ TEST_CASE("ring bonds: breakage (tension and shear), frictional contact after br
 }
 
 TEST_CASE("ring bonds: bitwise identical at 1, 2 and 4 threads (with breakage)", "[regression][membrane][threads]") {
-  auto run = [](std::size_t threads, bool energy) {
+  auto run = [](std::size_t threads, bool energy, std::size_t grain_rows = 2) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
     auto s = make_membrane_scene(ring_params(6.0, 0.3), false);
     SimParams p = s.sim->params();
     p.track_energy = energy;
     p.grain_particles = 256;
     s.sim->set_params(p);
-    s.mem->ring_bonds().grain_rows = 2;  // many blocks
+    s.mem->ring_bonds().grain_rows = grain_rows;  // 2: many blocks
     perturb(*s.sim, s.mem->begin(), s.mem->n_balls(), 5, 2e-5, 0.2, 200.0);
     s.sim->run(60);
     const auto& ps = s.sim->particles();
@@ -204,7 +231,7 @@ TEST_CASE("ring bonds: bitwise identical at 1, 2 and 4 threads (with breakage)",
     std::vector<Real> out;
     for (std::size_t i = 0; i < ps.size(); ++i)
       out.insert(out.end(), {ps.x[i], ps.y[i], ps.z[i], ps.vx[i], ps.wz[i], ps.ax[i], ps.aty[i]});
-    for (const auto* v : {&rb.fs_x, &rb.fs_y, &rb.fs_z, &rb.n_x, &rb.f_z, &rb.m_y}) out.insert(out.end(), v->begin(), v->end());
+    for (const auto* v : {&rb.fs_x, &rb.fs_y, &rb.fs_z, &rb.n_x, &rb.n_z, &rb.overlap}) out.insert(out.end(), v->begin(), v->end());
     for (const auto& rec : rb.breakage_log())
       out.insert(out.end(), {static_cast<Real>(rec.step), static_cast<Real>(rec.bond), rec.x, rec.energy});
     out.push_back(s.sim->energy().total());
@@ -213,9 +240,14 @@ TEST_CASE("ring bonds: bitwise identical at 1, 2 and 4 threads (with breakage)",
   };
   for (bool energy : {false, true}) {
     INFO("track_energy " << energy);
-    const auto a = run(1, energy), b = run(2, energy), c = run(4, energy);
-    CHECK(a == b);
-    CHECK(a == c);
+    const auto a = run(1, energy);
+    INFO("values compared " << a.size());
+    CHECK(first_difference(a, run(2, energy)) == -1);
+    CHECK(first_difference(a, run(4, energy)) == -1);
+    // Every ball sums the same terms in the same order wherever the block edges fall.
+    CHECK(first_difference(a, run(2, energy, 1)) == -1);
+    CHECK(first_difference(a, run(2, energy, 7)) == -1);
+    CHECK(first_difference(a, run(2, energy, 1000)) == -1);
   }
 }
 

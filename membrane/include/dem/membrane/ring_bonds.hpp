@@ -4,13 +4,19 @@
 // Every ball b = row * cols + col of the membrane block (store index begin + b, constant: the block
 // is non-sortable) owns three bond slots: east (row, col + 1), up_a and up_b (its two hexagonal
 // neighbours in row + 1, RingGrid::up_neighbours order); the top row owns only its east slot. The
-// state of slot s of ball b lives at k = s * n_balls + b of the SoA arrays. A step runs
-//   1. the slot forces (rows in fixed blocks; SIMD over contiguous columns, the partners of a slot
-//      being ball + a constant offset away from the wrap column), with the breakage test,
-//   2. breakage bookkeeping (serial, in (ball, slot) order; only blocks that saw a failure),
-//   3. per-ball resultants: the ball's own three slots (as A) plus the mirrored slots of its two
-//      down-neighbours and its west neighbour (as B), summed in a fixed order and added straight to
-//      the applied arrays. No atomics; bitwise identical for any thread count.
+// state of slot s of ball b lives at k = s * n_balls + b of the SoA arrays. A step runs, per fixed
+// block of grain_rows rows (in parallel):
+//   1. the slot forces (SIMD over contiguous columns: away from the wrap column the partner of a
+//      slot is ball + a constant offset), with the breakage test, into a per-thread scratch that
+//      stays in cache (only the state and U_n go to the slot arrays),
+//   2. breakage handling of the block's failures in (ball, slot) order,
+//   3. per-ball resultants of the block's rows but its first: the ball's own three slots (as A) plus
+//      the mirrored slots of its two down-neighbours and its west neighbour (as B), summed in a
+//      fixed order and added straight to the applied arrays;
+// then the breakage log and counters are merged serially in block order, and the first row of each
+// block gathers the same way from small edge buffers (its own row, the block below's top row).
+// Every ball sums the same terms in the same order wherever the block edges are: no atomics,
+// bitwise identical for any thread count (and any grain_rows).
 // The physics is exactly BondStore's contact-bond law (kernels/bond_forces.hpp): K_n U_n with
 // tension, incremental shear spring rotated with the pair (rotate_shear), no slip while intact,
 // lever-arm moments of the shear force; after breakage a frictional contact (compression only,
@@ -63,7 +69,7 @@ class RingBonds {
   /// Simulation::set_internal_applied, so their work stays out of work_body.
   void book_energy(core::Simulation& sim, const core::BondStore* store);
 
-  std::size_t grain_rows = 4;  ///< fixed block size in rows (results never depend on threads)
+  std::size_t grain_rows = 6;  ///< fixed block size in rows (results depend neither on threads nor on it)
 
   const RingGrid& grid() const noexcept { return grid_; }
   std::size_t begin() const noexcept { return begin_; }
@@ -79,6 +85,11 @@ class RingBonds {
   std::size_t partner(std::size_t ball, std::size_t slot) const noexcept;
   /// SoA index of a slot.
   std::size_t slot_index(std::size_t ball, std::size_t slot) const noexcept { return slot * nb_ + ball; }
+  /// Force on B of a slot at the last compute() [N] (A receives the negative): K_n U_n n + F_s.
+  kernels::Vec3<Real> force(std::size_t ball, std::size_t slot) const noexcept;
+  /// n x F_s of a slot at the last compute(): the moment on A is -l_A (n x F_s), on B -l_B (n x F_s),
+  /// with l = R - U_n / 2.
+  kernels::Vec3<Real> lever_moment(std::size_t ball, std::size_t slot) const noexcept;
   /// Breakage log (BreakRecord::bond = slot_index(ball, slot), id_a = ball's id, id_b = partner's).
   const std::vector<core::BreakRecord>& breakage_log() const noexcept { return log_; }
   /// Strain energy of all ring bonds at the last compute() [J] (kept only with track_energy).
@@ -104,14 +115,12 @@ class RingBonds {
   std::vector<Real> fs_x, fs_y, fs_z;  ///< state: shear force on B [N]
   std::vector<Real> n_x, n_y, n_z;     ///< state: normal A -> B of the last step (0 before the first)
   std::vector<std::uint8_t> is_intact; ///< state: 1 intact, 0 broken (a frictional contact now)
-  std::vector<Real> f_x, f_y, f_z;     ///< output: force on B [N] (A receives the negative)
-  std::vector<Real> m_x, m_y, m_z;     ///< output: n x F_s; moment on A = -l_A m, on B = -l_B m
-  std::vector<Real> overlap;           ///< output: U_n [m]
+  std::vector<Real> overlap;           ///< output: U_n [m] of the last compute()
 
  private:
   template <bool Rotation, bool Energy> void compute_impl(core::Simulation& sim, Apply apply);
-  template <bool Rotation, bool Energy> void gather_rows(core::Simulation& sim, std::size_t r0, std::size_t r1,
-                                                         Apply apply);
+  template <bool Rotation, bool Energy> void block_pass(core::Simulation& sim, std::size_t blk, Apply apply);
+  template <bool Rotation, bool Energy> void edge_pass(core::Simulation& sim, std::size_t blk, Apply apply);
   std::size_t n_blocks() const noexcept { return (grid_.rows + grain_rows - 1) / grain_rows; }
 
   RingGrid grid_{};
@@ -121,9 +130,10 @@ class RingBonds {
   std::vector<core::BreakRecord> log_;
   Real elastic_ = 0, released_ = 0, slip_ = 0;
   // scratch (not state)
-  std::vector<std::uint8_t> mode_;          // per slot: BreakMode found by this step's test
-  std::vector<std::uint8_t> block_broke_;   // per row block: a failure was found
-  std::vector<Real> block_el_, block_slip_; // per row block: energy partials
+  std::vector<std::uint8_t> mode_;   // per slot: BreakMode found by this step's test
+  std::vector<std::vector<core::BreakRecord>> blk_broken_;  // per row block, merged in block order
+  std::vector<Real> row_el_, row_slip_, row_released_;     // per row energy partials, summed in row order
+  std::vector<Real> edge_;  // per block: F and n x F_s of its first row (3 slots) and top row (3 slots)
   Resultants res_;
   std::vector<Real> internal_[6];  // store-indexed internal applied loads (book_energy)
 };
