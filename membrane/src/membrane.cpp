@@ -265,7 +265,10 @@ void Membrane::apply_forces() {
         for (std::size_t q = 0; q < n; ++q) pos[ord[q]] = q;
       }
       const Real orient = st.geom.area >= 0 || st.uses_fallback ? 1.0 : -1.0;
-      for (std::size_t j = 0; j < n; ++j) {
+      const Real trib_p = p_ * st.thickness * 0.5;  // tributary split: f = trib_p * chord * trib_f
+      const Real trib_f = conv == AreaConvention::centre ? 1.0 : perim / st.geom.perimeter;
+      const Real cl_min = 1e-3 * d_m;
+      auto ball = [&](std::size_t j) {
         std::size_t jp = j + 1 == n ? 0 : j + 1, jm = j == 0 ? n - 1 : j - 1;
         if (st.uses_fallback) {
           const std::size_t q = pos[j];
@@ -274,20 +277,43 @@ void Membrane::apply_forces() {
         const Real cx = ps.x[o + jp] - ps.x[o + jm], cy = ps.y[o + jp] - ps.y[o + jm];
         const Real cl = norm2d(cx, cy);
         Real nx, ny;  // outward normal of the row at ball j
-        if (cl > 1e-3 * d_m) {
+        if (cl > cl_min) {
           nx = orient * cy / cl, ny = -orient * cx / cl;
         } else {  // degenerate chord: radial from the row centroid
           const Real rx = ps.x[o + j] - st.geom.cx, ry = ps.y[o + j] - st.geom.cy;
           const Real rl = norm2d(rx, ry);
           nx = rl > 0 ? rx / rl : 0, ny = rl > 0 ? ry / rl : 0;
         }
-        const Real f = prm_.tributary_split ? p_ * st.thickness * 0.5 * cl *
-                                                  (conv == AreaConvention::centre ? 1.0 : perim / st.geom.perimeter)
-                                            : fh_each;
+        const Real f = prm_.tributary_split ? trib_p * cl * trib_f : fh_each;
         ps.ax[o + j] = -(f * nx);
         ps.ay[o + j] = -(f * ny);
         ps.az[o + j] = fz_each;
+      };
+      if (st.uses_fallback) {
+        for (std::size_t j = 0; j < n; ++j) ball(j);
+        continue;
       }
+      // Ring order: balls [1, n - 1) in SIMD lanes (neighbours j - 1 and j + 1 contiguous), the same
+      // arithmetic as ball(); a lane block with a degenerate chord takes ball() for all its lanes.
+      using B = k::RealBatch;
+      ball(0);
+      std::size_t j = 1;
+      for (; j + k::kBatch < n; j += k::kBatch) {
+        const std::size_t q = o + j;
+        const B cx = B::load_unaligned(&ps.x[q + 1]) - B::load_unaligned(&ps.x[q - 1]);
+        const B cy = B::load_unaligned(&ps.y[q + 1]) - B::load_unaligned(&ps.y[q - 1]);
+        const B cl = xsimd::sqrt(cx * cx + cy * cy);
+        if (xsimd::any(!(cl > B(cl_min)))) {
+          for (std::size_t l = 0; l < k::kBatch; ++l) ball(j + l);
+          continue;
+        }
+        const B nx = B(orient) * cy / cl, ny = B(-orient) * cx / cl;
+        const B f = prm_.tributary_split ? B(trib_p) * cl * B(trib_f) : B(fh_each);
+        (-(f * nx)).store_unaligned(&ps.ax[q]);
+        (-(f * ny)).store_unaligned(&ps.ay[q]);
+        B(fz_each).store_unaligned(&ps.az[q]);
+      }
+      for (; j < n; ++j) ball(j);
     }
   });
 }

@@ -60,18 +60,59 @@ inline bool polygon_self_intersects(const Real* x, const Real* y, std::size_t n)
   return false;
 }
 
-/// Reduces one row of n balls (spans of the SoA arrays). Cost: ~30 flops and 2 sqrt per ball.
+namespace detail {
+/// Per-ball square roots of a row, elementwise (SIMD lanes where the neighbour is contiguous):
+/// seg[j] = |P_k - P_j| in xy and gap[j] = |P_k - P_j| - (r_j + r_k), k = j + 1 cyclic.
+inline void row_segments(const Real* x, const Real* y, const Real* z, const Real* r, std::size_t n, Real* seg,
+                         Real* gap) noexcept {
+  using B = kernels::RealBatch;
+  std::size_t j = 0;
+  for (; j + B::size < n; j += B::size) {
+    const B dx = B::load_unaligned(x + j + 1) - B::load_unaligned(x + j);
+    const B dy = B::load_unaligned(y + j + 1) - B::load_unaligned(y + j);
+    const B dz = B::load_unaligned(z + j + 1) - B::load_unaligned(z + j);
+    const B h2 = dx * dx + dy * dy;
+    xsimd::sqrt(h2).store_unaligned(seg + j);
+    (xsimd::sqrt(h2 + dz * dz) - (B::load_unaligned(r + j) + B::load_unaligned(r + j + 1))).store_unaligned(gap + j);
+  }
+  for (; j < n; ++j) {
+    const std::size_t k = j + 1 == n ? 0 : j + 1;
+    const Real dx = x[k] - x[j], dy = y[k] - y[j], dz = z[k] - z[j];
+    const Real h2 = dx * dx + dy * dy;
+    seg[j] = std::sqrt(h2);
+    gap[j] = std::sqrt(h2 + dz * dz) - (r[j] + r[k]);
+  }
+}
+/// dist[j] = |P_j - c| in xy, elementwise.
+inline void row_distances(const Real* x, const Real* y, std::size_t n, Real cx, Real cy, Real* dist) noexcept {
+  using B = kernels::RealBatch;
+  std::size_t j = 0;
+  for (; j + B::size <= n; j += B::size) {
+    const B ux = B::load_unaligned(x + j) - B(cx), uy = B::load_unaligned(y + j) - B(cy);
+    xsimd::sqrt(ux * ux + uy * uy).store_unaligned(dist + j);
+  }
+  for (; j < n; ++j) dist[j] = norm2d(x[j] - cx, y[j] - cy);
+}
+}  // namespace detail
+
+/// Reduces one row of n balls (spans of the SoA arrays). Cost: ~30 flops and 3 sqrt per ball; the
+/// square roots in SIMD lanes, the sums serial in index order.
 inline RowGeom reduce_row(const Real* x, const Real* y, const Real* z, const Real* r, std::size_t n) noexcept {
   RowGeom g;
+  thread_local std::vector<Real> buf;
+  if (buf.size() < 2 * n) buf.resize(2 * n);
+  Real* const seg = buf.data();
+  Real* const gaps = buf.data() + n;
+  detail::row_segments(x, y, z, r, n, seg, gaps);
   Real zs = 0, rs = 0, cx = 0, cy = 0, per = 0, gap_sum = 0;
   int turn_sign = 0;
   for (std::size_t j = 0; j < n; ++j) {
     const std::size_t k = j + 1 == n ? 0 : j + 1;
     const std::size_t m = k + 1 == n ? 0 : k + 1;
     zs += z[j], rs += r[j], cx += x[j], cy += y[j];
-    const Real dx = x[k] - x[j], dy = y[k] - y[j], dz = z[k] - z[j];
-    per += std::sqrt(dx * dx + dy * dy);
-    const Real gap = std::sqrt(dx * dx + dy * dy + dz * dz) - (r[j] + r[k]);
+    const Real dx = x[k] - x[j], dy = y[k] - y[j];
+    per += seg[j];
+    const Real gap = gaps[j];
     gap_sum += gap;
     if (gap > g.max_gap || j == 0) g.max_gap = gap, g.max_gap_col = j;
     const Real turn = dx * (y[m] - y[k]) - dy * (x[m] - x[k]);
@@ -87,13 +128,15 @@ inline RowGeom reduce_row(const Real* x, const Real* y, const Real* z, const Rea
   g.mean_gap = gap_sum * inv_n;
   g.area = shoelace_area(x, y, n);
   Real s1 = 0, s2 = 0;
-  g.radial_min = norm2d(x[0] - g.cx, y[0] - g.cy);
+  Real* const dist = seg;  // reused
+  detail::row_distances(x, y, n, g.cx, g.cy, dist);
+  g.radial_min = dist[0];
   bool azimuth_monotone = true;  // star-shaped about the centroid => simple polygon
   const bool ccw = g.area >= 0;
   for (std::size_t j = 0; j < n; ++j) {
     const std::size_t k = j + 1 == n ? 0 : j + 1;
     const Real ux = x[j] - g.cx, uy = y[j] - g.cy;
-    const Real d = norm2d(ux, uy);
+    const Real d = dist[j];
     s1 += d, s2 += d * d;
     g.radial_min = d < g.radial_min ? d : g.radial_min;
     const Real turn = ux * (y[k] - g.cy) - uy * (x[k] - g.cx);
