@@ -2,8 +2,10 @@
 // shoelace area, in-row gap, radial scatter, convexity and self-intersection. Each row is one
 // contiguous span, summed serially in index order (deterministic).
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <vector>
 #include "dem/kernels/simd.hpp"
 
@@ -61,89 +63,115 @@ inline bool polygon_self_intersects(const Real* x, const Real* y, std::size_t n)
 }
 
 namespace detail {
-/// Per-ball square roots of a row, elementwise (SIMD lanes where the neighbour is contiguous):
-/// seg[j] = |P_k - P_j| in xy and gap[j] = |P_k - P_j| - (r_j + r_k), k = j + 1 cyclic.
-inline void row_segments(const Real* x, const Real* y, const Real* z, const Real* r, std::size_t n, Real* seg,
-                         Real* gap) noexcept {
-  using B = kernels::RealBatch;
-  std::size_t j = 0;
-  for (; j + B::size < n; j += B::size) {
-    const B dx = B::load_unaligned(x + j + 1) - B::load_unaligned(x + j);
-    const B dy = B::load_unaligned(y + j + 1) - B::load_unaligned(y + j);
-    const B dz = B::load_unaligned(z + j + 1) - B::load_unaligned(z + j);
-    const B h2 = dx * dx + dy * dy;
-    xsimd::sqrt(h2).store_unaligned(seg + j);
-    (xsimd::sqrt(h2 + dz * dz) - (B::load_unaligned(r + j) + B::load_unaligned(r + j + 1))).store_unaligned(gap + j);
-  }
-  for (; j < n; ++j) {
-    const std::size_t k = j + 1 == n ? 0 : j + 1;
-    const Real dx = x[k] - x[j], dy = y[k] - y[j], dz = z[k] - z[j];
-    const Real h2 = dx * dx + dy * dy;
-    seg[j] = std::sqrt(h2);
-    gap[j] = std::sqrt(h2 + dz * dz) - (r[j] + r[k]);
-  }
+template <class B> inline Real lane_max(const B& v) noexcept {
+  alignas(64) Real t[B::size];
+  v.store_aligned(t);
+  Real m = t[0];
+  for (std::size_t l = 1; l < B::size; ++l) m = t[l] > m ? t[l] : m;
+  return m;
 }
-/// dist[j] = |P_j - c| in xy, elementwise.
-inline void row_distances(const Real* x, const Real* y, std::size_t n, Real cx, Real cy, Real* dist) noexcept {
-  using B = kernels::RealBatch;
-  std::size_t j = 0;
-  for (; j + B::size <= n; j += B::size) {
-    const B ux = B::load_unaligned(x + j) - B(cx), uy = B::load_unaligned(y + j) - B(cy);
-    xsimd::sqrt(ux * ux + uy * uy).store_unaligned(dist + j);
-  }
-  for (; j < n; ++j) dist[j] = norm2d(x[j] - cx, y[j] - cy);
+template <class B> inline Real lane_min(const B& v) noexcept {
+  alignas(64) Real t[B::size];
+  v.store_aligned(t);
+  Real m = t[0];
+  for (std::size_t l = 1; l < B::size; ++l) m = t[l] < m ? t[l] : m;
+  return m;
 }
 }  // namespace detail
 
-/// Reduces one row of n balls (spans of the SoA arrays). Cost: ~30 flops and 3 sqrt per ball; the
-/// square roots in SIMD lanes, the sums serial in index order.
+/// Reduces one row of n balls (spans of the SoA arrays). Cost: ~40 flops and 3 sqrt per ball, in
+/// SIMD lanes: ball j is lane j % L of the partial sums (L = the batch width), the lanes and the
+/// scalar tail (the last balls, whose neighbours wrap) combined in a fixed order. Deterministic,
+/// independent of threads; differs from a serial sum only by round-off.
 inline RowGeom reduce_row(const Real* x, const Real* y, const Real* z, const Real* r, std::size_t n) noexcept {
+  using B = kernels::RealBatch;
+  constexpr std::size_t L = B::size;
   RowGeom g;
-  thread_local std::vector<Real> buf;
-  if (buf.size() < 2 * n) buf.resize(2 * n);
-  Real* const seg = buf.data();
-  Real* const gaps = buf.data() + n;
-  detail::row_segments(x, y, z, r, n, seg, gaps);
-  Real zs = 0, rs = 0, cx = 0, cy = 0, per = 0, gap_sum = 0;
-  int turn_sign = 0;
-  for (std::size_t j = 0; j < n; ++j) {
+  thread_local std::vector<Real> gap_buf;
+  if (gap_buf.size() < n) gap_buf.resize(n);
+  Real* const gaps = gap_buf.data();
+  // Pass 1: sums of z, r, x, y, segment lengths, gaps and shoelace terms; gap maximum; turn signs.
+  B zs(0), rs(0), sx(0), sy(0), per(0), gsum(0), ar(0), gmax(0);
+  bool pos = false, neg = false;
+  std::size_t j = 0;
+  if (n > L + 1) gmax = B(-std::numeric_limits<Real>::infinity());
+  for (; j + L + 1 < n; j += L) {  // neighbours j + 1 and j + 2 of every lane without wrap
+    const B xj = B::load_unaligned(x + j), xk = B::load_unaligned(x + j + 1), xm = B::load_unaligned(x + j + 2);
+    const B yj = B::load_unaligned(y + j), yk = B::load_unaligned(y + j + 1), ym = B::load_unaligned(y + j + 2);
+    const B zj = B::load_unaligned(z + j), zk = B::load_unaligned(z + j + 1);
+    const B rj = B::load_unaligned(r + j), rk = B::load_unaligned(r + j + 1);
+    zs += zj, rs += rj, sx += xj, sy += yj;
+    const B dx = xk - xj, dy = yk - yj, dz = zk - zj;
+    const B h2 = dx * dx + dy * dy;
+    per += xsimd::sqrt(h2);
+    const B gap = xsimd::sqrt(h2 + dz * dz) - (rj + rk);
+    gap.store_unaligned(gaps + j);
+    gsum += gap;
+    gmax = xsimd::max(gmax, gap);
+    const B turn = dx * (ym - yk) - dy * (xm - xk);
+    pos = pos || xsimd::any(turn > B(0));
+    neg = neg || xsimd::any(turn < B(0));
+    ar += xj * yk - xk * yj;
+  }
+  Real zs1 = 0, rs1 = 0, sx1 = 0, sy1 = 0, per1 = 0, gsum1 = 0, ar1 = 0;
+  Real gmax1 = j > 0 ? detail::lane_max(gmax) : -std::numeric_limits<Real>::infinity();
+  for (; j < n; ++j) {
     const std::size_t k = j + 1 == n ? 0 : j + 1;
     const std::size_t m = k + 1 == n ? 0 : k + 1;
-    zs += z[j], rs += r[j], cx += x[j], cy += y[j];
-    const Real dx = x[k] - x[j], dy = y[k] - y[j];
-    per += seg[j];
-    const Real gap = gaps[j];
-    gap_sum += gap;
-    if (gap > g.max_gap || j == 0) g.max_gap = gap, g.max_gap_col = j;
+    zs1 += z[j], rs1 += r[j], sx1 += x[j], sy1 += y[j];
+    const Real dx = x[k] - x[j], dy = y[k] - y[j], dz = z[k] - z[j];
+    const Real h2 = dx * dx + dy * dy;
+    per1 += std::sqrt(h2);
+    const Real gap = std::sqrt(h2 + dz * dz) - (r[j] + r[k]);
+    gaps[j] = gap;
+    gsum1 += gap;
+    gmax1 = gap > gmax1 ? gap : gmax1;
     const Real turn = dx * (y[m] - y[k]) - dy * (x[m] - x[k]);
-    const int sgn = turn > 0 ? 1 : (turn < 0 ? -1 : 0);
-    if (sgn != 0) {
-      if (turn_sign == 0) turn_sign = sgn;
-      else if (sgn != turn_sign) g.is_convex = false;
-    }
+    pos = pos || turn > 0;
+    neg = neg || turn < 0;
+    ar1 += x[j] * y[k] - x[k] * y[j];
   }
   const Real inv_n = 1.0 / static_cast<Real>(n);
-  g.z_mean = zs * inv_n, g.r_mean = rs * inv_n, g.cx = cx * inv_n, g.cy = cy * inv_n;
-  g.perimeter = per;
-  g.mean_gap = gap_sum * inv_n;
-  g.area = shoelace_area(x, y, n);
-  Real s1 = 0, s2 = 0;
-  Real* const dist = seg;  // reused
-  detail::row_distances(x, y, n, g.cx, g.cy, dist);
-  g.radial_min = dist[0];
-  bool azimuth_monotone = true;  // star-shaped about the centroid => simple polygon
+  g.z_mean = (xsimd::hadd(zs) + zs1) * inv_n, g.r_mean = (xsimd::hadd(rs) + rs1) * inv_n;
+  g.cx = (xsimd::hadd(sx) + sx1) * inv_n, g.cy = (xsimd::hadd(sy) + sy1) * inv_n;
+  g.perimeter = xsimd::hadd(per) + per1;
+  g.mean_gap = (xsimd::hadd(gsum) + gsum1) * inv_n;
+  g.area = 0.5 * (xsimd::hadd(ar) + ar1);
+  g.is_convex = !(pos && neg);
+  g.max_gap = gmax1, g.max_gap_col = 0;
+  for (std::size_t q = 0; q < n; ++q)
+    if (gaps[q] == gmax1) {  // the first column with the largest gap
+      g.max_gap_col = q;
+      break;
+    }
+  // Pass 2: distances from the centroid (mean, scatter, minimum) and the star-shape test.
   const bool ccw = g.area >= 0;
-  for (std::size_t j = 0; j < n; ++j) {
-    const std::size_t k = j + 1 == n ? 0 : j + 1;
-    const Real ux = x[j] - g.cx, uy = y[j] - g.cy;
-    const Real d = dist[j];
+  const Real cx = g.cx, cy = g.cy;
+  B s1(0), s2(0), dmin(std::numeric_limits<Real>::infinity());
+  bool azimuth_monotone = true;  // star-shaped about the centroid => simple polygon
+  j = 0;
+  for (; j + L < n; j += L) {  // neighbour j + 1 without wrap
+    const B ux = B::load_unaligned(x + j) - B(cx), uy = B::load_unaligned(y + j) - B(cy);
+    const B vx = B::load_unaligned(x + j + 1) - B(cx), vy = B::load_unaligned(y + j + 1) - B(cy);
+    const B d = xsimd::sqrt(ux * ux + uy * uy);
     s1 += d, s2 += d * d;
-    g.radial_min = d < g.radial_min ? d : g.radial_min;
-    const Real turn = ux * (y[k] - g.cy) - uy * (x[k] - g.cx);
+    dmin = xsimd::min(dmin, d);
+    const B turn = ux * vy - uy * vx;
+    if (xsimd::any(ccw ? turn <= B(0) : turn >= B(0))) azimuth_monotone = false;
+  }
+  Real s11 = 0, s21 = 0, dmin1 = detail::lane_min(dmin);
+  for (; j < n; ++j) {
+    const std::size_t k = j + 1 == n ? 0 : j + 1;
+    const Real ux = x[j] - cx, uy = y[j] - cy;
+    const Real d = norm2d(ux, uy);
+    s11 += d, s21 += d * d;
+    dmin1 = d < dmin1 ? d : dmin1;
+    const Real turn = ux * (y[k] - cy) - uy * (x[k] - cx);
     if (ccw ? turn <= 0 : turn >= 0) azimuth_monotone = false;
   }
-  const Real mean = s1 * inv_n;
-  g.radial_scatter = std::sqrt(std::max(Real(0), s2 * inv_n - mean * mean));
+  g.radial_min = dmin1;
+  const Real mean = (xsimd::hadd(s1) + s11) * inv_n;
+  g.radial_scatter = std::sqrt(std::max(Real(0), (xsimd::hadd(s2) + s21) * inv_n - mean * mean));
   // A row whose azimuth about its centroid increases monotonically is star-shaped, hence simple;
   // only the rare others pay the O(n^2) segment test (dented rows stay star-shaped).
   if (!g.is_convex && !azimuth_monotone) g.is_self_intersecting = polygon_self_intersects(x, y, n);
