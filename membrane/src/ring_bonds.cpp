@@ -178,34 +178,38 @@ struct GatherIdx {
   std::size_t b, w, db, da;           // ball indices (U_n at slot * n_balls + ball)
   std::size_t b_lo, w_lo, db_lo, da_lo;  // output indices (own view: b, w; down view: db, da)
 };
+/// Adds one slot's force and lever moment to `out`: as B (+F, -l_B n x F_s) or as A (-F, -l_A n x F_s).
+template <bool Rotation, bool AsB, class T>
+[[gnu::always_inline]] inline void add_slot(Resultant<T>& out, const OutView& o, std::size_t q, const Real* un,
+                                            const T& rb) noexcept {
+  using k::load;
+  const Vec3<T> f{load<T>(o.f_x + q), load<T>(o.f_y + q), load<T>(o.f_z + q)};
+  if constexpr (AsB) out.f = out.f + f;
+  else out.f = out.f - f;
+  if constexpr (Rotation) {
+    const T l = rb - T(0.5) * load<T>(un);
+    out.t.x += -l * load<T>(o.m_x + q);
+    out.t.y += -l * load<T>(o.m_y + q);
+    out.t.z += -l * load<T>(o.m_z + q);
+  }
+}
 template <bool Rotation, class T>
 [[gnu::always_inline]] inline Resultant<T> gather_lanes(const Real* r_b, const Real* un, std::size_t nb,
                                                         const GatherIdx& g, const OutView& own, const OutView& down,
                                                         bool has_down, bool has_up) noexcept {
-  using k::load;
   Resultant<T> out;
   T rb(0);
-  if constexpr (Rotation) rb = load<T>(r_b);
-  auto add = [&](const OutView& o, std::size_t slot, std::size_t lo, std::size_t ball, bool as_b) {
-    const std::size_t q = o.at(slot, lo);
-    const Vec3<T> f{load<T>(o.f_x + q), load<T>(o.f_y + q), load<T>(o.f_z + q)};
-    out.f = as_b ? out.f + f : out.f - f;
-    if constexpr (Rotation) {
-      const T l = rb - T(0.5) * load<T>(un + slot * nb + ball);
-      out.t.x += -l * load<T>(o.m_x + q);
-      out.t.y += -l * load<T>(o.m_y + q);
-      out.t.z += -l * load<T>(o.m_z + q);
-    }
-  };
+  if constexpr (Rotation) rb = k::load<T>(r_b);
+  constexpr std::size_t E = RingBonds::east, A = RingBonds::up_a, B = RingBonds::up_b;
   if (has_down) {
-    add(down, RingBonds::up_b, g.db_lo, g.db, true);
-    add(down, RingBonds::up_a, g.da_lo, g.da, true);
+    add_slot<Rotation, true>(out, down, down.at(B, g.db_lo), un + B * nb + g.db, rb);
+    add_slot<Rotation, true>(out, down, down.at(A, g.da_lo), un + A * nb + g.da, rb);
   }
-  add(own, RingBonds::east, g.w_lo, g.w, true);
-  add(own, RingBonds::east, g.b_lo, g.b, false);
+  add_slot<Rotation, true>(out, own, own.at(E, g.w_lo), un + E * nb + g.w, rb);
+  add_slot<Rotation, false>(out, own, own.at(E, g.b_lo), un + E * nb + g.b, rb);
   if (has_up) {
-    add(own, RingBonds::up_a, g.b_lo, g.b, false);
-    add(own, RingBonds::up_b, g.b_lo, g.b, false);
+    add_slot<Rotation, false>(out, own, own.at(A, g.b_lo), un + A * nb + g.b, rb);
+    add_slot<Rotation, false>(out, own, own.at(B, g.b_lo), un + B * nb + g.b, rb);
   }
   return out;
 }
@@ -214,6 +218,29 @@ struct Applied {
   Real *ax, *ay, *az, *atx, *aty, *atz;
   Real *rfx, *rfy, *rfz, *rtx, *rty, *rtz;  // ball-indexed resultants (track_energy), else null
 };
+
+/// Writes one lane block's resultants into the applied arrays (add or assign) and, with Energy, the
+/// ball-indexed resultants.
+template <bool Rotation, bool Energy, class T>
+[[gnu::always_inline]] inline void write_resultant(const Applied& ap, std::size_t begin, std::size_t b,
+                                                   const Resultant<T>& res, RingApply apply) noexcept {
+  using k::load;
+  using k::store;
+  const std::size_t i = begin + b;
+  const bool add_f = apply.add_forces, add_t = apply.add_moments;
+  store<T>(ap.ax + i, add_f ? load<T>(ap.ax + i) + res.f.x : res.f.x);
+  store<T>(ap.ay + i, add_f ? load<T>(ap.ay + i) + res.f.y : res.f.y);
+  store<T>(ap.az + i, add_f ? load<T>(ap.az + i) + res.f.z : res.f.z);
+  if (Rotation || !add_t) {
+    store<T>(ap.atx + i, add_t ? load<T>(ap.atx + i) + res.t.x : res.t.x);
+    store<T>(ap.aty + i, add_t ? load<T>(ap.aty + i) + res.t.y : res.t.y);
+    store<T>(ap.atz + i, add_t ? load<T>(ap.atz + i) + res.t.z : res.t.z);
+  }
+  if constexpr (Energy) {
+    store<T>(ap.rfx + b, res.f.x), store<T>(ap.rfy + b, res.f.y), store<T>(ap.rfz + b, res.f.z);
+    store<T>(ap.rtx + b, res.t.x), store<T>(ap.rty + b, res.t.y), store<T>(ap.rtz + b, res.t.z);
+  }
+}
 
 /// The resultants of one row: ball b = row * cols + c gathers from `own` (its row at own_lo + c) and
 /// `down` (the row below at down_lo + c).
@@ -225,24 +252,7 @@ void gather_row(std::size_t row, const RingGrid& grid, std::size_t begin, const 
   const bool has_down = row > 0, has_up = row + 1 < grid.rows;
   const bool down_even = has_down && (row - 1) % 2 == 0;
   const std::size_t o = row * cols, od = has_down ? o - cols : 0;
-  const bool add_f = apply.add_forces, add_t = apply.add_moments;
-  auto write = [&]<class T>(std::size_t b, const Resultant<T>& res) {
-    using k::load;
-    using k::store;
-    const std::size_t i = begin + b;
-    store<T>(ap.ax + i, add_f ? load<T>(ap.ax + i) + res.f.x : res.f.x);
-    store<T>(ap.ay + i, add_f ? load<T>(ap.ay + i) + res.f.y : res.f.y);
-    store<T>(ap.az + i, add_f ? load<T>(ap.az + i) + res.f.z : res.f.z);
-    if (Rotation || !add_t) {
-      store<T>(ap.atx + i, add_t ? load<T>(ap.atx + i) + res.t.x : res.t.x);
-      store<T>(ap.aty + i, add_t ? load<T>(ap.aty + i) + res.t.y : res.t.y);
-      store<T>(ap.atz + i, add_t ? load<T>(ap.atz + i) + res.t.z : res.t.z);
-    }
-    if constexpr (Energy) {
-      store<T>(ap.rfx + b, res.f.x), store<T>(ap.rfy + b, res.f.y), store<T>(ap.rfz + b, res.f.z);
-      store<T>(ap.rtx + b, res.t.x), store<T>(ap.rty + b, res.t.y), store<T>(ap.rtz + b, res.t.z);
-    }
-  };
+  auto write = [&](std::size_t b, const auto& res) [[gnu::always_inline]] { write_resultant<Rotation, Energy>(ap, begin, b, res, apply); };
   // Down-neighbour columns of column c: (even row below) up_b of c, up_a of c + 1; (odd) up_b of
   // c - 1, up_a of c.
   auto scalar = [&](std::size_t c) {
