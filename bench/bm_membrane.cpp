@@ -1,10 +1,15 @@
 // Membrane benchmarks on the reference triaxial scene (physics.md §5.1): 7250 sample spheres
 // (d in [2, 4] mm, R0 = 25 mm) inside the 105 x 121 bonded membrane, parallel-bonded, at 1 MPa.
 // BM_membrane_update: per-row reductions + pressure + hoop relief (Membrane::update).
-// BM_membrane_bonds: the bond phase (membrane contact bonds + sample parallel bonds).
+// BM_ring_bonds: the membrane's contact bonds (RingBonds::compute: forces, breakage test, per-ball
+// resultants into the applied arrays).
+// BM_membrane_own: both, as the force hook runs them (the membrane's own work per step).
+// BM_bonds_compute / BM_bond_kernel: the bond store's phase, now the sample's parallel bonds only.
 // BM_triax_step: a full Simulation::step() of the scene (everything). The membrane's share of a
-// step is (update + membrane-bond part) / step; bm_membrane prints both so the ratio can be formed
-// from one run.
+// step is BM_membrane_own / BM_triax_step (or (update + ring bonds) / step); one run gives both.
+// BM_membrane_share: the same ratio timed inside full steps (the membrane's hook replicated with a
+// clock around update + ring bonds): the in-step cost with the caches as a step leaves them, and a
+// ratio immune to the VM's speed drifting between benchmarks. It runs last (it keeps its hook).
 #include <benchmark/benchmark.h>
 #include <tbb/global_control.h>
 #include <chrono>
@@ -19,9 +24,9 @@ using namespace dem;
 
 struct TriaxScene {
   std::unique_ptr<core::Simulation> sim;
-  std::unique_ptr<core::BondStore> bonds;         // sample parallel bonds + membrane contact bonds
+  std::unique_ptr<core::BondStore> bonds;  // the sample's parallel bonds (the membrane's are in its RingBonds)
   std::unique_ptr<membrane::Membrane> mem;
-  std::size_t n_parallel = 0;  // bonds [0, n_parallel) are the sample's, the rest the membrane's
+  std::size_t n_parallel = 0;
 };
 
 TriaxScene& scene() {
@@ -56,8 +61,9 @@ TriaxScene& scene() {
     t.sim->set_params(q);
     t.mem->set_pressure(1e6);
     t.sim->run(2000);
-    std::fprintf(stderr, "triax scene: %zu particles (%zu membrane), %zu bonds, built in %.1f s\n",
-                 t.sim->particles().size(), t.mem->n_balls(), t.bonds->size(),
+    std::fprintf(stderr, "triax scene: %zu particles (%zu membrane), %zu bonds (%zu parallel, %zu membrane ring), built in %.1f s\n",
+                 t.sim->particles().size(), t.mem->n_balls(), t.bonds->size() + t.mem->ring_bonds().size(),
+                 t.bonds->size(), t.mem->ring_bonds().size(),
                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     return t;
   }();
@@ -76,25 +82,50 @@ void BM_membrane_update(benchmark::State& state) {
   state.counters["cols"] = static_cast<double>(s.mem->grid().cols);
 }
 
+// The membrane's contact bonds: the ring-array kernel, as the force hook calls it.
+void BM_ring_bonds(benchmark::State& state) {
+  auto& s = scene();
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
+  auto& rb = s.mem->ring_bonds();
+  for (auto _ : state) {
+    rb.compute(*s.sim, membrane::RingBonds::Apply{true, false});
+    benchmark::DoNotOptimize(s.sim->particles().ax.data());
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<benchmark::IterationCount>(rb.size()));
+  state.counters["bonds"] = static_cast<double>(rb.size());
+}
+
+// The membrane's own work per step: update (reductions, bands, pressure, end rings, relief) + ring bonds.
+void BM_membrane_own(benchmark::State& state) {
+  auto& s = scene();
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
+  auto& rb = s.mem->ring_bonds();
+  for (auto _ : state) {
+    s.mem->update();
+    rb.compute(*s.sim, membrane::RingBonds::Apply{true, false});
+    benchmark::DoNotOptimize(s.sim->particles().ax.data());
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<benchmark::IterationCount>(s.mem->n_balls()));
+}
+
+// The bond store's phase (the sample's parallel bonds: kernel, checks, gather, bookkeeping).
 void BM_bonds_compute(benchmark::State& state) {
   auto& s = scene();
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
   for (auto _ : state) s.bonds->compute();
   state.SetItemsProcessed(state.iterations() * static_cast<benchmark::IterationCount>(s.bonds->size()));
   state.counters["bonds"] = static_cast<double>(s.bonds->size());
-  state.counters["membrane_bonds"] = static_cast<double>(3 * s.mem->n_balls() - s.mem->grid().cols * 2);
 }
 
-// The bond-force kernel over one kind's range only (no checks, gather or energy): splits the bond
-// phase between the membrane's implicit contact bonds and the sample's parallel bonds.
-void BM_bond_kernel(benchmark::State& state, bool membrane_part) {
+// The bond-force kernel alone over the store's bonds (no checks, gather or energy).
+void BM_bond_kernel(benchmark::State& state, const char* /*which*/) {
   auto& s = scene();
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
   const auto& ps = s.sim->particles();
   const kernels::BodyView body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
                                ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
   const kernels::BondView bv = s.bonds->view();
-  const std::size_t b0 = membrane_part ? s.n_parallel : 0, b1 = membrane_part ? s.bonds->size() : s.n_parallel;
+  const std::size_t b0 = 0, b1 = s.bonds->size();
   const Real dt = s.sim->params().dt;
   for (auto _ : state) {
     kernels::for_each_block(b1 - b0, s.bonds->grain_bonds, [&](kernels::BlockRange r) {
@@ -115,11 +146,67 @@ void BM_triax_step(benchmark::State& state) {
   state.counters["particles"] = n;
 }
 
+// In-step timing: the membrane's force hook replicated (membrane/src/membrane.cpp, membrane_hook)
+// with a clock around the membrane's own work, so that it runs exactly where and as cold as in a
+// real step (after the contact phase has streamed through the pair lists).
+struct HookTiming {
+  TriaxScene* s = nullptr;
+  double own = 0, update = 0;
+};
+void timed_membrane_hook(core::Simulation& sim, void* user) {
+  auto* t = static_cast<HookTiming*>(user);
+  auto& ps = sim.particles();
+  const std::size_t m0 = t->s->mem->begin(), m1 = m0 + t->s->mem->n_balls();
+  auto zero = [&](std::size_t a, std::size_t b) {
+    kernels::for_each_block(b - a, 4096, [&](kernels::BlockRange r) {
+      for (std::size_t i = a + r.begin; i < a + r.end; ++i)
+        ps.ax[i] = ps.ay[i] = ps.az[i] = ps.atx[i] = ps.aty[i] = ps.atz[i] = 0;
+    });
+  };
+  zero(0, m0);
+  zero(m1, ps.size());
+  const auto t0 = std::chrono::steady_clock::now();
+  t->s->mem->update();
+  const auto t1 = std::chrono::steady_clock::now();
+  t->s->mem->ring_bonds().compute(sim, membrane::RingBonds::Apply{true, false});
+  t->own += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  t->update += std::chrono::duration<double>(t1 - t0).count();
+  core::BondStore& bonds = *t->s->bonds;
+  const bool store = bonds.size() > 0;
+  if (store) {
+    bonds.accumulate_applied = true;
+    bonds.compute();
+  }
+  if (sim.params().track_energy) t->s->mem->ring_bonds().book_energy(sim, store ? &bonds : nullptr);
+}
+
+// The membrane's share of full steps, timed inside the steps (BM_membrane_own runs with warm caches).
+void BM_membrane_share(benchmark::State& state) {
+  auto& s = scene();
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
+  HookTiming timing{&s, 0, 0};
+  s.sim->set_force_hook(&timed_membrane_hook, &timing);  // same work as the membrane's own hook
+  double step = 0;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    s.sim->step();
+    step += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["own_us"] = 1e6 * timing.own / n;
+  state.counters["update_us"] = 1e6 * timing.update / n;
+  state.counters["ring_us"] = 1e6 * (timing.own - timing.update) / n;
+  state.counters["step_us"] = 1e6 * step / n;
+  state.counters["share_percent"] = 100 * timing.own / step;
+}
+
 BENCHMARK(BM_membrane_update)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ring_bonds)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_membrane_own)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_bonds_compute)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(BM_bond_kernel, membrane, true)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(BM_bond_kernel, sample, false)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_bond_kernel, sample, "sample")->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_triax_step)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond)->MinTime(2.0);
+BENCHMARK(BM_membrane_share)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond)->MinTime(2.0);
 
 }  // namespace
 

@@ -23,22 +23,22 @@ struct Body {
 };
 /// Slot state (global, index k = slot * n_balls + ball).
 struct StateView {
-  Real *fs_x, *fs_y, *fs_z, *n_x, *n_y, *n_z, *un;
+  Real *fs_x, *fs_y, *fs_z, *n_x, *n_y, *n_z;
   const std::uint8_t* intact;
   std::uint8_t* mode;
 };
-/// Slot outputs F (force on B) and n x F_s, at index slot * stride + local (a block's scratch or an
-/// edge buffer).
+/// Slot outputs F (force on B), n x F_s and U_n, at index slot * stride + local (a block's scratch
+/// or an edge buffer).
 struct OutView {
-  Real *f_x, *f_y, *f_z, *m_x, *m_y, *m_z;
+  Real *f_x, *f_y, *f_z, *m_x, *m_y, *m_z, *un;
   std::size_t stride;
   std::size_t at(std::size_t slot, std::size_t local) const noexcept { return slot * stride + local; }
 };
 OutView out_view(Real* base, std::size_t stride) noexcept {
   const std::size_t c = RingBonds::kSlots * stride;
-  return {base, base + c, base + 2 * c, base + 3 * c, base + 4 * c, base + 5 * c, stride};
+  return {base, base + c, base + 2 * c, base + 3 * c, base + 4 * c, base + 5 * c, base + 6 * c, stride};
 }
-constexpr std::size_t kOutComponents = 6;
+constexpr std::size_t kOutComponents = 7;
 struct Consts {
   Real k_n, k_s, mu, dt, strength_n, strength_s;
   Real shear_safe2;  // f2 below this proves |F_s| < strength_s without the square root
@@ -66,12 +66,34 @@ inline void mark_failures(std::size_t k, const M& ten, const M& fail, std::uint8
 /// scalar). The arithmetic of kernels::detail::intact_contact_bond_lanes (and of the scalar
 /// intact-contact branch), with the breakage test of check_bond_breakage. Returns true if a lane
 /// failed (its mode is set).
-template <bool Rotation, bool Energy, class T>
-[[gnu::always_inline]] inline bool intact_lanes(std::size_t i, std::size_t j, std::size_t kk, std::size_t lo,
-                                                const Body& b, const StateView& s, const OutView& o, const Consts& c,
-                                                T& e_el) noexcept {
+/// The pair geometry of a lane block: normal, U_n, tangential relative velocity, twist angle.
+template <class T> struct BondGeom {
+  Vec3<T> n, v_s;
+  T u_n, phi;
+};
+/// Geometry scratch of one row and slot: n, v_s, U_n, phi per column.
+struct GeomRow {
+  Real *n_x, *n_y, *n_z, *vs_x, *vs_y, *vs_z, *un, *phi;
+};
+constexpr std::size_t kGeomComponents = 8;
+template <class T> [[gnu::always_inline]] inline void store_geom(const GeomRow& g, std::size_t q, const BondGeom<T>& v) noexcept {
+  k::store<T>(g.n_x + q, v.n.x), k::store<T>(g.n_y + q, v.n.y), k::store<T>(g.n_z + q, v.n.z);
+  k::store<T>(g.vs_x + q, v.v_s.x), k::store<T>(g.vs_y + q, v.v_s.y), k::store<T>(g.vs_z + q, v.v_s.z);
+  k::store<T>(g.un + q, v.u_n), k::store<T>(g.phi + q, v.phi);
+}
+template <class T> [[gnu::always_inline]] inline BondGeom<T> load_geom(const GeomRow& g, std::size_t q) noexcept {
   using k::load;
-  using k::store;
+  return {{load<T>(g.n_x + q), load<T>(g.n_y + q), load<T>(g.n_z + q)},
+          {load<T>(g.vs_x + q), load<T>(g.vs_y + q), load<T>(g.vs_z + q)},
+          load<T>(g.un + q),
+          load<T>(g.phi + q)};
+}
+
+/// Geometry of lanes: A at store indices [i, i + lanes), B at [j, j + lanes) (contiguous for a
+/// batch; any j for a scalar).
+template <bool Rotation, class T>
+[[gnu::always_inline]] inline BondGeom<T> geom_lanes(std::size_t i, std::size_t j, const Body& b, Real dt) noexcept {
+  using k::load;
   const Vec3<T> dx{load<T>(b.x + j) - load<T>(b.x + i), load<T>(b.y + j) - load<T>(b.y + i),
                    load<T>(b.z + j) - load<T>(b.z + i)};
   const T ri = load<T>(b.r + i), rj = load<T>(b.r + j);
@@ -80,7 +102,6 @@ template <bool Rotation, bool Energy, class T>
   const T inv_d = k::select(has_d, T(1) / k::select(has_d, d, T(1)), T(0));
   const Vec3<T> n{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
   const T u_n = ri + rj - d;
-  store<T>(s.un + kk, u_n);
   Vec3<T> v{load<T>(b.vx + j) - load<T>(b.vx + i), load<T>(b.vy + j) - load<T>(b.vy + i),
             load<T>(b.vz + j) - load<T>(b.vz + i)};
   T phi(0);
@@ -90,12 +111,29 @@ template <bool Rotation, bool Energy, class T>
     const Vec3<T> wj{load<T>(b.wx + j), load<T>(b.wy + j), load<T>(b.wz + j)};
     const Vec3<T> w_sum{l_i * wi.x + l_j * wj.x, l_i * wi.y + l_j * wj.y, l_i * wi.z + l_j * wj.z};
     v = v - k::cross(w_sum, n);
-    phi = T(0.5) * k::dot(wi + wj, n) * T(c.dt);
+    phi = T(0.5) * k::dot(wi + wj, n) * T(dt);
   }
   const T v_n = k::dot(v, n);
-  const Vec3<T> v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
+  return {n, Vec3<T>{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z}, u_n, phi};
+}
+
+/// Intact contact bonds from their geometry, lanes [kk, kk + lanes) of the slot state and
+/// [lo, lo + lanes) of the outputs. Together with geom_lanes the arithmetic of
+/// kernels::detail::intact_contact_bond_lanes (and of the scalar intact-contact branch), with the
+/// breakage test of check_bond_breakage. Returns true if a lane failed (its mode is set). (Two
+/// functions: a row's geometry first, then its forces, keeps each loop short enough for the
+/// out-of-order window to overlap consecutive lane blocks.)
+template <bool Rotation, bool Energy, class T>
+[[gnu::always_inline]] inline bool force_lanes(const BondGeom<T>& g, std::size_t kk, std::size_t lo, const StateView& s,
+                                               const OutView& o, const Consts& c, T& e_el) noexcept {
+  using k::load;
+  using k::store;
+  const Vec3<T>& n = g.n;
+  const Vec3<T>& v_s = g.v_s;
+  const T u_n = g.u_n;
+  store<T>(o.un + lo, u_n);
   Vec3<T> fs{load<T>(s.fs_x + kk), load<T>(s.fs_y + kk), load<T>(s.fs_z + kk)};
-  k::rotate_shear(fs, Vec3<T>{load<T>(s.n_x + kk), load<T>(s.n_y + kk), load<T>(s.n_z + kk)}, n, phi);
+  k::rotate_shear(fs, Vec3<T>{load<T>(s.n_x + kk), load<T>(s.n_y + kk), load<T>(s.n_z + kk)}, n, g.phi);
   const T kdt = T(c.k_s) * T(c.dt);
   fs = Vec3<T>{fs.x - kdt * v_s.x, fs.y - kdt * v_s.y, fs.z - kdt * v_s.z};
   const T fn = T(c.k_n) * u_n;
@@ -124,6 +162,14 @@ template <bool Rotation, bool Energy, class T>
   return true;
 }
 
+/// geom_lanes + force_lanes (the scalar path).
+template <bool Rotation, bool Energy, class T>
+[[gnu::always_inline]] inline bool intact_lanes(std::size_t i, std::size_t j, std::size_t kk, std::size_t lo,
+                                                const Body& b, const StateView& s, const OutView& o, const Consts& c,
+                                                T& e_el) noexcept {
+  return force_lanes<Rotation, Energy, T>(geom_lanes<Rotation, T>(i, j, b, c.dt), kk, lo, s, o, c, e_el);
+}
+
 /// One broken contact bond (a frictional contact, compression only): the contact branch of
 /// kernels::compute_bond_forces for is_intact == 0.
 template <bool Rotation, bool Energy>
@@ -135,7 +181,7 @@ inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_
   const Real inv_d = d > 0 ? 1 / d : Real(0);
   const V3 n{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
   const Real u_n = b.r[i] + b.r[j] - d;
-  s.un[kk] = u_n;
+  o.un[lo] = u_n;
   V3 v{b.vx[j] - b.vx[i], b.vy[j] - b.vy[i], b.vz[j] - b.vz[i]};
   Real phi = 0;
   if constexpr (Rotation) {
@@ -168,48 +214,45 @@ inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_
   }
 }
 
-/// Per-ball resultant of lanes [b, b + lanes) (ball indices b, w, db, da index U_n; the *_lo indices
-/// the outputs): as B of the down-neighbours' up_b slot (ball db) and up_a slot (ball da), as B of
-/// the west neighbour's east slot (ball w), as A of the own east, up_a and up_b slots; in that order.
+/// Per-ball resultant of a lane block (output indices in GatherIdx): as B of the down-neighbours'
+/// up_b slot (db) and up_a slot (da), as B of the west neighbour's east slot (w), as A of the own
+/// east, up_a and up_b slots; in that order.
 template <class T> struct Resultant {
   Vec3<T> f{T(0), T(0), T(0)}, t{T(0), T(0), T(0)};
 };
 struct GatherIdx {
-  std::size_t b, w, db, da;           // ball indices (U_n at slot * n_balls + ball)
-  std::size_t b_lo, w_lo, db_lo, da_lo;  // output indices (own view: b, w; down view: db, da)
+  std::size_t b_lo, w_lo, db_lo, da_lo;  // output indices (own view: ball, west; down view: db, da)
 };
 /// Adds one slot's force and lever moment to `out`: as B (+F, -l_B n x F_s) or as A (-F, -l_A n x F_s).
 template <bool Rotation, bool AsB, class T>
-[[gnu::always_inline]] inline void add_slot(Resultant<T>& out, const OutView& o, std::size_t q, const Real* un,
-                                            const T& rb) noexcept {
+[[gnu::always_inline]] inline void add_slot(Resultant<T>& out, const OutView& o, std::size_t q, const T& rb) noexcept {
   using k::load;
   const Vec3<T> f{load<T>(o.f_x + q), load<T>(o.f_y + q), load<T>(o.f_z + q)};
   if constexpr (AsB) out.f = out.f + f;
   else out.f = out.f - f;
   if constexpr (Rotation) {
-    const T l = rb - T(0.5) * load<T>(un);
+    const T l = rb - T(0.5) * load<T>(o.un + q);
     out.t.x += -l * load<T>(o.m_x + q);
     out.t.y += -l * load<T>(o.m_y + q);
     out.t.z += -l * load<T>(o.m_z + q);
   }
 }
 template <bool Rotation, class T>
-[[gnu::always_inline]] inline Resultant<T> gather_lanes(const Real* r_b, const Real* un, std::size_t nb,
-                                                        const GatherIdx& g, const OutView& own, const OutView& down,
-                                                        bool has_down, bool has_up) noexcept {
+[[gnu::always_inline]] inline Resultant<T> gather_lanes(const Real* r_b, const GatherIdx& g, const OutView& own,
+                                                        const OutView& down, bool has_down, bool has_up) noexcept {
   Resultant<T> out;
   T rb(0);
   if constexpr (Rotation) rb = k::load<T>(r_b);
   constexpr std::size_t E = RingBonds::east, A = RingBonds::up_a, B = RingBonds::up_b;
   if (has_down) {
-    add_slot<Rotation, true>(out, down, down.at(B, g.db_lo), un + B * nb + g.db, rb);
-    add_slot<Rotation, true>(out, down, down.at(A, g.da_lo), un + A * nb + g.da, rb);
+    add_slot<Rotation, true>(out, down, down.at(B, g.db_lo), rb);
+    add_slot<Rotation, true>(out, down, down.at(A, g.da_lo), rb);
   }
-  add_slot<Rotation, true>(out, own, own.at(E, g.w_lo), un + E * nb + g.w, rb);
-  add_slot<Rotation, false>(out, own, own.at(E, g.b_lo), un + E * nb + g.b, rb);
+  add_slot<Rotation, true>(out, own, own.at(E, g.w_lo), rb);
+  add_slot<Rotation, false>(out, own, own.at(E, g.b_lo), rb);
   if (has_up) {
-    add_slot<Rotation, false>(out, own, own.at(A, g.b_lo), un + A * nb + g.b, rb);
-    add_slot<Rotation, false>(out, own, own.at(B, g.b_lo), un + B * nb + g.b, rb);
+    add_slot<Rotation, false>(out, own, own.at(A, g.b_lo), rb);
+    add_slot<Rotation, false>(out, own, own.at(B, g.b_lo), rb);
   }
   return out;
 }
@@ -245,13 +288,12 @@ template <bool Rotation, bool Energy, class T>
 /// The resultants of one row: ball b = row * cols + c gathers from `own` (its row at own_lo + c) and
 /// `down` (the row below at down_lo + c).
 template <bool Rotation, bool Energy>
-void gather_row(std::size_t row, const RingGrid& grid, std::size_t begin, const Real* radius, const Real* un,
-                const OutView& own, std::size_t own_lo, const OutView& down, std::size_t down_lo, const Applied& ap,
+void gather_row(std::size_t row, const RingGrid& grid, std::size_t begin, const Real* radius, const OutView& own, std::size_t own_lo, const OutView& down, std::size_t down_lo, const Applied& ap,
                 RingApply apply) {
-  const std::size_t cols = grid.cols, nb = grid.size();
+  const std::size_t cols = grid.cols;
   const bool has_down = row > 0, has_up = row + 1 < grid.rows;
   const bool down_even = has_down && (row - 1) % 2 == 0;
-  const std::size_t o = row * cols, od = has_down ? o - cols : 0;
+  const std::size_t o = row * cols;
   auto write = [&](std::size_t b, const auto& res) [[gnu::always_inline]] { write_resultant<Rotation, Energy>(ap, begin, b, res, apply); };
   // Down-neighbour columns of column c: (even row below) up_b of c, up_a of c + 1; (odd) up_b of
   // c - 1, up_a of c.
@@ -262,8 +304,8 @@ void gather_row(std::size_t row, const RingGrid& grid, std::size_t begin, const 
       if (down_even) dbc = c, dac = c + 1 == cols ? 0 : c + 1;
       else dbc = c == 0 ? cols - 1 : c - 1, dac = c;
     }
-    const GatherIdx g{o + c, o + wc, od + dbc, od + dac, own_lo + c, own_lo + wc, down_lo + dbc, down_lo + dac};
-    write(o + c, gather_lanes<Rotation, Real>(radius + begin + o + c, un, nb, g, own, down, has_down, has_up));
+    const GatherIdx g{own_lo + c, own_lo + wc, down_lo + dbc, down_lo + dac};
+    write(o + c, gather_lanes<Rotation, Real>(radius + begin + o + c, g, own, down, has_down, has_up));
   };
   // Columns [1, hi): all neighbours at constant offsets.
   const std::size_t hi = down_even ? cols - 1 : cols;
@@ -271,15 +313,10 @@ void gather_row(std::size_t row, const RingGrid& grid, std::size_t begin, const 
   scalar(0);
   std::size_t c = 1;
   for (; c + k::kBatch <= hi; c += k::kBatch) {
-    const GatherIdx g{o + c,
-                      o + c - 1,
-                      od + static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + db_off),
-                      od + static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + da_off),
-                      own_lo + c,
-                      own_lo + c - 1,
+    const GatherIdx g{own_lo + c, own_lo + c - 1,
                       down_lo + static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + db_off),
                       down_lo + static_cast<std::size_t>(static_cast<std::ptrdiff_t>(c) + da_off)};
-    write(o + c, gather_lanes<Rotation, RealBatch>(radius + begin + o + c, un, nb, g, own, down, has_down, has_up));
+    write(o + c, gather_lanes<Rotation, RealBatch>(radius + begin + o + c, g, own, down, has_down, has_up));
   }
   for (; c < cols; ++c) scalar(c);
 }
@@ -300,6 +337,7 @@ std::size_t RingBonds::partner(std::size_t ball, std::size_t slot) const noexcep
 
 k::Vec3<Real> RingBonds::force(std::size_t ball, std::size_t slot) const noexcept {
   const std::size_t kk = slot_index(ball, slot);
+  if (overlap.size() <= kk) return {0, 0, 0};  // keep_overlap was off
   const Real fn = k_n_ * overlap[kk];
   if (!is_intact[kk] && overlap[kk] < 0) return {0, 0, 0};
   return {fn * n_x[kk] + fs_x[kk], fn * n_y[kk] + fs_y[kk], fn * n_z[kk] + fs_z[kk]};
@@ -327,7 +365,8 @@ void RingBonds::init(const core::Simulation& sim, std::size_t begin, const RingG
   mu_ = ps.mu[begin];
   strength_n_ = strength_n, strength_s_ = strength_s;
   const std::size_t m = kSlots * nb_;
-  for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z, &overlap}) v->assign(m, Real(0));
+  for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z}) v->assign(m, Real(0));
+  overlap.clear();
   is_intact.assign(m, 0);
   for (std::size_t b = 0; b < nb_; ++b)
     for (std::size_t s = 0; s < kSlots; ++s) is_intact[slot_index(b, s)] = has_slot(b, s) ? 1 : 0;
@@ -341,7 +380,7 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
   auto& ps = sim.particles();
   const Body body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
                   ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
-  const StateView st{fs_x.data(), fs_y.data(), fs_z.data(), n_x.data(), n_y.data(), n_z.data(), overlap.data(),
+  const StateView st{fs_x.data(), fs_y.data(), fs_z.data(), n_x.data(), n_y.data(), n_z.data(),
                      is_intact.data(), mode_.data()};
   // (1 - 1e-9)^2 margin: f2 < safe2 implies the correctly rounded sqrt(f2) < strength_s.
   const Real safe = strength_s_ * (1 - 1e-9);
@@ -353,6 +392,10 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
   thread_local std::vector<Real> scratch;
   if (scratch.size() < kOutComponents * kSlots * nloc) scratch.resize(kOutComponents * kSlots * nloc);
   const OutView sc = out_view(scratch.data(), nloc);
+  thread_local std::vector<Real> geom;
+  if (geom.size() < kGeomComponents * cols) geom.resize(kGeomComponents * cols);
+  Real* const g0 = geom.data();
+  const GeomRow gr{g0, g0 + cols, g0 + 2 * cols, g0 + 3 * cols, g0 + 4 * cols, g0 + 5 * cols, g0 + 6 * cols, g0 + 7 * cols};
   std::vector<core::BreakRecord>& broken = blk_broken_[blk];
   broken.clear();
   RealBatch e_vec(0);
@@ -376,17 +419,20 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
       if (s == up_a) off = even ? cols - 1 : cols, lo = even ? 1 : 0, hi = cols;
       if (s == up_b) off = even ? cols : cols + 1, lo = 0, hi = even ? cols : cols - 1;
       for (std::size_t c = 0; c < lo; ++c) scalar(o + c, s, partner(o + c, s));
-      std::size_t c = lo;
-      for (; c + L <= hi; c += L) {
+      const std::size_t c_end = lo + (hi - lo) / L * L;
+      for (std::size_t c = lo; c < c_end; c += L)
+        store_geom(gr, c, geom_lanes<Rotation, RealBatch>(begin_ + o + c, begin_ + o + c + off, body, cst.dt));
+      for (std::size_t c = lo; c < c_end; c += L) {
         const std::size_t bb = o + c, kk = s * nb + bb;
         bool all = true;
         for (std::size_t l = 0; l < L; ++l) all = all && is_intact[kk + l] != 0;
         if (all) [[likely]]
-          broke |= intact_lanes<Rotation, Energy, RealBatch>(begin_ + bb, begin_ + bb + off, kk, sc.at(s, bb - b0), body,
-                                                             st, sc, cst, e_vec);
+          broke |= force_lanes<Rotation, Energy, RealBatch>(load_geom<RealBatch>(gr, c), kk, sc.at(s, bb - b0), st, sc,
+                                                            cst, e_vec);
         else
           for (std::size_t l = 0; l < L; ++l) scalar(bb + l, s, bb + l + off);
       }
+      std::size_t c = c_end;
       for (; c < hi; ++c) scalar(o + c, s, o + c + off);
       for (c = hi; c < cols; ++c) scalar(o + c, s, partner(o + c, s));
     }
@@ -402,7 +448,8 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
       for (std::size_t s = 0; s < kSlots; ++s) {
         const std::size_t kk = slot_index(bb, s);
         if (mode_[kk] == 0) continue;
-        const std::size_t a = begin_ + bb, q = begin_ + partner(bb, s);
+        const std::size_t a = begin_ + bb, q = begin_ + partner(bb, s), lo = sc.at(s, bb - b0);
+        const Real u_n = sc.un[lo];
         core::BreakRecord rec;
         rec.step = sim.step_count();
         rec.mode = static_cast<BreakMode>(mode_[kk]);
@@ -410,39 +457,44 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
         rec.id_a = ps.id[a], rec.id_b = ps.id[q];
         const Real ex = ps.x[q] - ps.x[a], ey = ps.y[q] - ps.y[a], ez = ps.z[q] - ps.z[a];
         const Real d = std::sqrt(ex * ex + ey * ey + ez * ez);
-        const Real f = d > 0 ? (ps.radius[a] - 0.5 * overlap[kk]) / d : Real(0);
+        const Real f = d > 0 ? (ps.radius[a] - 0.5 * u_n) / d : Real(0);
         rec.x = ps.x[a] + f * ex, rec.y = ps.y[a] + f * ey, rec.z = ps.z[a] + f * ez;
         is_intact[kk] = 0;
         mode_[kk] = 0;
-        if (overlap[kk] < 0) {
-          const Real fn = k_n_ * overlap[kk];
+        if (u_n < 0) {
+          const Real fn = k_n_ * u_n;
           const Real f2 = fs_x[kk] * fs_x[kk] + fs_y[kk] * fs_y[kk] + fs_z[kk] * fs_z[kk];
           rec.energy = k::detail::safe_half_sq_over(fn * fn, k_n_) + k::detail::safe_half_sq_over(f2, k_s_);
           if constexpr (Energy) row_released_[bb / cols] += rec.energy;
           for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z}) (*v)[kk] = 0;
-          const std::size_t lo = sc.at(s, bb - b0);
           sc.f_x[lo] = sc.f_y[lo] = sc.f_z[lo] = sc.m_x[lo] = sc.m_y[lo] = sc.m_z[lo] = 0;
         }
         broken.push_back(rec);
       }
   }
+  if (keep_overlap)
+    for (std::size_t row = r0; row < r1; ++row)
+      for (std::size_t s = 0; s < (row + 1 < rows ? kSlots : 1); ++s)
+        for (std::size_t c = 0; c < cols; ++c) overlap[s * nb + row * cols + c] = sc.un[sc.at(s, (row - r0) * cols + c)];
   // 3. Resultants of the rows above the block's first (their down-neighbours are in the block).
   const Applied ap{ps.ax.data(),  ps.ay.data(),  ps.az.data(),  ps.atx.data(), ps.aty.data(), ps.atz.data(),
                    res_.fx.data(), res_.fy.data(), res_.fz.data(), res_.tx.data(), res_.ty.data(), res_.tz.data()};
   for (std::size_t row = r0 + 1; row < r1; ++row)
-    gather_row<Rotation, Energy>(row, grid_, begin_, ps.radius.data(), overlap.data(), sc, (row - r0) * cols, sc,
-                                 (row - 1 - r0) * cols, ap, apply);
-  // 4. Edge buffers: the first row (for its own resultants) and the top row (for the block above).
+    gather_row<Rotation, Energy>(row, grid_, begin_, ps.radius.data(), sc, (row - r0) * cols, sc, (row - 1 - r0) * cols,
+                                 ap, apply);
+  // 4. Edge buffers: the first row's slots (for its own resultants) and the top row's up slots (for
+  // the block above).
   const std::size_t e = kOutComponents * kSlots * cols;
   const OutView first = out_view(edge_.data() + (2 * blk) * e, cols), top = out_view(edge_.data() + (2 * blk + 1) * e, cols);
-  for (std::size_t s = 0; s < kSlots; ++s)
+  auto copy = [&](const OutView& to, std::size_t s, std::size_t local_row) {
     for (std::size_t c = 0; c < cols; ++c) {
-      const std::size_t q0 = sc.at(s, c), q1 = sc.at(s, (r1 - 1 - r0) * cols + c), t = first.at(s, c);
-      first.f_x[t] = sc.f_x[q0], first.f_y[t] = sc.f_y[q0], first.f_z[t] = sc.f_z[q0];
-      first.m_x[t] = sc.m_x[q0], first.m_y[t] = sc.m_y[q0], first.m_z[t] = sc.m_z[q0];
-      top.f_x[t] = sc.f_x[q1], top.f_y[t] = sc.f_y[q1], top.f_z[t] = sc.f_z[q1];
-      top.m_x[t] = sc.m_x[q1], top.m_y[t] = sc.m_y[q1], top.m_z[t] = sc.m_z[q1];
+      const std::size_t q = sc.at(s, local_row * cols + c), t = to.at(s, c);
+      to.f_x[t] = sc.f_x[q], to.f_y[t] = sc.f_y[q], to.f_z[t] = sc.f_z[q];
+      to.m_x[t] = sc.m_x[q], to.m_y[t] = sc.m_y[q], to.m_z[t] = sc.m_z[q], to.un[t] = sc.un[q];
     }
+  };
+  for (std::size_t s = 0; s < (r0 + 1 < rows ? kSlots : 1); ++s) copy(first, s, 0);
+  if (r1 < rows) copy(top, up_a, r1 - 1 - r0), copy(top, up_b, r1 - 1 - r0);
 }
 
 template <bool Rotation, bool Energy> void RingBonds::edge_pass(core::Simulation& sim, std::size_t blk, Apply apply) {
@@ -453,12 +505,13 @@ template <bool Rotation, bool Energy> void RingBonds::edge_pass(core::Simulation
   const OutView below = blk > 0 ? out_view(edge_.data() + (2 * blk - 1) * e, cols) : first;
   const Applied ap{ps.ax.data(),  ps.ay.data(),  ps.az.data(),  ps.atx.data(), ps.aty.data(), ps.atz.data(),
                    res_.fx.data(), res_.fy.data(), res_.fz.data(), res_.tx.data(), res_.ty.data(), res_.tz.data()};
-  gather_row<Rotation, Energy>(row, grid_, begin_, ps.radius.data(), overlap.data(), first, 0, below, 0, ap, apply);
+  gather_row<Rotation, Energy>(row, grid_, begin_, ps.radius.data(), first, 0, below, 0, ap, apply);
 }
 
 template <bool Rotation, bool Energy> void RingBonds::compute_impl(core::Simulation& sim, Apply apply) {
   const std::size_t nblk = n_blocks();
   blk_broken_.resize(nblk);
+  if (keep_overlap && overlap.size() != kSlots * nb_) overlap.assign(kSlots * nb_, Real(0));
   if constexpr (Energy)
     for (auto* v : {&row_el_, &row_slip_, &row_released_}) v->resize(grid_.rows);
   edge_.resize(2 * nblk * kOutComponents * kSlots * grid_.cols);
@@ -575,7 +628,7 @@ void RingBonds::load_state(core::InArchive& ar) {
   if (is_intact.size() != m || n_intact > size())
     throw core::ArchiveError(ar.origin() + ": ring bonds: inconsistent intact flags");
   n_intact_ = static_cast<std::size_t>(n_intact);
-  overlap.assign(m, Real(0));
+  overlap.clear();
   mode_.assign(m, 0);
   released_ = slip_ = 0;
 }

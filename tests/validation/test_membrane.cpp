@@ -71,6 +71,7 @@ TEST_CASE("case 17: hoop relief under 5 % inflation; without relief hoop tension
   const Real p = 1e5, r0 = 0.010, h = 0.04;
   for (bool relief : {true, false}) {
     auto s = settled_on_core(AreaConvention::centre, p, relief, 1500, r0, h);
+    s.mem->ring_bonds().keep_overlap = true;  // per-bond forces for the hoop tension below
     // Gap monitored on the rows of the central 80 % of the height. The rows within 10 % of H of a
     // platen sit where this test's rigid core ends abruptly next to the clamped O-ring: they stretch
     // conically, faster than one event per 100 steps can follow; they get a runaway bound only.

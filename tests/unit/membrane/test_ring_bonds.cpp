@@ -125,6 +125,7 @@ TEST_CASE("ring bonds: same forces, moments, energy and timestep as the BondStor
   p.local_damping = 0;  // its sign(v) switch would turn round-off into O(alpha F) differences
   a.sim->set_params(p);
   REQUIRE(a.bonds->size() == 0);
+  a.mem->ring_bonds().keep_overlap = true;  // for the per-bond check at the end
   Reference r = make_reference(a, 1e100);
   REQUIRE(r.bonds->size() == a.mem->ring_bonds().size());
   const std::size_t m0 = a.mem->begin(), n = a.mem->n_balls();
@@ -231,7 +232,7 @@ TEST_CASE("ring bonds: bitwise identical at 1, 2 and 4 threads (with breakage)",
     std::vector<Real> out;
     for (std::size_t i = 0; i < ps.size(); ++i)
       out.insert(out.end(), {ps.x[i], ps.y[i], ps.z[i], ps.vx[i], ps.wz[i], ps.ax[i], ps.aty[i]});
-    for (const auto* v : {&rb.fs_x, &rb.fs_y, &rb.fs_z, &rb.n_x, &rb.n_z, &rb.overlap}) out.insert(out.end(), v->begin(), v->end());
+    for (const auto* v : {&rb.fs_x, &rb.fs_y, &rb.fs_z, &rb.n_x, &rb.n_z}) out.insert(out.end(), v->begin(), v->end());
     for (const auto& rec : rb.breakage_log())
       out.insert(out.end(), {static_cast<Real>(rec.step), static_cast<Real>(rec.bond), rec.x, rec.energy});
     out.push_back(s.sim->energy().total());

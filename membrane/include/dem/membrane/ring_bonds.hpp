@@ -69,7 +69,10 @@ class RingBonds {
   /// Simulation::set_internal_applied, so their work stays out of work_body.
   void book_energy(core::Simulation& sim, const core::BondStore* store);
 
-  std::size_t grain_rows = 6;  ///< fixed block size in rows (results depend neither on threads nor on it)
+  std::size_t grain_rows = 8;  ///< fixed block size in rows (results depend neither on threads nor on it)
+  /// Also store every slot's U_n in `overlap` (for force() and diagnostics; off: 0.6 MB less memory
+  /// traffic per step, the kernel keeps U_n in its per-thread scratch).
+  bool keep_overlap = false;
 
   const RingGrid& grid() const noexcept { return grid_; }
   std::size_t begin() const noexcept { return begin_; }
@@ -86,6 +89,7 @@ class RingBonds {
   /// SoA index of a slot.
   std::size_t slot_index(std::size_t ball, std::size_t slot) const noexcept { return slot * nb_ + ball; }
   /// Force on B of a slot at the last compute() [N] (A receives the negative): K_n U_n n + F_s.
+  /// Needs keep_overlap (else returns zero).
   kernels::Vec3<Real> force(std::size_t ball, std::size_t slot) const noexcept;
   /// n x F_s of a slot at the last compute(): the moment on A is -l_A (n x F_s), on B -l_B (n x F_s),
   /// with l = R - U_n / 2.
@@ -115,7 +119,7 @@ class RingBonds {
   std::vector<Real> fs_x, fs_y, fs_z;  ///< state: shear force on B [N]
   std::vector<Real> n_x, n_y, n_z;     ///< state: normal A -> B of the last step (0 before the first)
   std::vector<std::uint8_t> is_intact; ///< state: 1 intact, 0 broken (a frictional contact now)
-  std::vector<Real> overlap;           ///< output: U_n [m] of the last compute()
+  std::vector<Real> overlap;           ///< output: U_n [m] of the last compute() (with keep_overlap)
 
  private:
   template <bool Rotation, bool Energy> void compute_impl(core::Simulation& sim, Apply apply);
