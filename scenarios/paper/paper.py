@@ -3,7 +3,8 @@
 
 Usage (from anywhere; paths are resolved before triax starts):
   /usr/bin/python3 scenarios/paper/paper.py [--fast] [--ci] [--only fig6,fig7,...] [--jobs N]
-                                           [--threads T] [--triax PATH] [--figures-only] OUTROOT
+                                           [--threads T] [--triax PATH] [--figures-only]
+                                           [--set KEY=VALUE]... OUTROOT
 
   --fast          the documented fast preset (`triax run --preset fast`, README "Fast preset")
   --ci            CI size: 20 x 40 mm sample of 1.5-3 mm spheres (~1100), 2 % axial strain, short
@@ -14,6 +15,7 @@ Usage (from anywhere; paths are resolved before triax starts):
   --jobs N        runs at the same time (default 1). Each run gets --threads (default: all cores
                   divided by N).
   --figures-only  do not run anything: remake figures/ and results.json from existing run folders.
+  --set KEY=VALUE passed to every run (`triax run --set`, repeatable; applied after the size presets).
 
 One run per scenario into OUTROOT/<name> (the folder is emptied first), its log in
 OUTROOT/logs/<name>.log; every run's sample.file is redirected into OUTROOT (OUTROOT/sample_ref.bin,
@@ -51,6 +53,7 @@ except ImportError:  # Python < 3.11: only sample.file is needed, a regex does
 # name, scenario file, expected exit codes, figure group
 SCENARIOS = [
     ("fig6_relief", "fig6_relief.toml", (0,)),
+    ("fig6_relief_fine", "fig6_relief_fine.toml", (0,)),
     ("fig6_norelief", "fig6_norelief.toml", (0,)),
     ("fig6_noexpand", "fig6_noexpand.toml", (0,)),
     ("fig7_p1", "fig7_p1.toml", (0,)),
@@ -62,7 +65,7 @@ SCENARIOS = [
     ("hard_64mpa", "hard_64mpa.toml", (0, 3)),
 ]
 GROUPS = {
-    "fig6": ["fig6_relief", "fig6_norelief", "fig6_noexpand"],
+    "fig6": ["fig6_relief", "fig6_relief_fine", "fig6_norelief", "fig6_noexpand"],
     "fig7": ["fig7_p1", "fig7_p4", "fig7_p8", "fig7_p12"],
     "fig10": ["fig7_p1", "fig7_p12"],
     "fig4": ["fig4a_soft", "fig4b_large"],
@@ -139,6 +142,7 @@ class Run:
         sets += EXTRA["ci" if args.ci else ("fast" if args.fast else "reference")].get(name, [])
         if self.sample:
             sets.append("sample.file=" + self.sample)
+        sets += args.set  # the user's, last: they override the scenario file and the size presets
         self.cmd = [args.triax, "run", toml, "--out", self.out, "--threads", str(args.threads)]
         if args.fast:
             self.cmd += ["--preset", "fast"]
@@ -482,7 +486,9 @@ def save(fig, path, made):
 def fig6(plt, root, results, made, label):
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.4, 7.2), sharex=True)
     drawn = 0
-    for name, lab, col in (("fig6_relief", "hoop relief on", "C0"), ("fig6_norelief", "hoop relief off", "C3"),
+    for name, lab, col in (("fig6_relief", "hoop relief on (paper: 1 % / +0.5 %)", "C0"),
+                           ("fig6_relief_fine", "hoop relief on, finer (0.2 % / +0.1 %)", "C2"),
+                           ("fig6_norelief", "hoop relief off", "C3"),
                            ("fig6_noexpand", "expansion relief off, shrink on", "C1")):
         ser = shear_series(os.path.join(root, name))
         if not ser or not ser["ea"]:
@@ -762,6 +768,9 @@ def claims(res):
     d = g("fig6_relief", "max_sigma3_deviation")
     add("fig6: with hoop relief σ3 stays within 5 % of p throughout shear",
         None if d is None else d <= 0.05, max_sigma3_deviation=d)
+    d = g("fig6_relief_fine", "max_sigma3_deviation")
+    add("fig6: with the finer hoop relief (fig6_relief_fine) σ3 stays within 5 % of p throughout shear",
+        None if d is None else d <= 0.05, max_sigma3_deviation=d)
     for off in ("fig6_norelief", "fig6_noexpand"):
         s_s3, s_q = g(off, "sigma3_slope_MPa_per_pct"), g(off, "q_slope_MPa_per_pct")
         add("fig6: without relief (%s) σ3 climbs with strain" % off, None if s_s3 is None else s_s3 > 0,
@@ -783,6 +792,9 @@ def claims(res):
         v = [g(n, key) for n in have]
         return (None if len(v) < 2 or any(x is None for x in v) else all(x < y for x, y in zip(v, v[1:]))), v
 
+    v = [g(n, "max_sigma3_deviation") for n in have]
+    add("fig7: σ3 within 5 % of p throughout shear at every pressure (paper: 'never deviated more than 5 %')",
+        None if not v or None in v else max(v) <= 0.05, max_sigma3_deviation=v)
     h, v = increasing("q_peak")
     add("fig7: q_peak increases with p", h, pressures_MPa=[1e-6 * g(n, "confining_pressure") for n in have], q_peak=v)
     h, v = increasing("axial_strain_at_q_peak")
@@ -862,6 +874,8 @@ def main(argv):
     ap.add_argument("--threads", type=int, default=None, help="threads per run (default: cores / jobs)")
     ap.add_argument("--triax", default=os.path.join(REPO, "build", "release", "triax"), help="the triax binary")
     ap.add_argument("--figures-only", action="store_true", help="only remake figures/ and results.json")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="passed to every run as triax run --set KEY=VALUE (repeatable)")
     a = ap.parse_args(argv)
     if a.jobs < 1:
         ap.error("--jobs must be >= 1")
