@@ -53,7 +53,7 @@ except ImportError:  # Python < 3.11: only sample.file is needed, a regex does
 # name, scenario file, expected exit codes, figure group
 SCENARIOS = [
     ("fig6_relief", "fig6_relief.toml", (0,)),
-    ("fig6_relief_fine", "fig6_relief_fine.toml", (0,)),
+    ("fig6_relief_stiff", "fig6_relief_stiff.toml", (0,)),
     ("fig6_norelief", "fig6_norelief.toml", (0,)),
     ("fig6_noexpand", "fig6_noexpand.toml", (0,)),
     ("fig7_p1", "fig7_p1.toml", (0,)),
@@ -65,7 +65,7 @@ SCENARIOS = [
     ("hard_64mpa", "hard_64mpa.toml", (0, 3)),
 ]
 GROUPS = {
-    "fig6": ["fig6_relief", "fig6_relief_fine", "fig6_norelief", "fig6_noexpand"],
+    "fig6": ["fig6_relief", "fig6_relief_stiff", "fig6_norelief", "fig6_noexpand"],
     "fig7": ["fig7_p1", "fig7_p4", "fig7_p8", "fig7_p12"],
     "fig10": ["fig7_p1", "fig7_p12"],
     "fig4": ["fig4a_soft", "fig4b_large"],
@@ -486,8 +486,8 @@ def save(fig, path, made):
 def fig6(plt, root, results, made, label):
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.4, 7.2), sharex=True)
     drawn = 0
-    for name, lab, col in (("fig6_relief", "hoop relief on (paper: 1 % / +0.5 %)", "C0"),
-                           ("fig6_relief_fine", "hoop relief on, finer (0.2 % / +0.1 %)", "C2"),
+    for name, lab, col in (("fig6_relief", "hoop relief on", "C0"),
+                           ("fig6_relief_stiff", "hoop relief on, membrane 5 x stiffer", "C2"),
                            ("fig6_norelief", "hoop relief off", "C3"),
                            ("fig6_noexpand", "expansion relief off, shrink on", "C1")):
         ser = shear_series(os.path.join(root, name))
@@ -768,9 +768,13 @@ def claims(res):
     d = g("fig6_relief", "max_sigma3_deviation")
     add("fig6: with hoop relief σ3 stays within 5 % of p throughout shear",
         None if d is None else d <= 0.05, max_sigma3_deviation=d)
-    d = g("fig6_relief_fine", "max_sigma3_deviation")
-    add("fig6: with the finer hoop relief (fig6_relief_fine) σ3 stays within 5 % of p throughout shear",
+    d = g("fig6_relief_stiff", "max_sigma3_deviation")
+    add("fig6: with hoop relief and the 5 x stiffer membrane (fig6_relief_stiff) σ3 stays within 5 % of p",
         None if d is None else d <= 0.05, max_sigma3_deviation=d)
+    a, b = g("fig6_relief_stiff", "q_peak"), g("fig6_relief", "q_peak")
+    add("fig6: with hoop relief a 5 x stiffer membrane changes q_peak by < 5 % (paper: 'negligible effect')",
+        None if a is None or b is None else abs(a / b - 1) < 0.05, stiff=a, reference=b,
+        ratio=None if a is None or b is None else a / b)
     for off in ("fig6_norelief", "fig6_noexpand"):
         s_s3, s_q = g(off, "sigma3_slope_MPa_per_pct"), g(off, "q_slope_MPa_per_pct")
         add("fig6: without relief (%s) σ3 climbs with strain" % off, None if s_s3 is None else s_s3 > 0,
