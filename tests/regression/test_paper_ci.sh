@@ -57,7 +57,7 @@ def g(name, key):
 check(paper_rc == 0, "paper.py exit 0 (every run ended with its expected exit code, every figure made): %d" % paper_rc)
 reference = ["fig6_relief", "fig6_norelief", "fig6_noexpand", "fig7_p1", "fig7_p4", "fig7_p12"]
 for n in reference:
-    # the reference membrane (kn = 1e6 N/m, >= 0.05 MN/m per MPa up to 20 MPa): no monitor may fire,
+    # the paper runs' membrane (kn = 0.2 MN/m per MPa of p, 4 x the paper's minimum): no monitor may fire,
     # neither as a failure (exit 3) nor as a warning (radial scatter)
     check(g(n, "exit_code") == 0 and g(n, "status") == "completed",
           "%s (reference membrane) completes: exit %s, %s" % (n, g(n, "exit_code"), g(n, "status")))
@@ -100,23 +100,26 @@ ev = [g(n, "volumetric_strain_final") for n in P]
 check(None not in ev and ev[0] < ev[1] < ev[2], "dilation decreases with p (final ε_v, compression +): %s" % ev)
 # Fig. 10: rotation more concentrated at 1 MPa (shear band) than at 12 MPa (share of the total shear-stage
 # rotation carried by the most-rotated 10 % of the sample spheres, snapshot nearest the max dilation rate)
+# the maximum rate of dilation at 1 MPa near the paper's 1.0 % (±50 %); at 12 MPa the CI shear (2 %) ends
+# long before the paper's 7.5 %
+e1 = g("fig7_p1", "axial_strain_at_max_dilation_rate")
+check(e1 is not None and abs(e1 - 0.010) <= 0.005, "max dilation rate of fig7_p1 within ±50 %% of 1.0 %%: %s" % e1)
 l1, l12 = g("fig7_p1", "rotation_localisation_index"), g("fig7_p12", "rotation_localisation_index")
 check(l1 is not None and l12 is not None and l1 > l12, "rotation localisation index 1 MPa > 12 MPa: %s > %s" % (l1, l12))
 
 # --- claims that do not hold at CI size (reported to the owner; strict: a pass here is a failure) ----------
 KNOWN_FAILURES = {
-    # 0.32 at CI size: the paper's expansion relief only acts once a row's mean gap exceeds 1 % r_m, so the
-    # membrane carries up to (k_m/2)(0.01 r_m)/(p R_c Δz) of p as hoop tension before it grows: 27 % on the
-    # 20 mm CI sample at 1 MPa (11 % on the 50 mm reference sample), and σ3 climbs to 1.32 p in 2 % strain.
+    # 0.125 at CI size (k_m = 0.2 MN/m at 1 MPa; 0.32 with 1 MN/m): the paper's expansion relief only acts
+    # once a row's mean gap exceeds 1 % r_m, so the membrane carries up to (k_m/2)(0.01 r_m)/(p R_c Δz) of p
+    # as hoop tension before it grows (5.4 % on the 20 mm CI sample, 2.2 % on the 50 mm reference sample at
+    # 0.2 MN/m), on top of the centre-area convention (R_c / R0 = 1.04 here) and the membrane's stiffness
+    # in the other directions; the deviation is proportional to k_m / p (docs/results.md).
     "relief-on σ3 within 5 % of p during shear":
         (g("fig6_relief", "max_sigma3_deviation") or 1) <= 0.05,
     # hoop_relief = false also switches the D7 shrink off: the membrane keeps the ring compression of the
-    # confinement and starts shear at 0.65 p; at 2 % strain its σ3 (1.08 p) is still below relief-on's (1.32 p).
+    # confinement and starts shear below p; at 2 % strain its σ3 is still below relief-on's.
     "fig6_norelief σ3 above relief-on at the end":
         (g("fig6_norelief", "sigma3_measured_final") or 0) > (g("fig6_relief", "sigma3_measured_final") or 0),
-    # the CI samples contract over the 2 % shear: the max of -dε_v/dε_a falls at the end of its window (1.7 %)
-    "max dilation rate of fig7_p1 within ±50 % of 1.0 %":
-        abs((g("fig7_p1", "axial_strain_at_max_dilation_rate") or 1) - 0.010) <= 0.005,
 }
 for what, holds in KNOWN_FAILURES.items():
     print("  [%s] known CI-size failure: %s" % ("XPASS" if holds else "xfail", what))
