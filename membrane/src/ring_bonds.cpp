@@ -23,7 +23,8 @@ struct Body {
 };
 /// Slot state (global, index k = slot * n_balls + ball).
 struct StateView {
-  Real *fs_x, *fs_y, *fs_z, *n_x, *n_y, *n_z;
+  Real *fs_x, *fs_y, *fs_z;
+  Real *on_x, *on_y, *on_z;  // output normals (keep_overlap), else null
   const std::uint8_t* intact;
   std::uint8_t* mode;
 };
@@ -67,23 +68,29 @@ inline void mark_failures(std::size_t k, const M& ten, const M& fail, std::uint8
 /// intact-contact branch), with the breakage test of check_bond_breakage. Returns true if a lane
 /// failed (its mode is set).
 /// The pair geometry of a lane block: normal, U_n, tangential relative velocity, twist angle.
+/// n_old: the normal at the previous step's positions, x - v dt (the velocities at the force
+/// evaluation are the v(t - dt/2) that moved every ball, fixed or free, from x(t - dt) to x(t)), so
+/// it equals the normal the previous step computed up to round-off, without storing it: 0.9 MB less
+/// read and 0.9 MB less written per step on the reference membrane.
 template <class T> struct BondGeom {
-  Vec3<T> n, v_s;
+  Vec3<T> n, n_old, v_s;
   T u_n, phi;
 };
-/// Geometry scratch of one row and slot: n, v_s, U_n, phi per column.
+/// Geometry scratch of one row and slot: n, n_old, v_s, U_n, phi per column.
 struct GeomRow {
-  Real *n_x, *n_y, *n_z, *vs_x, *vs_y, *vs_z, *un, *phi;
+  Real *n_x, *n_y, *n_z, *no_x, *no_y, *no_z, *vs_x, *vs_y, *vs_z, *un, *phi;
 };
-constexpr std::size_t kGeomComponents = 8;
+constexpr std::size_t kGeomComponents = 11;
 template <class T> [[gnu::always_inline]] inline void store_geom(const GeomRow& g, std::size_t q, const BondGeom<T>& v) noexcept {
   k::store<T>(g.n_x + q, v.n.x), k::store<T>(g.n_y + q, v.n.y), k::store<T>(g.n_z + q, v.n.z);
+  k::store<T>(g.no_x + q, v.n_old.x), k::store<T>(g.no_y + q, v.n_old.y), k::store<T>(g.no_z + q, v.n_old.z);
   k::store<T>(g.vs_x + q, v.v_s.x), k::store<T>(g.vs_y + q, v.v_s.y), k::store<T>(g.vs_z + q, v.v_s.z);
   k::store<T>(g.un + q, v.u_n), k::store<T>(g.phi + q, v.phi);
 }
 template <class T> [[gnu::always_inline]] inline BondGeom<T> load_geom(const GeomRow& g, std::size_t q) noexcept {
   using k::load;
   return {{load<T>(g.n_x + q), load<T>(g.n_y + q), load<T>(g.n_z + q)},
+          {load<T>(g.no_x + q), load<T>(g.no_y + q), load<T>(g.no_z + q)},
           {load<T>(g.vs_x + q), load<T>(g.vs_y + q), load<T>(g.vs_z + q)},
           load<T>(g.un + q),
           load<T>(g.phi + q)};
@@ -104,6 +111,12 @@ template <bool Rotation, class T>
   const T u_n = ri + rj - d;
   Vec3<T> v{load<T>(b.vx + j) - load<T>(b.vx + i), load<T>(b.vy + j) - load<T>(b.vy + i),
             load<T>(b.vz + j) - load<T>(b.vz + i)};
+  const T h(dt);
+  const Vec3<T> dxo{dx.x - h * v.x, dx.y - h * v.y, dx.z - h * v.z};  // x_j - x_i at the previous step
+  const T d_o = k::vsqrt(k::dot(dxo, dxo));
+  const auto has_o = d_o > T(0);
+  const T inv_o = k::select(has_o, T(1) / k::select(has_o, d_o, T(1)), T(0));
+  const Vec3<T> n_old{dxo.x * inv_o, dxo.y * inv_o, dxo.z * inv_o};
   T phi(0);
   if constexpr (Rotation) {
     const T l_i = ri - T(0.5) * u_n, l_j = rj - T(0.5) * u_n;
@@ -114,7 +127,7 @@ template <bool Rotation, class T>
     phi = T(0.5) * k::dot(wi + wj, n) * T(dt);
   }
   const T v_n = k::dot(v, n);
-  return {n, Vec3<T>{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z}, u_n, phi};
+  return {n, n_old, Vec3<T>{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z}, u_n, phi};
 }
 
 /// Intact contact bonds from their geometry, lanes [kk, kk + lanes) of the slot state and
@@ -133,12 +146,12 @@ template <bool Rotation, bool Energy, class T>
   const T u_n = g.u_n;
   store<T>(o.un + lo, u_n);
   Vec3<T> fs{load<T>(s.fs_x + kk), load<T>(s.fs_y + kk), load<T>(s.fs_z + kk)};
-  k::rotate_shear(fs, Vec3<T>{load<T>(s.n_x + kk), load<T>(s.n_y + kk), load<T>(s.n_z + kk)}, n, g.phi);
+  k::rotate_shear(fs, g.n_old, n, g.phi);
   const T kdt = T(c.k_s) * T(c.dt);
   fs = Vec3<T>{fs.x - kdt * v_s.x, fs.y - kdt * v_s.y, fs.z - kdt * v_s.z};
   const T fn = T(c.k_n) * u_n;
   store<T>(s.fs_x + kk, fs.x), store<T>(s.fs_y + kk, fs.y), store<T>(s.fs_z + kk, fs.z);
-  store<T>(s.n_x + kk, n.x), store<T>(s.n_y + kk, n.y), store<T>(s.n_z + kk, n.z);
+  if (s.on_x) store<T>(s.on_x + kk, n.x), store<T>(s.on_y + kk, n.y), store<T>(s.on_z + kk, n.z);
   store<T>(o.f_x + lo, fn * n.x + fs.x), store<T>(o.f_y + lo, fn * n.y + fs.y), store<T>(o.f_z + lo, fn * n.z + fs.z);
   if constexpr (Rotation) {
     const Vec3<T> nxf = k::cross(n, fs);
@@ -183,6 +196,10 @@ inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_
   const Real u_n = b.r[i] + b.r[j] - d;
   o.un[lo] = u_n;
   V3 v{b.vx[j] - b.vx[i], b.vy[j] - b.vy[i], b.vz[j] - b.vz[i]};
+  const V3 dxo{dx.x - c.dt * v.x, dx.y - c.dt * v.y, dx.z - c.dt * v.z};  // as geom_lanes
+  const Real d_o = std::sqrt(k::dot(dxo, dxo));
+  const Real inv_o = d_o > 0 ? 1 / d_o : Real(0);
+  const V3 n_old{dxo.x * inv_o, dxo.y * inv_o, dxo.z * inv_o};
   Real phi = 0;
   if constexpr (Rotation) {
     const Real l_i = b.r[i] - 0.5 * u_n, l_j = b.r[j] - 0.5 * u_n;
@@ -195,13 +212,13 @@ inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_
   const V3 v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
   V3 fs{s.fs_x[kk], s.fs_y[kk], s.fs_z[kk]};
   const bool active = u_n >= 0;
-  k::rotate_shear(fs, V3{s.n_x[kk], s.n_y[kk], s.n_z[kk]}, n, phi);
+  k::rotate_shear(fs, n_old, n, phi);  // an open contact had F_s = 0: nothing to rotate
   fs = V3{fs.x - c.k_s * c.dt * v_s.x, fs.y - c.k_s * c.dt * v_s.y, fs.z - c.k_s * c.dt * v_s.z};
   Real fn = c.k_n * u_n;
   Real slip = k::coulomb_limit(fs, c.mu * (fn > 0 ? fn : Real(0)), c.k_s);
   if (!active) fs = V3{0, 0, 0}, fn = 0, slip = 0;
   s.fs_x[kk] = fs.x, s.fs_y[kk] = fs.y, s.fs_z[kk] = fs.z;
-  s.n_x[kk] = active ? n.x : 0, s.n_y[kk] = active ? n.y : 0, s.n_z[kk] = active ? n.z : 0;
+  if (s.on_x) s.on_x[kk] = n.x, s.on_y[kk] = n.y, s.on_z[kk] = n.z;
   o.f_x[lo] = fn * n.x + fs.x, o.f_y[lo] = fn * n.y + fs.y, o.f_z[lo] = fn * n.z + fs.z;
   if constexpr (Rotation) {
     const V3 nxf = k::cross(n, fs);
@@ -340,11 +357,12 @@ k::Vec3<Real> RingBonds::force(std::size_t ball, std::size_t slot) const noexcep
   if (overlap.size() <= kk) return {0, 0, 0};  // keep_overlap was off
   const Real fn = k_n_ * overlap[kk];
   if (!is_intact[kk] && overlap[kk] < 0) return {0, 0, 0};
-  return {fn * n_x[kk] + fs_x[kk], fn * n_y[kk] + fs_y[kk], fn * n_z[kk] + fs_z[kk]};
+  return {fn * n_x[kk] + fs_x[kk], fn * n_y[kk] + fs_y[kk], fn * n_z[kk] + fs_z[kk]};  // n_x: with keep_overlap
 }
 
 k::Vec3<Real> RingBonds::lever_moment(std::size_t ball, std::size_t slot) const noexcept {
   const std::size_t kk = slot_index(ball, slot);
+  if (n_x.size() <= kk) return {0, 0, 0};  // keep_overlap was off
   return k::cross(k::Vec3<Real>{n_x[kk], n_y[kk], n_z[kk]}, k::Vec3<Real>{fs_x[kk], fs_y[kk], fs_z[kk]});
 }
 
@@ -365,8 +383,8 @@ void RingBonds::init(const core::Simulation& sim, std::size_t begin, const RingG
   mu_ = ps.mu[begin];
   strength_n_ = strength_n, strength_s_ = strength_s;
   const std::size_t m = kSlots * nb_;
-  for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z}) v->assign(m, Real(0));
-  overlap.clear();
+  for (auto* v : {&fs_x, &fs_y, &fs_z}) v->assign(m, Real(0));
+  for (auto* v : {&n_x, &n_y, &n_z, &overlap}) v->clear();
   is_intact.assign(m, 0);
   for (std::size_t b = 0; b < nb_; ++b)
     for (std::size_t s = 0; s < kSlots; ++s) is_intact[slot_index(b, s)] = has_slot(b, s) ? 1 : 0;
@@ -380,8 +398,9 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
   auto& ps = sim.particles();
   const Body body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
                   ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
-  const StateView st{fs_x.data(), fs_y.data(), fs_z.data(), n_x.data(), n_y.data(), n_z.data(),
-                     is_intact.data(), mode_.data()};
+  const bool keep = keep_overlap;
+  const StateView st{fs_x.data(), fs_y.data(), fs_z.data(), keep ? n_x.data() : nullptr, keep ? n_y.data() : nullptr,
+                     keep ? n_z.data() : nullptr, is_intact.data(), mode_.data()};
   // (1 - 1e-9)^2 margin: f2 < safe2 implies the correctly rounded sqrt(f2) < strength_s.
   const Real safe = strength_s_ * (1 - 1e-9);
   const Consts cst{k_n_, k_s_, mu_, sim.params().dt, strength_n_, strength_s_, safe * safe};
@@ -395,7 +414,8 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
   thread_local std::vector<Real> geom;
   if (geom.size() < kGeomComponents * cols) geom.resize(kGeomComponents * cols);
   Real* const g0 = geom.data();
-  const GeomRow gr{g0, g0 + cols, g0 + 2 * cols, g0 + 3 * cols, g0 + 4 * cols, g0 + 5 * cols, g0 + 6 * cols, g0 + 7 * cols};
+  const GeomRow gr{g0,            g0 + cols,     g0 + 2 * cols, g0 + 3 * cols, g0 + 4 * cols, g0 + 5 * cols,
+                   g0 + 6 * cols, g0 + 7 * cols, g0 + 8 * cols, g0 + 9 * cols, g0 + 10 * cols};
   std::vector<core::BreakRecord>& broken = blk_broken_[blk];
   broken.clear();
   RealBatch e_vec(0);
@@ -466,7 +486,7 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
           const Real f2 = fs_x[kk] * fs_x[kk] + fs_y[kk] * fs_y[kk] + fs_z[kk] * fs_z[kk];
           rec.energy = k::detail::safe_half_sq_over(fn * fn, k_n_) + k::detail::safe_half_sq_over(f2, k_s_);
           if constexpr (Energy) row_released_[bb / cols] += rec.energy;
-          for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z}) (*v)[kk] = 0;
+          for (auto* v : {&fs_x, &fs_y, &fs_z}) (*v)[kk] = 0;
           sc.f_x[lo] = sc.f_y[lo] = sc.f_z[lo] = sc.m_x[lo] = sc.m_y[lo] = sc.m_z[lo] = 0;
         }
         broken.push_back(rec);
@@ -511,7 +531,8 @@ template <bool Rotation, bool Energy> void RingBonds::edge_pass(core::Simulation
 template <bool Rotation, bool Energy> void RingBonds::compute_impl(core::Simulation& sim, Apply apply) {
   const std::size_t nblk = n_blocks();
   blk_broken_.resize(nblk);
-  if (keep_overlap && overlap.size() != kSlots * nb_) overlap.assign(kSlots * nb_, Real(0));
+  if (keep_overlap && overlap.size() != kSlots * nb_)
+    for (auto* v : {&overlap, &n_x, &n_y, &n_z}) v->assign(kSlots * nb_, Real(0));
   if constexpr (Energy)
     for (auto* v : {&row_el_, &row_slip_, &row_released_}) v->resize(grid_.rows);
   edge_.resize(2 * nblk * kOutComponents * kSlots * grid_.cols);
@@ -590,11 +611,11 @@ void RingBonds::book_energy(core::Simulation& sim, const core::BondStore* store)
 }
 
 void RingBonds::save_state(core::OutArchive& ar) const {
-  ar.tag("ring_bonds");
+  ar.tag("ring_bonds.2");  // .2: no per-slot normals (n_old is recomputed from x - v dt)
   ar.io(static_cast<std::uint64_t>(grid_.rows)), ar.io(static_cast<std::uint64_t>(grid_.cols));
   ar.io(static_cast<std::uint64_t>(begin_));
   ar.io(k_n_), ar.io(k_s_), ar.io(mu_), ar.io(strength_n_), ar.io(strength_s_);
-  ar.io(fs_x), ar.io(fs_y), ar.io(fs_z), ar.io(n_x), ar.io(n_y), ar.io(n_z);
+  ar.io(fs_x), ar.io(fs_y), ar.io(fs_z);
   ar.io(is_intact);
   ar.io(static_cast<std::uint64_t>(n_intact_));
   ar.io(log_);
@@ -603,7 +624,7 @@ void RingBonds::save_state(core::OutArchive& ar) const {
 }
 
 void RingBonds::load_state(core::InArchive& ar) {
-  ar.tag("ring_bonds");
+  ar.tag("ring_bonds.2");
   std::uint64_t rows = 0, cols = 0, begin = 0, n_intact = 0;
   ar.io(rows), ar.io(cols), ar.io(begin);
   if (nb_ == 0 && rows >= 1 && cols >= 3 && rows * cols < (std::uint64_t(1) << 40)) {  // a default-constructed object
@@ -616,19 +637,19 @@ void RingBonds::load_state(core::InArchive& ar) {
                              " membrane at " + std::to_string(begin) + ", this one is " + std::to_string(grid_.rows) +
                              " x " + std::to_string(grid_.cols) + " at " + std::to_string(begin_));
   ar.io(k_n_), ar.io(k_s_), ar.io(mu_), ar.io(strength_n_), ar.io(strength_s_);
-  ar.io(fs_x), ar.io(fs_y), ar.io(fs_z), ar.io(n_x), ar.io(n_y), ar.io(n_z);
+  ar.io(fs_x), ar.io(fs_y), ar.io(fs_z);
   ar.io(is_intact);
   ar.io(n_intact);
   ar.io(log_);
   ar.io(elastic_);
   ar.tag("ring_bonds_end");
   const std::size_t m = kSlots * nb_;
-  for (const auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z})
+  for (const auto* v : {&fs_x, &fs_y, &fs_z})
     if (v->size() != m) throw core::ArchiveError(ar.origin() + ": ring bonds: slot arrays of the wrong size");
   if (is_intact.size() != m || n_intact > size())
     throw core::ArchiveError(ar.origin() + ": ring bonds: inconsistent intact flags");
   n_intact_ = static_cast<std::size_t>(n_intact);
-  overlap.clear();
+  for (auto* v : {&n_x, &n_y, &n_z, &overlap}) v->clear();
   mode_.assign(m, 0);
   released_ = slip_ = 0;
 }

@@ -94,3 +94,35 @@ TEST_CASE("integrate: scalar == SIMD bitwise", "[unit][simd]") {
   CHECK(std::get<3>(s) == std::get<3>(v));
   CHECK(std::get<4>(s) == std::get<4>(v));
 }
+
+TEST_CASE("vsincos: small-angle polynomial within 2 ulp of libm, scalar == SIMD", "[unit][simd]") {
+  // |a| <= 0.03 takes the Taylor path (kernels/simd.hpp); beyond it libm / xsimd. The polynomial
+  // is exact to double precision there, so the only error left is the rounding of its ~12
+  // operations: 2 ulp of the result bounds it (a failure would mean a wrong coefficient).
+  using B = k::RealBatch;
+  constexpr std::size_t L = B::size;
+  Real worst_s = 0, worst_c = 0;
+  for (int q = -3000; q <= 3000; ++q) {
+    const Real a = 0.03 * q / 3000.0 * (1 + 1e-3 * std::sin(q));  // dense, irregular sample of [-0.03, 0.03]
+    Real s = 0, c = 0;
+    k::vsincos(a, s, c);
+    const Real ulp_s = std::nextafter(std::fabs(std::sin(a)), 1.0) - std::fabs(std::sin(a));
+    const Real ulp_c = std::nextafter(std::cos(a), 2.0) - std::cos(a);
+    if (a != 0) worst_s = std::max(worst_s, std::fabs(s - std::sin(a)) / ulp_s);
+    worst_c = std::max(worst_c, std::fabs(c - std::cos(a)) / ulp_c);
+    alignas(64) Real in[L], so[L], co[L];
+    for (std::size_t l = 0; l < L; ++l) in[l] = a * (1 - 0.1 * static_cast<Real>(l));
+    B bs, bc;
+    k::vsincos(B::load_aligned(in), bs, bc);
+    bs.store_aligned(so), bc.store_aligned(co);
+    for (std::size_t l = 0; l < L; ++l) {
+      Real s1 = 0, c1 = 0;
+      k::vsincos(in[l], s1, c1);
+      REQUIRE(so[l] == s1);  // same polynomial, same operations in both paths
+      REQUIRE(co[l] == c1);
+    }
+  }
+  INFO("worst sin error " << worst_s << " ulp, worst cos error " << worst_c << " ulp");
+  CHECK(worst_s <= 2);
+  CHECK(worst_c <= 2);
+}

@@ -225,6 +225,7 @@ TEST_CASE("ring bonds: bitwise identical at 1, 2 and 4 threads (with breakage)",
     p.grain_particles = 256;
     s.sim->set_params(p);
     s.mem->ring_bonds().grain_rows = grain_rows;  // 2: many blocks
+    s.mem->ring_bonds().keep_overlap = true;       // the output normals n_x, n_z are compared too
     perturb(*s.sim, s.mem->begin(), s.mem->n_balls(), 5, 2e-5, 0.2, 200.0);
     s.sim->run(60);
     const auto& ps = s.sim->particles();
@@ -275,7 +276,7 @@ TEST_CASE("ring bonds: checkpoint state round trip", "[unit][membrane][bonds]") 
   for (const membrane::RingBonds* q : {&fresh, &s2.mem->ring_bonds()}) {
     CHECK(q->fs_x == rb.fs_x);
     CHECK(q->fs_z == rb.fs_z);
-    CHECK(q->n_y == rb.n_y);
+    CHECK(q->fs_y == rb.fs_y);
     CHECK(q->is_intact == rb.is_intact);
     CHECK(q->n_intact() == rb.n_intact());
     CHECK(q->breakage_log().size() == rb.breakage_log().size());

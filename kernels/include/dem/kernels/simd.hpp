@@ -59,10 +59,13 @@ inline xsimd::batch<Real, A> vmin(const xsimd::batch<Real, A>& a, const xsimd::b
 namespace detail {
 /// Taylor polynomials of sin and cos, exact to double precision for |a| <= 0.03 (the next term is
 /// below 1e-24 relative). Contact twist angles per step are ~1e-4, so this is the common path.
+/// Multiplications by the reciprocal factorial ratios, not divisions: the compiler may not turn
+/// a / 6.0 into a * (1 / 6.0) (not exact), and eight vector divisions cost more than the rest of a
+/// bond's arithmetic. Within 2 ulp of std::sin / std::cos (test_simd_scalar).
 template <class T> inline void sincos_small(const T& a, T& s, T& c) noexcept {
   const T a2 = a * a;
-  s = a * (T(1) - a2 / T(6) * (T(1) - a2 / T(20) * (T(1) - a2 / T(42) * (T(1) - a2 / T(72)))));
-  c = T(1) - a2 / T(2) * (T(1) - a2 / T(12) * (T(1) - a2 / T(30) * (T(1) - a2 / T(56))));
+  s = a * (T(1) - a2 * T(1.0 / 6) * (T(1) - a2 * T(1.0 / 20) * (T(1) - a2 * T(1.0 / 42) * (T(1) - a2 * T(1.0 / 72)))));
+  c = T(1) - a2 * T(0.5) * (T(1) - a2 * T(1.0 / 12) * (T(1) - a2 * T(1.0 / 30) * (T(1) - a2 * T(1.0 / 56))));
 }
 inline constexpr Real kSmallAngle = 0.03;
 }  // namespace detail

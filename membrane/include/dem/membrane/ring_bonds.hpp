@@ -70,8 +70,9 @@ class RingBonds {
   void book_energy(core::Simulation& sim, const core::BondStore* store);
 
   std::size_t grain_rows = 8;  ///< fixed block size in rows (results depend neither on threads nor on it)
-  /// Also store every slot's U_n in `overlap` (for force() and diagnostics; off: 0.6 MB less memory
-  /// traffic per step, the kernel keeps U_n in its per-thread scratch).
+  /// Also store every slot's U_n in `overlap` and its normal in n_x, n_y, n_z (for force(),
+  /// lever_moment() and diagnostics; off: 1.5 MB less memory traffic per step, the kernel keeps
+  /// them in its per-thread scratch).
   bool keep_overlap = false;
 
   const RingGrid& grid() const noexcept { return grid_; }
@@ -91,7 +92,7 @@ class RingBonds {
   /// Force on B of a slot at the last compute() [N] (A receives the negative): K_n U_n n + F_s.
   /// Needs keep_overlap (else returns zero).
   kernels::Vec3<Real> force(std::size_t ball, std::size_t slot) const noexcept;
-  /// n x F_s of a slot at the last compute(): the moment on A is -l_A (n x F_s), on B -l_B (n x F_s),
+  /// n x F_s of a slot at the last compute() (needs keep_overlap, else zero): the moment on A is -l_A (n x F_s), on B -l_B (n x F_s),
   /// with l = R - U_n / 2.
   kernels::Vec3<Real> lever_moment(std::size_t ball, std::size_t slot) const noexcept;
   /// Breakage log (BreakRecord::bond = slot_index(ball, slot), id_a = ball's id, id_b = partner's).
@@ -117,7 +118,11 @@ class RingBonds {
 
   // --- SoA slot state and outputs (public by design, like BondStore; index slot_index(ball, slot)) ---
   std::vector<Real> fs_x, fs_y, fs_z;  ///< state: shear force on B [N]
-  std::vector<Real> n_x, n_y, n_z;     ///< state: normal A -> B of the last step (0 before the first)
+  /// output: normal A -> B of the last compute() (with keep_overlap). Not state: the kernel rotates
+  /// F_s from the normal at the previous positions x - v dt (equal to the last step's normal up to
+  /// round-off; every ball, fixed or free, moved by v dt), which saves 2 x 0.9 MB of memory traffic
+  /// per step on the reference membrane.
+  std::vector<Real> n_x, n_y, n_z;
   std::vector<std::uint8_t> is_intact; ///< state: 1 intact, 0 broken (a frictional contact now)
   std::vector<Real> overlap;           ///< output: U_n [m] of the last compute() (with keep_overlap)
 
