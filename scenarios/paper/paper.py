@@ -228,7 +228,8 @@ def shear_series(outdir):
     rows = h.shear_rows()
     out = {}
     for key, col in (("ea", "axial_strain"), ("ev", "volumetric_strain"), ("q", "deviatoric_stress"),
-                     ("s3m", "sigma3_measured"), ("s3a", "sigma3_applied"), ("broken", "n_bonds_broken")):
+                     ("s3m", "sigma3_measured"), ("s3a", "sigma3_applied"), ("broken", "n_bonds_broken"),
+                     ("s3c", "sigma3_membrane_contact")):
         out[key] = h.col(col, rows) or []
     out["all"] = h
     return out
@@ -410,7 +411,7 @@ def analyse(run_dir, name, rc, wall):
            "wall_seconds": wall if wall is not None else s.get("wall_seconds"),
            "wall_seconds_triax": s.get("wall_seconds"),
            "particle_steps_per_second": s.get("particle_steps_per_second"),
-           "threads": s.get("threads"), "steps": s.get("steps"),
+           "threads": s.get("threads"), "steps": s.get("steps"), "version": s.get("version"),
            "n_sample": s.get("n_sample"), "n_membrane": s.get("n_membrane"),
            "confining_pressure": s.get("confining_pressure"), "density_scaling": s.get("density_scaling")}
     if s.get("message"):
@@ -426,6 +427,10 @@ def analyse(run_dir, name, rc, wall):
         qpk = max(q)
         res.update({
             "max_sigma3_deviation": s.get("max_sigma3_deviation"),
+            # the boundary traction: the membrane-sample contact forces' radial sum over 2 pi R0 h
+            # (history.csv sigma3_membrane_contact), where the measurement spheres see the interior
+            "max_sigma3_membrane_contact_deviation":
+                max(abs(v / p - 1) for v in ser["s3c"]) if p and ser.get("s3c") else None,
             "sigma3_measured_final": s3m[-1],
             "sigma3_final_over_p": s3m[-1] / p if p else None,
             "sigma3_slope_MPa_per_pct": None if sl_s3 is None else sl_s3 * 1e-6 / 100,
@@ -904,15 +909,25 @@ def main(argv):
     if not a.figures_only:
         log("%d run(s) into %s, %d at a time, %d thread(s) each (%s)" % (len(runs), root, a.jobs, a.threads, mode))
         run_all(runs, a.jobs)
+    # Runs of an earlier sweep into the same OUTROOT that this call did not repeat (--only) are kept:
+    # re-analysed from their folders, with their exit code, wall time and command from results.json.
+    old_runs = old.get("runs") or {}
+    if not a.figures_only:
+        kept = [n for n, _, _ in SCENARIOS if n not in names and n in old_runs and os.path.isdir(os.path.join(root, n))]
+        if kept:
+            log("kept from the earlier sweep in %s: %s" % (root, ", ".join(kept)))
+        runs += [Run(n, os.path.join(HERE, reg[n][0]), reg[n][1], root, mode, a) for n in kept]
+        runs.sort(key=lambda r: [n for n, _, _ in SCENARIOS].index(r.name))
+        names = [r.name for r in runs]
     results = {}
     for r in runs:
-        rc, wall = r.rc, r.wall
-        if a.figures_only:
-            prev = (old.get("runs") or {}).get(r.name) or {}
-            rc, wall = prev.get("exit_code"), prev.get("wall_seconds")
+        rc, wall, cmd = r.rc, r.wall, " ".join(r.cmd)
+        if a.figures_only or r.proc is None:
+            prev = old_runs.get(r.name) or {}
+            rc, wall, cmd = prev.get("exit_code"), prev.get("wall_seconds"), prev.get("command", cmd)
         results[r.name] = analyse(r.out, r.name, rc, wall)
         results[r.name]["expected_exit_codes"] = list(r.expect)
-        results[r.name]["command"] = " ".join(r.cmd)
+        results[r.name]["command"] = cmd
     figdir = os.path.join(root, "figures")
     os.makedirs(figdir, exist_ok=True)
     made = []
@@ -945,6 +960,7 @@ def main(argv):
     unexpected = [n for n in names if results[n]["exit_code"] not in runs[names.index(n)].expect]
     doc = {"mode": mode, "outroot": root, "machine": machine(a.triax), "jobs": a.jobs, "threads": a.threads,
            "total_wall_seconds": time.monotonic() - t0 if not a.figures_only else old.get("total_wall_seconds"),
+           "sum_run_wall_seconds": sum(r.get("wall_seconds") or 0 for r in results.values()),
            "runs": results, "claims": claims(results), "figures": [os.path.relpath(p, root) for p in made],
            "figure_errors": fig_errors, "unexpected_exit": unexpected}
     tmp = os.path.join(root, "results.json.tmp")

@@ -142,9 +142,9 @@ def main(argv):
     w("- **Command:** `%s` (= `/usr/bin/python3 scenarios/paper/paper.py %sOUTROOT`), then "
       "`/usr/bin/python3 scenarios/paper/report.py OUTROOT`.\n" % (make or "paper.py", flag))
     w("- **Machine:** %s, %s cores; `%s`.\n" % (mach.get("cpu", "?"), mach.get("cores", "?"), mach.get("triax_version", "?")))
-    tw = doc.get("total_wall_seconds")
-    w("- **Schedule:** %s run(s) at a time, %s thread(s) each; whole sweep %s.\n\n" %
-      (doc.get("jobs"), doc.get("threads"), "%.0f s (%.1f h)" % (tw, tw / 3600) if tw else "–"))
+    tw = doc.get("sum_run_wall_seconds") or doc.get("total_wall_seconds")
+    w("- **Schedule:** %s run(s) at a time, %s thread(s) each; the runs' wall times add up to %s.\n\n" %
+      (doc.get("jobs"), doc.get("threads"), "%.0f s (%.2f h)" % (tw, tw / 3600) if tw else "–"))
     if "intro" in text:
         w(text["intro"] + "\n")
 
@@ -164,9 +164,9 @@ def main(argv):
                      "%.0f" % r["wall_seconds"] if r.get("wall_seconds") else "–",
                      "%.3g" % r["particle_steps_per_second"] if r.get("particle_steps_per_second") else "–",
                      fmt(r.get("bonds_initial")), fmt(r.get("bonds_broken_confinement")), fmt(r.get("bonds_broken_shear")),
-                     fmt(r.get("hoop_growth_events"))])
+                     fmt(r.get("hoop_growth_events")), "`%s`" % r.get("version")])
     w(table(rows, ["run", "exit", "status", "steps", "spheres + membrane", "wall [s]", "particle-steps/s",
-                   "bonds", "broken in confinement", "broken in shear", "hoop events"]))
+                   "bonds", "broken in confinement", "broken in shear", "hoop events", "triax version"]))
     w("\nWall time is paper.py's (process start to exit, sample generation included for the run that made "
       "the shared sample); particle-steps/s is the run's own (summary.json).\n\n")
 
@@ -194,7 +194,9 @@ def main(argv):
     sections = [
         ("fig6", "Fig. 6: hoop-tension relief (unbonded, 1 MPa)", ["fig6.png"],
          ["fig6_relief", "fig6_relief_stiff", "fig6_noexpand", "fig6_norelief"],
-         [("max_sigma3_deviation", "pct", "max |σ3/p − 1| in shear"), ("sigma3_final_over_p", "g", "σ3/p at the end"),
+         [("max_sigma3_deviation", "pct", "max |σ3/p − 1| in shear (measurement spheres)"),
+          ("max_sigma3_membrane_contact_deviation", "pct", "same, membrane contact traction"),
+          ("sigma3_final_over_p", "g", "σ3/p at the end"),
           ("sigma3_slope_MPa_per_pct", "g", "σ3 slope [MPa per %]"), ("q_slope_MPa_per_pct", "g", "q slope [MPa per %]"),
           ("q_peak", "MPa", "q_peak"), ("q_final", "MPa", "q at the end"), ("hoop_growth_events", "g", "hoop events")]),
         ("fig7", "Fig. 7: bonded sample at 1, 4, 8 and 12 MPa", ["fig7_q.png", "fig7_ev.png"],
@@ -202,7 +204,9 @@ def main(argv):
          [("q_peak", "MPa", "q_peak"), ("axial_strain_at_q_peak", "pct", "ε_a at q_peak"),
           ("q_peak_over_q_final", "g", "q_peak / q(end)"), ("volumetric_strain_final", "pct", "ε_v at the end (+ = compression)"),
           ("axial_strain_at_max_dilation_rate", "pct", "ε_a at max dilation rate"),
-          ("max_sigma3_deviation", "pct", "max |σ3/p − 1|"), ("bonds_broken_confinement", "g", "bonds broken, confinement"),
+          ("max_sigma3_deviation", "pct", "max |σ3/p − 1|"),
+          ("max_sigma3_membrane_contact_deviation", "pct", "same, contact traction"),
+          ("bonds_broken_confinement", "g", "bonds broken, confinement"),
           ("bonds_broken_shear", "g", "bonds broken, shear")]),
         ("fig10", "Fig. 10: rotations and bond breakage on a vertical slice, 1 and 12 MPa",
          ["fig10_p1.png", "fig10_p12.png", "fig10_membrane_profile.png"], ["fig7_p1", "fig7_p12"],
