@@ -378,9 +378,13 @@ std::vector<MonitorEvent> Membrane::check_health() {
       out.push_back({MonitorEvent::self_intersection, step, row, ps.id[begin_ + row * n], 0, 0});
   }
   // Penetration (Fig. 4a): a membrane ball between the platen faces that has entered the sample, i.e.
-  // whose centre is nearer the axis than the centre of a sample sphere it touches (a healthy membrane
-  // ball lies radially outside the spheres it confines). Balls beyond the platens rest on the skirts
-  // and may touch a corner sphere from above or below: they are not tested.
+  // whose centre is nearer the axis than the centre of a sample sphere it touches, by more than 10 %
+  // of its own radius (a healthy membrane ball lies radially outside the spheres it confines). The
+  // tolerance is for a ball level with a sphere centre in a surface void of a dilated sample: seen at
+  // 0.011 r_m (fig7_p8, 8 MPa, 15 % strain, a healthy run); the failures seen go deeper: 0.34 r_m (k_m
+  // = 0.1 MN/m at 12 MPa, validation case 5) and 0.79 r_m (0.2 MN/m at 1 MPa, 14 % strain). Balls
+  // beyond the platens rest on the skirts and may touch a corner sphere from above or below: they are
+  // not tested.
   const Real z_lo = z_bottom(), z_hi = z_top();
   {
     const auto& pl = sim_->pairs();
@@ -395,7 +399,8 @@ std::vector<MonitorEvent> Membrane::check_health() {
       const std::size_t row = (mb - begin_) / n;
       const Real rho_m = norm2d(ps.x[mb] - rows_[row].geom.cx, ps.y[mb] - rows_[row].geom.cy);
       const Real rho_s = norm2d(ps.x[sb] - rows_[row].geom.cx, ps.y[sb] - rows_[row].geom.cy);
-      if (rho_m < rho_s) out.push_back({MonitorEvent::penetration, step, row, ps.id[mb], rho_s - rho_m, 0});
+      const Real limit = 0.1 * ps.radius[mb];
+      if (rho_s - rho_m > limit) out.push_back({MonitorEvent::penetration, step, row, ps.id[mb], rho_s - rho_m, limit});
     }
   }
   // Penetration (sample side): a sample sphere centre outside the polygon of the nearest row.
