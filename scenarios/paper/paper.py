@@ -911,7 +911,13 @@ def main(argv):
         run_all(runs, a.jobs)
     # Runs of an earlier sweep into the same OUTROOT that this call did not repeat (--only) are kept:
     # re-analysed from their folders, with their exit code, wall time and command from results.json.
-    old_runs = old.get("runs") or {}
+    old_runs = dict(old.get("runs") or {})
+    # a sweep that was interrupted before it wrote results.json: its finished runs are known by their
+    # summary.json (status completed -> exit 0, numerical_failure -> 3; triax's own wall time)
+    for n, _, _ in SCENARIOS:
+        sm = read_json(os.path.join(root, n, "summary.json"))
+        if n not in old_runs and sm and sm.get("status") in ("completed", "numerical_failure"):
+            old_runs[n] = {"exit_code": 0 if sm["status"] == "completed" else 3, "wall_seconds": sm.get("wall_seconds")}
     if not a.figures_only:
         kept = [n for n, _, _ in SCENARIOS if n not in names and n in old_runs and os.path.isdir(os.path.join(root, n))]
         if kept:
