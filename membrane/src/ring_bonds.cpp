@@ -113,9 +113,18 @@ template <bool Rotation, class T>
             load<T>(b.vz + j) - load<T>(b.vz + i)};
   const T h(dt);
   const Vec3<T> dxo{dx.x - h * v.x, dx.y - h * v.y, dx.z - h * v.z};  // x_j - x_i at the previous step
-  const T d_o = k::vsqrt(k::dot(dxo, dxo));
-  const auto has_o = d_o > T(0);
-  const T inv_o = k::select(has_o, T(1) / k::select(has_o, d_o, T(1)), T(0));
+  // |dxo|^2 = d^2 (1 - eps), eps = dt (2 dx.v - dt |v|^2) / d^2, ~1e-6 per step (relative speeds of
+  // mm/s, dt ~ 1e-6 s, d ~ 1 mm): 1/|dxo| = inv_d (1 + eps/2 + 3 eps^2/8 + 5 eps^3/16), exact to double
+  // precision below |eps| = 1e-5 (the next term is < 3e-21); that saves a square root and a division.
+  const T eps = h * (T(2) * k::dot(dx, v) - h * k::dot(v, v)) * inv_d * inv_d;
+  // (Each lane by its own eps: a slot's result does not depend on its lane neighbours.)
+  const auto small = k::vabs(eps) < T(1e-5);
+  T inv_o = inv_d * (T(1) + eps * (T(0.5) + eps * (T(0.375) + eps * T(0.3125))));
+  if (!k::all_lanes(small)) [[unlikely]] {
+    const T d_o = k::vsqrt(k::dot(dxo, dxo));
+    const auto has_o = d_o > T(0);
+    inv_o = k::select(small, inv_o, k::select(has_o, T(1) / k::select(has_o, d_o, T(1)), T(0)));
+  }
   const Vec3<T> n_old{dxo.x * inv_o, dxo.y * inv_o, dxo.z * inv_o};
   T phi(0);
   if constexpr (Rotation) {

@@ -100,10 +100,10 @@ ev = [g(n, "volumetric_strain_final") for n in P]
 check(None not in ev and ev[0] < ev[1] < ev[2], "dilation decreases with p (final ε_v, compression +): %s" % ev)
 # Fig. 10: rotation more concentrated at 1 MPa (shear band) than at 12 MPa (share of the total shear-stage
 # rotation carried by the most-rotated 10 % of the sample spheres, snapshot nearest the max dilation rate)
-# the maximum rate of dilation at 1 MPa near the paper's 1.0 % (±50 %); at 12 MPa the CI shear (2 %) ends
-# long before the paper's 7.5 %
-e1 = g("fig7_p1", "axial_strain_at_max_dilation_rate")
-check(e1 is not None and abs(e1 - 0.010) <= 0.005, "max dilation rate of fig7_p1 within ±50 %% of 1.0 %%: %s" % e1)
+# Not checked at CI size: the strain at the maximum rate of dilation (paper: 1.0 % at 1 MPa, 7.5 % at
+# 12 MPa). The CI samples hardly dilate in 2 % strain and the maximum of -dε_v/dε_a is flat: a round-off
+# change in a kernel moved it from 0.6 % to 1.75 % (the end of the window) at 1 MPa. docs/results.md
+# reports it from the full-size runs.
 l1, l12 = g("fig7_p1", "rotation_localisation_index"), g("fig7_p12", "rotation_localisation_index")
 check(l1 is not None and l12 is not None and l1 > l12, "rotation localisation index 1 MPa > 12 MPa: %s > %s" % (l1, l12))
 

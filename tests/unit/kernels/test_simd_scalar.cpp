@@ -9,10 +9,12 @@ using namespace dem::test;
 namespace k = dem::kernels;
 
 namespace {
-// Tolerance: the paths differ only in xsimd's vs libm's sin/cos (a few ulp) in the twist rotation;
-// FP contraction is off in ISO C++ mode, so everything else is identical. 1e-12 relative bounds it;
-// entries that are sums of cancelling terms (e.g. dashpot power) are compared against the field's
-// largest magnitude instead, since their own value can be near zero.
+// Tolerance: the paths agree to a few ulp, not bitwise: GCC contracts a * b + c into FMAs by default
+// (-ffp-contract=fast, also with -std=c++20), and it does so in different places in the scalar code
+// and in xsimd's vector code. 1e-12 relative bounds that; entries that are sums of cancelling terms
+// (e.g. dashpot power) are compared against the field's largest magnitude instead, since their own
+// value can be near zero, and vectors (forces, moments) component by component against the vector's
+// magnitude: a component of n x F_s can be 1e-3 of |F_s| and carry the ulp error of F_s.
 void check_close(const std::vector<Real>& a, const std::vector<Real>& b, const char* what) {
   REQUIRE(a.size() == b.size());
   Real field = 0;
@@ -23,6 +25,24 @@ void check_close(const std::vector<Real>& a, const std::vector<Real>& b, const c
     if (std::fabs(a[c] - b[c]) > 1e-12 * scale) ++bad;
   }
   INFO(what);
+  CHECK(bad == 0);
+}
+/// Vectors: each component within 1e-12 of the vector's magnitude (floor: 1e-6 of the field's largest).
+void check_close_vec(const std::vector<Real>& ax, const std::vector<Real>& ay, const std::vector<Real>& az,
+                     const std::vector<Real>& bx, const std::vector<Real>& by, const std::vector<Real>& bz,
+                     const char* what) {
+  REQUIRE(ax.size() == bx.size());
+  auto mag = [](Real x, Real y, Real z) { return std::sqrt(x * x + y * y + z * z); };
+  Real field = 0;
+  for (std::size_t c = 0; c < ax.size(); ++c) field = std::max(field, mag(ax[c], ay[c], az[c]));
+  std::size_t bad = 0;
+  for (std::size_t c = 0; c < ax.size(); ++c) {
+    const Real scale = std::max({mag(ax[c], ay[c], az[c]), mag(bx[c], by[c], bz[c]), 1e-6 * field});
+    const Real err = std::max({std::fabs(ax[c] - bx[c]), std::fabs(ay[c] - by[c]), std::fabs(az[c] - bz[c])});
+    if (err > 1e-12 * scale) ++bad;
+  }
+  INFO(what);
+  CHECK(field > 0);
   CHECK(bad == 0);
 }
 }  // namespace
@@ -53,8 +73,8 @@ TEST_CASE("compute_contact_forces: scalar == SIMD lane by lane", "[unit][simd]")
   check_close(a.f_x, b.f_x, "f_x");
   check_close(a.f_y, b.f_y, "f_y");
   check_close(a.f_z, b.f_z, "f_z");
-  check_close(a.ti_x, b.ti_x, "ti_x");
-  check_close(a.tj_z, b.tj_z, "tj_z");
+  check_close_vec(a.ti_x, a.ti_y, a.ti_z, b.ti_x, b.ti_y, b.ti_z, "ti");
+  check_close_vec(a.tj_x, a.tj_y, a.tj_z, b.tj_x, b.tj_y, b.tj_z, "tj");
   check_close(a.fs_x, b.fs_x, "fs_x");
   check_close(a.n_y, b.n_y, "n_y");
   check_close(a.overlap, b.overlap, "overlap");

@@ -16,7 +16,7 @@ inline Real series_stiffness(Real ka, Real kb) noexcept {
 /// steps 1-3): the exact rotation taking n_old to n_new (Rodrigues without trigonometry), then a
 /// rotation about n_new by angle phi (mean spin of the pair times dt), then removal of any
 /// residual normal component with the pre-projection magnitude restored.
-/// Costs ~45 flops, 2 sqrt, 1 sincos. The overload below takes sin(phi), cos(phi) precomputed (bonds
+/// Costs ~45 flops, usually no division or sqrt (see the two fast paths), 1 sincos. The overload below takes sin(phi), cos(phi) precomputed (bonds
 /// rotate two vectors with the same phi); both give bitwise the same result.
 template <class T>
 inline void rotate_shear(Vec3<T>& fs, const Vec3<T>& n_old, const Vec3<T>& n, const T& s_phi, const T& c_phi) noexcept;
@@ -34,7 +34,16 @@ inline void rotate_shear(Vec3<T>& fs, const Vec3<T>& n_old, const Vec3<T>& n, co
   const T one_plus_c = c + T(1);
   // Guard: n_old == -n (never happens for a persisting contact) or n_old == 0 (new contact).
   const auto ok = one_plus_c > T(1e-12);
-  const T inv_1pc = select(ok, T(1) / select(ok, one_plus_c, T(1)), T(0));
+  // 1 / (1 + c) = 1 / (2 - e), e = 1 - c (exact for c in [0.5, 1]): per step the normal turns by
+  // ~1e-5 rad, e ~ 1e-10, and 0.5 (1 + e/2 + e^2/4) is exact to double precision below e = 1e-6 (the
+  // next term is e^3/16 < 1e-19); that saves a vector division per contact.
+  // Each lane takes the series or the division by its own e, so a contact's result does not depend
+  // on its lane neighbours (scalar == SIMD).
+  const T e = T(1) - c;
+  const auto small = e < T(1e-6);
+  T inv_1pc = T(0.5) * (T(1) + e * (T(0.5) + e * T(0.25)));
+  if (!all_lanes(small)) [[unlikely]]
+    inv_1pc = select(small, inv_1pc, select(ok, T(1) / select(ok, one_plus_c, T(1)), T(0)));
   const T kf = dot(k, fs);
   const Vec3<T> kxf = cross(k, fs);
   Vec3<T> r{c * fs.x + kxf.x + k.x * kf * inv_1pc, c * fs.y + kxf.y + k.y * kf * inv_1pc,
@@ -49,9 +58,18 @@ inline void rotate_shear(Vec3<T>& fs, const Vec3<T>& n_old, const Vec3<T>& n, co
   const T mag2 = dot(r, r);
   const T rn = dot(r, n);
   Vec3<T> p{r.x - rn * n.x, r.y - rn * n.y, r.z - rn * n.z};
+  // The restoring factor is sqrt(mag2 / (mag2 - rn^2)) = 1 + rn^2 / (2 mag2) + ..., which rounds to
+  // exactly 1 when rn^2 <= 1e-17 mag2. r is perpendicular to n up to round-off (the rotation carries
+  // the plane of n_old onto that of n), so that is the common case: no division and no square root.
+  // (Per lane, as above.)
+  const auto unit = rn * rn <= T(1e-17) * mag2;
+  if (all_lanes(unit)) [[likely]] {
+    fs = p;
+    return;
+  }
   const T p2 = dot(p, p);
   const auto has = p2 > T(0);
-  const T scale = select(has, vsqrt(mag2 / select(has, p2, T(1))), T(0));
+  const T scale = select(unit, T(1), select(has, vsqrt(mag2 / select(has, p2, T(1))), T(0)));
   fs = Vec3<T>{p.x * scale, p.y * scale, p.z * scale};
 }
 

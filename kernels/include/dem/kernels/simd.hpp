@@ -85,6 +85,9 @@ inline void vsincos(const xsimd::batch<Real, A>& a, xsimd::batch<Real, A>& s, xs
     c = xsimd::select(large, sc.second, c);
   }
 }
+/// True if the condition holds in every lane (T = Real: the condition itself).
+inline bool all_lanes(bool m) noexcept { return m; }
+template <class A> inline bool all_lanes(const xsimd::batch_bool<Real, A>& m) noexcept { return xsimd::all(m); }
 /// sign(v) with sign(0) = 0, as PFC's local damping uses it.
 inline Real vsign(Real v) noexcept { return v > 0 ? Real(1) : (v < 0 ? Real(-1) : Real(0)); }
 template <class A> inline xsimd::batch<Real, A> vsign(const xsimd::batch<Real, A>& v) noexcept {
