@@ -197,6 +197,7 @@ void TriaxialRun::generate() {
     } catch (const ArchiveError& e) {
       throw BadInput(std::string("sample.file: ") + e.what());
     }
+    steps_start_ = sim_->step_count();  // the sample's generation steps were not run by this process
     if (!opt_.quiet) std::fprintf(stderr, "[generate] loaded the sample from %s\n", m.file.c_str());
     return;
   }
@@ -743,7 +744,9 @@ void TriaxialRun::write_summary(const std::string& status, const std::string& me
                       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count();
   // particle-steps of this run's processes: generation steps with the sample only, then everything
   const double steps = static_cast<double>(st_.steps_timed + sim_->step_count() - steps_start_);
-  const double gen = std::min(steps, static_cast<double>(st_.gen_steps));
+  // generation steps count only if this run made the sample (a loaded sample's are not in `steps`)
+  const bool made_sample = steps + static_cast<double>(st_.gen_steps) > static_cast<double>(sim_->step_count());
+  const double gen = made_sample ? std::min(steps, static_cast<double>(st_.gen_steps)) : 0.0;
   const double pst = gen * static_cast<double>(st_.n_sample) + (steps - gen) * static_cast<double>(sim_->particles().size());
   j.add("threads", static_cast<std::int64_t>(opt_.threads));
   j.add("wall_seconds", wall);

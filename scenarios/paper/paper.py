@@ -414,6 +414,16 @@ def analyse(run_dir, name, rc, wall):
            "threads": s.get("threads"), "steps": s.get("steps"), "version": s.get("version"),
            "n_sample": s.get("n_sample"), "n_membrane": s.get("n_membrane"),
            "confining_pressure": s.get("confining_pressure"), "density_scaling": s.get("density_scaling")}
+    # triax before this fix counted a loaded sample's generation steps as run (sample spheres only):
+    # recompute from the log, which says whether the sample was loaded
+    logp = os.path.join(os.path.dirname(run_dir), "logs", name + ".log")
+    try:
+        loaded = "[generate] loaded the sample" in open(logp, errors="replace").read()
+    except OSError:
+        loaded = False
+    if loaded and s.get("steps") and s.get("wall_seconds") and s.get("n_sample") is not None:
+        n_all = (s.get("n_sample") or 0) + (s.get("n_membrane") or 0)
+        res["particle_steps_per_second"] = (s["steps"] - (s.get("steps_generation") or 0)) * n_all / s["wall_seconds"]
     if s.get("message"):
         res["message"] = s["message"]
     ser = shear_series(run_dir)

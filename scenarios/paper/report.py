@@ -194,7 +194,7 @@ def main(argv):
     sections = [
         ("fig6", "Fig. 6: hoop-tension relief (unbonded, 1 MPa)", ["fig6.png"],
          ["fig6_relief", "fig6_relief_stiff", "fig6_noexpand", "fig6_norelief"],
-         [("max_sigma3_deviation", "pct", "max |σ3/p − 1| in shear (measurement spheres)"),
+         [("max_sigma3_deviation", "pct", "max abs(σ3/p − 1) in shear (measurement spheres)"),
           ("max_sigma3_membrane_contact_deviation", "pct", "same, membrane contact traction"),
           ("sigma3_final_over_p", "g", "σ3/p at the end"),
           ("sigma3_slope_MPa_per_pct", "g", "σ3 slope [MPa per %]"), ("q_slope_MPa_per_pct", "g", "q slope [MPa per %]"),
@@ -204,7 +204,7 @@ def main(argv):
          [("q_peak", "MPa", "q_peak"), ("axial_strain_at_q_peak", "pct", "ε_a at q_peak"),
           ("q_peak_over_q_final", "g", "q_peak / q(end)"), ("volumetric_strain_final", "pct", "ε_v at the end (+ = compression)"),
           ("axial_strain_at_max_dilation_rate", "pct", "ε_a at max dilation rate"),
-          ("max_sigma3_deviation", "pct", "max |σ3/p − 1|"),
+          ("max_sigma3_deviation", "pct", "max abs(σ3/p − 1)"),
           ("max_sigma3_membrane_contact_deviation", "pct", "same, contact traction"),
           ("bonds_broken_confinement", "g", "bonds broken, confinement"),
           ("bonds_broken_shear", "g", "bonds broken, shear")]),
@@ -218,7 +218,7 @@ def main(argv):
           ("max_in_row_gap_over_ball_diameter", "g", "max in-row gap / d_m"),
           ("sample_spheres_outside_membrane", "g", "sample spheres outside"), ("message", "g", "diagnosis")]),
         ("hard", "Hard case: 64 MPa", ["hard_64mpa.png"], ["hard_64mpa"],
-         [("exit_code", "g", "exit"), ("max_sigma3_deviation", "pct", "max |σ3/p − 1|"), ("q_peak", "MPa", "q_peak"),
+         [("exit_code", "g", "exit"), ("max_sigma3_deviation", "pct", "max abs(σ3/p − 1)"), ("q_peak", "MPa", "q_peak"),
           ("bonds_broken_confinement", "g", "bonds broken, confinement"), ("bonds_broken_shear", "g", "bonds broken, shear"),
           ("monitor_warnings", "g", "monitor warnings"), ("message", "g", "diagnosis")]),
     ]
