@@ -53,6 +53,19 @@ execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_
 if(NOT DEM_GIT_HASH)
   set(DEM_GIT_HASH "unknown")
 endif()
+# Re-run this configure step when HEAD moves (a commit, a checkout), so that the hash is never stale.
+execute_process(COMMAND git rev-parse --absolute-git-dir WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE DEM_GIT_DIR OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(DEM_GIT_DIR AND EXISTS "${DEM_GIT_DIR}/HEAD")
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${DEM_GIT_DIR}/HEAD")
+  execute_process(COMMAND git symbolic-ref -q HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                  OUTPUT_VARIABLE DEM_GIT_REF OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  foreach(f "${DEM_GIT_DIR}/${DEM_GIT_REF}" "${DEM_GIT_DIR}/packed-refs")
+    if(DEM_GIT_REF AND EXISTS "${f}" AND NOT IS_DIRECTORY "${f}")
+      set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${f}")
+    endif()
+  endforeach()
+endif()
 configure_file(cmake/config.hpp.in ${CMAKE_BINARY_DIR}/generated/dem/config.hpp @ONLY)
 
 add_subdirectory(kernels)
