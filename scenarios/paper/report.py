@@ -22,6 +22,8 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+from paper import read_json  # noqa: E402  (the sweep driver's reader)
 
 try:
     import tomllib
@@ -50,14 +52,6 @@ SETTINGS = [
     ("loading", "platen_velocity", "v [m/s]"),
     ("loading", "target_axial_strain", "ε_a end"),
 ]
-
-
-def read_json(path):
-    try:
-        with open(path) as f:
-            return json.load(f)
-    except (OSError, ValueError):
-        return None
 
 
 def read_config(run_dir):
