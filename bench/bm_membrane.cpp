@@ -2,8 +2,13 @@
 // (d in [2, 4] mm, R0 = 25 mm) inside the 105 x 121 bonded membrane, parallel-bonded, at 1 MPa.
 // BM_membrane_update: per-row reductions + pressure + hoop relief (Membrane::update).
 // BM_ring_bonds: the membrane's contact bonds (RingBonds::compute: forces, breakage test, per-ball
-// resultants into the applied arrays).
-// BM_membrane_own: both, as the force hook runs them (the membrane's own work per step).
+// resultants into the applied arrays). Warm and without stepping: the positions do not move between
+// calls, so n_old (from x - v dt) is not the normal the stored shear force was made perpendicular
+// to, and most lanes take rotate_shear's slow magnitude restore (measured: 74 % of lane blocks,
+// against 1e-5 in real steps): read it as an upper bound, and BM_membrane_share as the cost.
+// BM_membrane_own: both, as the force hook runs them (the membrane's own work per step): update
+// without ball forces, then the ring kernel, which assigns pressure + bond resultant row by row
+// (update_us in BM_membrane_share is that first part, ring_us includes the pressure forces).
 // BM_bonds_compute / BM_bond_kernel: the bond store's phase, now the sample's parallel bonds only.
 // BM_triax_step: a full Simulation::step() of the scene (everything). The membrane's share of a
 // step is BM_membrane_own / BM_triax_step (or (update + ring bonds) / step); one run gives both.
@@ -101,8 +106,8 @@ void BM_membrane_own(benchmark::State& state) {
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
   auto& rb = s.mem->ring_bonds();
   for (auto _ : state) {
-    s.mem->update();
-    rb.compute(*s.sim, membrane::RingBonds::Apply{true, false});
+    s.mem->update(/*ball_forces=*/false);  // as the force hook: the ring kernel assigns pressure + bonds
+    rb.compute(*s.sim, s.mem->fused_ring_apply());
     benchmark::DoNotOptimize(s.sim->particles().ax.data());
   }
   state.SetItemsProcessed(state.iterations() * static_cast<benchmark::IterationCount>(s.mem->n_balls()));
@@ -166,9 +171,9 @@ void timed_membrane_hook(core::Simulation& sim, void* user) {
   zero(0, m0);
   zero(m1, ps.size());
   const auto t0 = std::chrono::steady_clock::now();
-  t->s->mem->update();
+  t->s->mem->update(/*ball_forces=*/false);
   const auto t1 = std::chrono::steady_clock::now();
-  t->s->mem->ring_bonds().compute(sim, membrane::RingBonds::Apply{true, false});
+  t->s->mem->ring_bonds().compute(sim, t->s->mem->fused_ring_apply());  // + the balls' pressure forces
   t->own += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   t->update += std::chrono::duration<double>(t1 - t0).count();
   core::BondStore& bonds = *t->s->bonds;

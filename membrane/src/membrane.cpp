@@ -1,6 +1,7 @@
 // Membrane generation, per-row reductions, confining pressure, hoop relief and health monitors.
 #include "dem/membrane/membrane.hpp"
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numbers>
 #include <numeric>
@@ -50,8 +51,10 @@ void membrane_hook(Simulation& sim, void* user) {
   };
   zero(0, m0);
   zero(m1, ps.size());
-  m.update();
-  m.ring_bonds().compute(sim, membrane::RingBonds::Apply{true, false});
+  const auto t0 = std::chrono::steady_clock::now();
+  m.update(/*ball_forces=*/false);  // the ring kernel assigns pressure + bond resultant per row
+  m.ring_bonds().compute(sim, m.fused_ring_apply());
+  m.add_own_seconds(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   const bool store = bonds.size() > 0;
   if (store) {
     bonds.accumulate_applied = true;
@@ -206,20 +209,22 @@ void Membrane::update_geometry() {
   }
 }
 
-Real Membrane::area_at(Real z, AreaConvention c) const {
-  // Piecewise-linear in the rows' mean heights (rows are ordered in z).
+Real Membrane::area_at(Real z, AreaConvention c, std::size_t hint) const {
+  // Piecewise-linear in the rows' mean heights (rows are ordered in z): the bracket [lo, lo + 1]
+  // with z_lo <= z < z_hi, searched from `hint` (the caller's row: one or two probes, where a binary
+  // search costs ~7 unpredictable branches; it finds the same bracket).
   const std::size_t K = grid_.rows;
   auto area = [&](std::size_t r) {
     return c == AreaConvention::centre ? std::fabs(rows_[r].geom.area) : rows_[r].area_inner;
   };
-  std::size_t lo = 0, hi = K - 1;
-  if (z <= rows_[0].geom.z_mean) return area(0);
-  if (z >= rows_[K - 1].geom.z_mean) return area(K - 1);
-  while (hi - lo > 1) {
-    const std::size_t mid = (lo + hi) / 2;
-    (rows_[mid].geom.z_mean <= z ? lo : hi) = mid;
-  }
-  const Real z0 = rows_[lo].geom.z_mean, z1 = rows_[hi].geom.z_mean;
+  auto zm = [&](std::size_t r) { return rows_[r].geom.z_mean; };
+  if (z <= zm(0)) return area(0);
+  if (z >= zm(K - 1)) return area(K - 1);
+  std::size_t lo = std::min(hint, K - 2);
+  while (lo > 0 && zm(lo) > z) --lo;
+  while (lo + 2 < K && zm(lo + 1) <= z) ++lo;
+  const std::size_t hi = lo + 1;
+  const Real z0 = zm(lo), z1 = zm(hi);
   const Real t = z1 > z0 ? (z - z0) / (z1 - z0) : 0;
   return area(lo) + t * (area(hi) - area(lo));
 }
@@ -241,81 +246,101 @@ Real Membrane::mean_area(AreaConvention c) const {
 void Membrane::apply_forces() {
   auto& ps = sim_->particles();
   const std::size_t n = grid_.cols;
-  const AreaConvention conv = prm_.area_convention;
-  const Real d_m = 2 * r_m_;
   k::for_each_block(grid_.rows, 8, [&](k::BlockRange r) {
-    std::vector<std::size_t> ord, pos;
     for (std::size_t row = r.begin; row < r.end; ++row) {
-      RowState& st = rows_[row];
-      st.f_h = st.f_z = 0;
       const std::size_t o = begin_ + row * n;
-      if (st.thickness <= 0 || p_ <= 0) {  // the membrane balls' applied forces are assigned here
-        for (std::size_t j = 0; j < n; ++j) ps.ax[o + j] = ps.ay[o + j] = ps.az[o + j] = 0;
-        continue;
-      }
-      const Real perim = conv == AreaConvention::centre ? st.geom.perimeter : st.perimeter_inner;
-      st.f_h = p_ * perim * st.thickness;  // radial force = p x perimeter x vertical thickness
-      if (prm_.vertical_pressure) st.f_z = p_ * (area_at(st.z_hi, conv) - area_at(st.z_lo, conv));
-      const Real fh_each = st.f_h / static_cast<Real>(n);
-      const Real fz_each = st.f_z / static_cast<Real>(n);
-      // Neighbour order: ring order, or sorted azimuth for a self-intersecting row.
-      if (st.uses_fallback) {
-        ord = azimuth_order(ps.x.data() + o, ps.y.data() + o, n, st.geom.cx, st.geom.cy);
-        pos.assign(n, 0);
-        for (std::size_t q = 0; q < n; ++q) pos[ord[q]] = q;
-      }
-      const Real orient = st.geom.area >= 0 || st.uses_fallback ? 1.0 : -1.0;
-      const Real trib_p = p_ * st.thickness * 0.5;  // tributary split: f = trib_p * chord * trib_f
-      const Real trib_f = conv == AreaConvention::centre ? 1.0 : perim / st.geom.perimeter;
-      const Real cl_min = 1e-3 * d_m;
-      auto ball = [&](std::size_t j) {
-        std::size_t jp = j + 1 == n ? 0 : j + 1, jm = j == 0 ? n - 1 : j - 1;
-        if (st.uses_fallback) {
-          const std::size_t q = pos[j];
-          jp = ord[q + 1 == n ? 0 : q + 1], jm = ord[q == 0 ? n - 1 : q - 1];
-        }
-        const Real cx = ps.x[o + jp] - ps.x[o + jm], cy = ps.y[o + jp] - ps.y[o + jm];
-        const Real cl = norm2d(cx, cy);
-        Real nx, ny;  // outward normal of the row at ball j
-        if (cl > cl_min) {
-          nx = orient * cy / cl, ny = -orient * cx / cl;
-        } else {  // degenerate chord: radial from the row centroid
-          const Real rx = ps.x[o + j] - st.geom.cx, ry = ps.y[o + j] - st.geom.cy;
-          const Real rl = norm2d(rx, ry);
-          nx = rl > 0 ? rx / rl : 0, ny = rl > 0 ? ry / rl : 0;
-        }
-        const Real f = prm_.tributary_split ? trib_p * cl * trib_f : fh_each;
-        ps.ax[o + j] = -(f * nx);
-        ps.ay[o + j] = -(f * ny);
-        ps.az[o + j] = fz_each;
-      };
-      if (st.uses_fallback) {
-        for (std::size_t j = 0; j < n; ++j) ball(j);
-        continue;
-      }
-      // Ring order: balls [1, n - 1) in SIMD lanes (neighbours j - 1 and j + 1 contiguous), the same
-      // arithmetic as ball(); a lane block with a degenerate chord takes ball() for all its lanes.
-      using B = k::RealBatch;
-      ball(0);
-      std::size_t j = 1;
-      for (; j + k::kBatch < n; j += k::kBatch) {
-        const std::size_t q = o + j;
-        const B cx = B::load_unaligned(&ps.x[q + 1]) - B::load_unaligned(&ps.x[q - 1]);
-        const B cy = B::load_unaligned(&ps.y[q + 1]) - B::load_unaligned(&ps.y[q - 1]);
-        const B cl = xsimd::sqrt(cx * cx + cy * cy);
-        if (xsimd::any(!(cl > B(cl_min)))) {
-          for (std::size_t l = 0; l < k::kBatch; ++l) ball(j + l);
-          continue;
-        }
-        const B nx = B(orient) * cy / cl, ny = B(-orient) * cx / cl;
-        const B f = prm_.tributary_split ? B(trib_p) * cl * B(trib_f) : B(fh_each);
-        (-(f * nx)).store_unaligned(&ps.ax[q]);
-        (-(f * ny)).store_unaligned(&ps.ay[q]);
-        B(fz_each).store_unaligned(&ps.az[q]);
-      }
-      for (; j < n; ++j) ball(j);
+      row_ball_forces(row, ps.ax.data() + o, ps.ay.data() + o, ps.az.data() + o);
     }
   });
+}
+
+void Membrane::row_force_hook(void* user, std::size_t row, Real* fx, Real* fy, Real* fz) {
+  static_cast<Membrane*>(user)->row_ball_forces(row, fx, fy, fz);
+}
+
+RingApply Membrane::fused_ring_apply() noexcept {
+  RingApply a{true, false};
+  a.row_force = &Membrane::row_force_hook;
+  a.row_force_user = this;
+  return a;
+}
+
+void Membrane::row_ball_forces(std::size_t row, Real* ax, Real* ay, Real* az) {
+  const auto& ps = sim_->particles();
+  const std::size_t n = grid_.cols;
+  const AreaConvention conv = prm_.area_convention;
+  const Real d_m = 2 * r_m_;
+  RowState& st = rows_[row];
+  st.f_h = st.f_z = 0;
+  const std::size_t o = begin_ + row * n;
+  if (st.thickness <= 0 || p_ <= 0) {  // the membrane balls' applied forces are assigned here
+    for (std::size_t j = 0; j < n; ++j) ax[j] = ay[j] = az[j] = 0;
+    return;
+  }
+  const Real perim = conv == AreaConvention::centre ? st.geom.perimeter : st.perimeter_inner;
+  st.f_h = p_ * perim * st.thickness;  // radial force = p x perimeter x vertical thickness
+  // Band edges: z_hi lies between this row and the next, z_lo between the previous and this one
+  // (the rows' bracket as hint for the interpolation).
+  if (prm_.vertical_pressure) st.f_z = p_ * (area_at(st.z_hi, conv, row) - area_at(st.z_lo, conv, row - 1));
+  const Real fh_each = st.f_h / static_cast<Real>(n);
+  const Real fz_each = st.f_z / static_cast<Real>(n);
+  // Neighbour order: ring order, or sorted azimuth for a self-intersecting row.
+  std::vector<std::size_t> ord, pos;
+  if (st.uses_fallback) {
+    ord = azimuth_order(ps.x.data() + o, ps.y.data() + o, n, st.geom.cx, st.geom.cy);
+    pos.assign(n, 0);
+    for (std::size_t q = 0; q < n; ++q) pos[ord[q]] = q;
+  }
+  const Real orient = st.geom.area >= 0 || st.uses_fallback ? 1.0 : -1.0;
+  const Real trib_p = p_ * st.thickness * 0.5;  // tributary split: f = trib_p * chord * trib_f
+  const Real trib_f = conv == AreaConvention::centre ? 1.0 : perim / st.geom.perimeter;
+  const Real cl_min = 1e-3 * d_m;
+  auto ball = [&](std::size_t j) {
+    std::size_t jp = j + 1 == n ? 0 : j + 1, jm = j == 0 ? n - 1 : j - 1;
+    if (st.uses_fallback) {
+      const std::size_t q = pos[j];
+      jp = ord[q + 1 == n ? 0 : q + 1], jm = ord[q == 0 ? n - 1 : q - 1];
+    }
+    const Real cx = ps.x[o + jp] - ps.x[o + jm], cy = ps.y[o + jp] - ps.y[o + jm];
+    const Real cl = norm2d(cx, cy);
+    Real nx, ny;  // outward normal of the row at ball j
+    if (cl > cl_min) {
+      nx = orient * cy / cl, ny = -orient * cx / cl;
+    } else {  // degenerate chord: radial from the row centroid
+      const Real rx = ps.x[o + j] - st.geom.cx, ry = ps.y[o + j] - st.geom.cy;
+      const Real rl = norm2d(rx, ry);
+      nx = rl > 0 ? rx / rl : 0, ny = rl > 0 ? ry / rl : 0;
+    }
+    const Real f = prm_.tributary_split ? trib_p * cl * trib_f : fh_each;
+    ax[j] = -(f * nx);
+    ay[j] = -(f * ny);
+    az[j] = fz_each;
+  };
+  if (st.uses_fallback) {
+    for (std::size_t j = 0; j < n; ++j) ball(j);
+    return;
+  }
+  // Ring order: balls [1, n - 1) in SIMD lanes (neighbours j - 1 and j + 1 contiguous), the same
+  // arithmetic as ball(); a lane block with a degenerate chord takes ball() for all its lanes.
+  using B = k::RealBatch;
+  ball(0);
+  std::size_t j = 1;
+  for (; j + k::kBatch < n; j += k::kBatch) {
+    const std::size_t q = o + j;
+    const B cx = B::load_unaligned(&ps.x[q + 1]) - B::load_unaligned(&ps.x[q - 1]);
+    const B cy = B::load_unaligned(&ps.y[q + 1]) - B::load_unaligned(&ps.y[q - 1]);
+    const B cl = xsimd::sqrt(cx * cx + cy * cy);
+    if (xsimd::any(!(cl > B(cl_min)))) {
+      for (std::size_t l = 0; l < k::kBatch; ++l) ball(j + l);
+      continue;
+    }
+    const B nx = B(orient) * cy / cl, ny = B(-orient) * cx / cl;
+    const B f = prm_.tributary_split ? B(trib_p) * cl * B(trib_f) : B(fh_each);
+    (-(f * nx)).store_unaligned(ax + j);
+    (-(f * ny)).store_unaligned(ay + j);
+    B(fz_each).store_unaligned(az + j);
+  }
+  for (; j < n; ++j) ball(j);
 }
 
 void Membrane::relieve_hoop_tension() {
@@ -342,7 +367,7 @@ void Membrane::relieve_hoop_tension() {
   if (grew) sim_->request_rebuild();  // radii changed: neighbour cut-offs and wall candidates
 }
 
-void Membrane::update() {
+void Membrane::update(bool ball_forces) {
   auto& ps = sim_->particles();
   // End rings clamped to the platens (D10), skirts moving with them.
   const auto& wb = sim_->wall(geom_.bottom_wall);
@@ -358,8 +383,8 @@ void Membrane::update() {
     sim_->set_wall_velocity(skirt_[1], {0, 0, wt.vz});
   }
   update_geometry();
-  apply_forces();
-  relieve_hoop_tension();
+  if (ball_forces) apply_forces();
+  relieve_hoop_tension();  // (radii only: the row forces above and in the ring kernel do not read them)
 }
 
 std::vector<MonitorEvent> Membrane::check_health() {

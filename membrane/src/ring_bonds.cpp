@@ -290,16 +290,27 @@ struct Applied {
 
 /// Writes one lane block's resultants into the applied arrays (add or assign) and, with Energy, the
 /// ball-indexed resultants.
+/// Row base forces (RingApply::row_force), column-indexed, or null.
+struct RowBase {
+  const Real *fx = nullptr, *fy = nullptr, *fz = nullptr;
+};
 template <bool Rotation, bool Energy, class T>
 [[gnu::always_inline]] inline void write_resultant(const Applied& ap, std::size_t begin, std::size_t b,
-                                                   const Resultant<T>& res, RingApply apply) noexcept {
+                                                   const Resultant<T>& res, RingApply apply, const RowBase& base,
+                                                   std::size_t col) noexcept {
   using k::load;
   using k::store;
   const std::size_t i = begin + b;
   const bool add_f = apply.add_forces, add_t = apply.add_moments;
-  store<T>(ap.ax + i, add_f ? load<T>(ap.ax + i) + res.f.x : res.f.x);
-  store<T>(ap.ay + i, add_f ? load<T>(ap.ay + i) + res.f.y : res.f.y);
-  store<T>(ap.az + i, add_f ? load<T>(ap.az + i) + res.f.z : res.f.z);
+  if (base.fx) {  // base + resultant (the same sum as assigning the base first, then adding)
+    store<T>(ap.ax + i, load<T>(base.fx + col) + res.f.x);
+    store<T>(ap.ay + i, load<T>(base.fy + col) + res.f.y);
+    store<T>(ap.az + i, load<T>(base.fz + col) + res.f.z);
+  } else {
+    store<T>(ap.ax + i, add_f ? load<T>(ap.ax + i) + res.f.x : res.f.x);
+    store<T>(ap.ay + i, add_f ? load<T>(ap.ay + i) + res.f.y : res.f.y);
+    store<T>(ap.az + i, add_f ? load<T>(ap.az + i) + res.f.z : res.f.z);
+  }
   if (Rotation || !add_t) {
     store<T>(ap.atx + i, add_t ? load<T>(ap.atx + i) + res.t.x : res.t.x);
     store<T>(ap.aty + i, add_t ? load<T>(ap.aty + i) + res.t.y : res.t.y);
@@ -320,7 +331,16 @@ void gather_row(std::size_t row, const RingGrid& grid, std::size_t begin, const 
   const bool has_down = row > 0, has_up = row + 1 < grid.rows;
   const bool down_even = has_down && (row - 1) % 2 == 0;
   const std::size_t o = row * cols;
-  auto write = [&](std::size_t b, const auto& res) [[gnu::always_inline]] { write_resultant<Rotation, Energy>(ap, begin, b, res, apply); };
+  RowBase base;
+  if (apply.row_force) {
+    thread_local std::vector<Real> buf;
+    if (buf.size() < 3 * cols) buf.resize(3 * cols);
+    apply.row_force(apply.row_force_user, row, buf.data(), buf.data() + cols, buf.data() + 2 * cols);
+    base = {buf.data(), buf.data() + cols, buf.data() + 2 * cols};
+  }
+  auto write = [&](std::size_t b, const auto& res) [[gnu::always_inline]] {
+    write_resultant<Rotation, Energy>(ap, begin, b, res, apply, base, b - o);
+  };
   // Down-neighbour columns of column c: (even row below) up_b of c, up_a of c + 1; (odd) up_b of
   // c - 1, up_a of c.
   auto scalar = [&](std::size_t c) {
@@ -413,7 +433,7 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
   // (1 - 1e-9)^2 margin: f2 < safe2 implies the correctly rounded sqrt(f2) < strength_s.
   const Real safe = strength_s_ * (1 - 1e-9);
   const Consts cst{k_n_, k_s_, mu_, sim.params().dt, strength_n_, strength_s_, safe * safe};
-  const std::size_t cols = grid_.cols, rows = grid_.rows, nb = nb_, L = k::kBatch;
+  const std::size_t cols = grid_.cols, rows = grid_.rows, L = k::kBatch;
   const std::size_t r0 = blk * grain_rows, r1 = std::min(rows, r0 + grain_rows);
   const std::size_t b0 = r0 * cols, nloc = (r1 - r0) * cols;
   // Outputs of the block's slots, per thread (stays in cache from one block to the next).
@@ -432,7 +452,7 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
   bool broke = false;
   // 1. Slot forces and breakage tests.
   auto scalar = [&](std::size_t bb, std::size_t s, std::size_t partner_ball) {
-    const std::size_t kk = s * nb + bb, lo = sc.at(s, bb - b0);
+    const std::size_t kk = slot_index(bb, s), lo = sc.at(s, bb - b0);
     if (is_intact[kk])
       broke |= intact_lanes<Rotation, Energy, Real>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc);
     else
@@ -452,7 +472,7 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
       for (std::size_t c = lo; c < c_end; c += L)
         store_geom(gr, c, geom_lanes<Rotation, RealBatch>(begin_ + o + c, begin_ + o + c + off, body, cst.dt));
       for (std::size_t c = lo; c < c_end; c += L) {
-        const std::size_t bb = o + c, kk = s * nb + bb;
+        const std::size_t bb = o + c, kk = slot_index(bb, s);
         bool all = true;
         for (std::size_t l = 0; l < L; ++l) all = all && is_intact[kk + l] != 0;
         if (all) [[likely]]
@@ -504,7 +524,7 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
   if (keep_overlap)
     for (std::size_t row = r0; row < r1; ++row)
       for (std::size_t s = 0; s < (row + 1 < rows ? kSlots : 1); ++s)
-        for (std::size_t c = 0; c < cols; ++c) overlap[s * nb + row * cols + c] = sc.un[sc.at(s, (row - r0) * cols + c)];
+        for (std::size_t c = 0; c < cols; ++c) overlap[slot_index(row * cols + c, s)] = sc.un[sc.at(s, (row - r0) * cols + c)];
   // 3. Resultants of the rows above the block's first (their down-neighbours are in the block).
   const Applied ap{ps.ax.data(),  ps.ay.data(),  ps.az.data(),  ps.atx.data(), ps.aty.data(), ps.atz.data(),
                    res_.fx.data(), res_.fy.data(), res_.fz.data(), res_.tx.data(), res_.ty.data(), res_.tz.data()};
@@ -619,13 +639,31 @@ void RingBonds::book_energy(core::Simulation& sim, const core::BondStore* store)
                            internal_[4].data(), internal_[5].data());
 }
 
+namespace {
+/// Slot arrays in the canonical checkpoint order k = slot * n_balls + ball (files do not depend on
+/// the kernel's layout), and back.
+template <class V, class Index> V to_canonical(const V& v, std::size_t nb, std::size_t slots, Index&& slot_index) {
+  V out(v.size());
+  for (std::size_t s = 0; s < slots; ++s)
+    for (std::size_t b = 0; b < nb; ++b) out[s * nb + b] = v[slot_index(b, s)];
+  return out;
+}
+template <class V, class Index> void from_canonical(V& v, std::size_t nb, std::size_t slots, Index&& slot_index) {
+  const V in = v;
+  for (std::size_t s = 0; s < slots; ++s)
+    for (std::size_t b = 0; b < nb; ++b) v[slot_index(b, s)] = in[s * nb + b];
+}
+}  // namespace
+
 void RingBonds::save_state(core::OutArchive& ar) const {
   ar.tag("ring_bonds.2");  // .2: no per-slot normals (n_old is recomputed from x - v dt)
   ar.io(static_cast<std::uint64_t>(grid_.rows)), ar.io(static_cast<std::uint64_t>(grid_.cols));
   ar.io(static_cast<std::uint64_t>(begin_));
   ar.io(k_n_), ar.io(k_s_), ar.io(mu_), ar.io(strength_n_), ar.io(strength_s_);
-  ar.io(fs_x), ar.io(fs_y), ar.io(fs_z);
-  ar.io(is_intact);
+  auto idx = [this](std::size_t b, std::size_t s) { return slot_index(b, s); };
+  ar.io(to_canonical(fs_x, nb_, kSlots, idx)), ar.io(to_canonical(fs_y, nb_, kSlots, idx));
+  ar.io(to_canonical(fs_z, nb_, kSlots, idx));
+  ar.io(to_canonical(is_intact, nb_, kSlots, idx));
   ar.io(static_cast<std::uint64_t>(n_intact_));
   ar.io(log_);
   ar.io(elastic_);
@@ -657,6 +695,9 @@ void RingBonds::load_state(core::InArchive& ar) {
     if (v->size() != m) throw core::ArchiveError(ar.origin() + ": ring bonds: slot arrays of the wrong size");
   if (is_intact.size() != m || n_intact > size())
     throw core::ArchiveError(ar.origin() + ": ring bonds: inconsistent intact flags");
+  auto idx = [this](std::size_t b, std::size_t s) { return slot_index(b, s); };
+  for (auto* v : {&fs_x, &fs_y, &fs_z}) from_canonical(*v, nb_, kSlots, idx);
+  from_canonical(is_intact, nb_, kSlots, idx);
   n_intact_ = static_cast<std::size_t>(n_intact);
   for (auto* v : {&n_x, &n_y, &n_z, &overlap}) v->clear();
   mode_.assign(m, 0);

@@ -93,8 +93,12 @@ class Membrane {
 
   /// The per-step phase (called by the force hook): row reductions, bands, pressure forces,
   /// end-ring and skirt kinematics, hoop relief. Public for tests and benchmarks. It ASSIGNS the
-  /// membrane balls' applied forces ax/ay/az (pressure; the ring bonds then add theirs).
-  void update();
+  /// membrane balls' applied forces ax/ay/az (pressure; the ring bonds then add theirs). With
+  /// ball_forces = false it leaves them to ring_bonds().compute(sim, fused_ring_apply()), which
+  /// assigns pressure + bond resultant row by row (what the force hook does: bitwise the same sums).
+  void update(bool ball_forces = true);
+  /// The RingApply of the fused path: row_force = this membrane's per-row pressure forces.
+  RingApply fused_ring_apply() noexcept;
   /// Row reductions and bands only (no forces).
   void update_geometry();
 
@@ -116,6 +120,10 @@ class Membrane {
   Real z_bottom() const;  ///< current bottom platen face [m]
   Real z_top() const;     ///< current top platen face [m]
   std::size_t n_growth_events() const noexcept { return n_growth_total_; }
+  /// Wall time of the membrane's own work (update + ring bonds) in the force hook, summed over this
+  /// process's steps [s] (timing only: not state, not checkpointed).
+  double own_seconds() const noexcept { return own_seconds_; }
+  void add_own_seconds(double s) noexcept { own_seconds_ += s; }
   std::size_t skirt_wall(int which) const noexcept { return skirt_[which]; }
   /// The membrane's contact bonds (ring-array kernel; checkpoint state: ring_bonds().save_state).
   const RingBonds& ring_bonds() const noexcept { return ring_; }
@@ -132,8 +140,11 @@ class Membrane {
   Membrane(Simulation& sim, core::BondStore& bonds) : sim_(&sim), bonds_(&bonds) {}  // restore()
   void attach_hooks();
   void apply_forces();
+  /// Pressure forces of one row's balls into ax, ay, az[0, cols) (also sets the row's f_h, f_z).
+  void row_ball_forces(std::size_t row, Real* ax, Real* ay, Real* az);
+  static void row_force_hook(void* user, std::size_t row, Real* fx, Real* fy, Real* fz);
   void relieve_hoop_tension();
-  Real area_at(Real z, AreaConvention c) const;
+  Real area_at(Real z, AreaConvention c, std::size_t hint) const;
 
   Simulation* sim_;
   core::BondStore* bonds_;
@@ -147,6 +158,7 @@ class Membrane {
   std::size_t skirt_[2] = {0, 0};
   Real skirt_offset_[2] = {0, 0};
   std::size_t n_growth_total_ = 0;
+  double own_seconds_ = 0;
   RingBonds ring_;
   std::pair<Membrane*, core::BondStore*> hook_state_{nullptr, nullptr};
 };

@@ -4,7 +4,8 @@
 // Every ball b = row * cols + col of the membrane block (store index begin + b, constant: the block
 // is non-sortable) owns three bond slots: east (row, col + 1), up_a and up_b (its two hexagonal
 // neighbours in row + 1, RingGrid::up_neighbours order); the top row owns only its east slot. The
-// state of slot s of ball b lives at k = s * n_balls + b of the SoA arrays. A step runs, per fixed
+// state of slot s of ball b = row * cols + col lives at k = (row * 3 + s) * cols + col of the SoA
+// arrays (slot_index; checkpoints keep the canonical order s * n_balls + b). A step runs, per fixed
 // block of grain_rows rows (in parallel):
 //   1. the slot forces (SIMD over contiguous columns: away from the wrap column the partner of a
 //      slot is ball + a constant offset), with the breakage test, into a per-thread scratch that
@@ -40,6 +41,13 @@ using dem::Real;
 struct RingApply {
   bool add_forces = true;   ///< ax/ay/az += resultant (else =)
   bool add_moments = true;  ///< atx/aty/atz += resultant (else =)
+  /// Optional per-row base force (the membrane's pressure): called once per row, by the thread that
+  /// gathers the row, to fill fx, fy, fz[0, cols) for its balls; their forces are then ASSIGNED
+  /// base + resultant (add_forces is ignored). The base stays in that thread's cache instead of
+  /// going through the applied arrays (0.6 MB less memory traffic per step on the reference
+  /// membrane, and one parallel pass less). Must write only to its arguments and to row-owned state.
+  void (*row_force)(void* user, std::size_t row, Real* fx, Real* fy, Real* fz) = nullptr;
+  void* row_force_user = nullptr;
 };
 
 class RingBonds {
@@ -88,7 +96,13 @@ class RingBonds {
   /// Ball index (0-based in the block) of the partner B of slot `slot` of ball `ball` (A).
   std::size_t partner(std::size_t ball, std::size_t slot) const noexcept;
   /// SoA index of a slot.
-  std::size_t slot_index(std::size_t ball, std::size_t slot) const noexcept { return slot * nb_ + ball; }
+  /// Row-major by slot: row r's east, up_a and up_b slots are three consecutive spans of cols, so a
+  /// row's state is one contiguous run and the rows follow each other (one long sequential stream
+  /// per component for the prefetchers, instead of three short ones per row).
+  std::size_t slot_index(std::size_t ball, std::size_t slot) const noexcept {
+    const std::size_t row = ball / grid_.cols;
+    return (row * kSlots + slot) * grid_.cols + (ball - row * grid_.cols);
+  }
   /// Force on B of a slot at the last compute() [N] (A receives the negative): K_n U_n n + F_s.
   /// Needs keep_overlap (else returns zero).
   kernels::Vec3<Real> force(std::size_t ball, std::size_t slot) const noexcept;
