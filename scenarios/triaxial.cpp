@@ -162,6 +162,11 @@ class TriaxialRun {
   std::chrono::steady_clock::time_point t_loop_ = t_start_;
   std::uint64_t steps_start_ = 0, progress_steps_ = 0, loop_steps_ = 0;
   double last_logged_fraction_ = -1;
+  // The membrane's share of a full step during shear, of this process (timing, not state): the
+  // wall time of whole loop iterations (control, step, monitors, measurement, output) and of the
+  // membrane's own work inside them (Membrane::own_seconds).
+  double shear_step_wall_ = 0, shear_membrane_wall_ = 0;
+  std::uint64_t shear_steps_timed_ = 0;
   bool tty_ = false;
   bool progress_line_open_ = false;
 };
@@ -586,9 +591,17 @@ int TriaxialRun::main_loop() {
                      sig, static_cast<unsigned long long>(sim_->step_count()), opt_.out_dir.c_str());
         return kExitInterrupted;
       }
+      const bool timed = st_.stage == kShear && mem_;
+      const auto t0 = timed ? std::chrono::steady_clock::now() : std::chrono::steady_clock::time_point{};
+      const double m0 = timed ? mem_->own_seconds() : 0.0;
       control();
       sim_->step();
       after_step();
+      if (timed) {
+        shear_step_wall_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        shear_membrane_wall_ += mem_->own_seconds() - m0;
+        ++shear_steps_timed_;
+      }
       if (st_.stage != last_stage) {
         last_logged_fraction_ = -1;
         last_stage = st_.stage;
@@ -751,6 +764,12 @@ void TriaxialRun::write_summary(const std::string& status, const std::string& me
   j.add("threads", static_cast<std::int64_t>(opt_.threads));
   j.add("wall_seconds", wall);
   j.add("particle_steps_per_second", wall > 0 ? pst / wall : 0.0);
+  // The membrane's own work (update + ring bonds) against full steps of the shear stage, this
+  // process only (a resumed run times the part after the resume).
+  j.add("timing_shear_steps", shear_steps_timed_);
+  j.add("timing_shear_step_seconds", shear_step_wall_);
+  j.add("timing_shear_membrane_seconds", shear_membrane_wall_);
+  j.add("timing_shear_membrane_share", shear_step_wall_ > 0 ? shear_membrane_wall_ / shear_step_wall_ : 0.0);
   write_text_atomic(path("summary.json"), j.str());
 }
 

@@ -119,13 +119,15 @@ std::vector<std::vector<std::string>> read_csv(const fs::path& p) {
   return rows;
 }
 
-/// summary.json without its timing fields (they differ between runs by design).
+/// summary.json without its timing fields (they differ between runs by design): wall_seconds,
+/// particle_steps_per_second, threads, version and the timing_* keys.
 std::string summary_without_timing(const fs::path& dir) {
   std::istringstream in(slurp(dir / "summary.json"));
   std::string line, out;
   while (std::getline(in, line))
     if (line.find("wall_seconds") == std::string::npos && line.find("particle_steps_per_second") == std::string::npos &&
-        line.find("\"threads\"") == std::string::npos && line.find("\"version\"") == std::string::npos)
+        line.find("\"threads\"") == std::string::npos && line.find("\"version\"") == std::string::npos &&
+        line.find("\"timing_") == std::string::npos)
       out += line + "\n";
   return out;
 }
@@ -198,7 +200,7 @@ TEST_CASE("triax run: stages in order, compression-positive signs, every output 
   for (const char* k : {"peak_deviatoric_stress", "axial_strain_at_peak", "axial_strain_at_max_dilation_rate",
                         "max_sigma3_deviation", "final_volumetric_strain", "steps", "wall_seconds",
                         "particle_steps_per_second", "n_sample", "n_membrane", "bonds_initial", "bonds_broken",
-                        "threads", "version", "status"})
+                        "threads", "version", "status", "timing_shear_membrane_share"})
     CHECK_THAT(js, Contains(std::string("\"") + k + "\""));
   CHECK_THAT(js, Contains("\"status\": \"completed\""));
 
