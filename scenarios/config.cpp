@@ -76,6 +76,7 @@ const std::vector<Field>& fields() {
       real("membrane", "diameter_ratio", DEM_PTR(membrane.diameter_ratio), 0, false, 1, true),
       real("membrane", "kn", DEM_PTR(membrane.kn), 0, false),
       real("membrane", "ks", DEM_PTR(membrane.ks), 0, true),
+      real("membrane", "tension_ratio", DEM_PTR(membrane.tension_ratio), 0, false, 1, true),
       real("membrane", "density", DEM_PTR(membrane.density), 0, false),
       real("membrane", "friction", DEM_PTR(membrane.friction), 0, true),
       real("membrane", "extension", DEM_PTR(membrane.extension), 0, true, 1, true),

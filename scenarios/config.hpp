@@ -67,6 +67,7 @@ struct Scenario {
     bool enabled = true;
     double diameter_ratio = 2.0 / 3.0;  ///< membrane ball diameter / sample d_min
     double kn = 1e6, ks = 1e6;          ///< [N/m]
+    double tension_ratio = 1;           ///< stretched-bond normal stiffness / kn, in (0, 1] (Fig. 4b model)
     double density = 1000;              ///< [kg/m^3]
     double friction = 0;
     double extension = 0.2;             ///< membrane length beyond the platens, fraction of H0, in total

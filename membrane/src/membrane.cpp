@@ -23,7 +23,7 @@ std::vector<std::size_t> azimuth_order(const Real* x, const Real* y, std::size_t
 }
 
 std::string MonitorEvent::describe() const {
-  static const char* names[] = {"membrane penetration (membrane ball inside the sample, or sample sphere outside the membrane)",
+  static const char* names[] = {"membrane penetration (membrane ball inside the sample or pressed into a sphere by half a radius, or sample sphere outside the membrane)",
                                 "row radial scatter above the membrane ball radius",
                                 "in-row gap above a membrane ball diameter (balls sliding apart)",
                                 "self-intersecting row polygon"};
@@ -90,6 +90,7 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   need(prm.extension >= 0 && prm.extension <= 2, "extension must be in [0, 2]");
   need(prm.k_n > 0 && prm.k_s >= 0, "k_n must be > 0 and k_s >= 0");
   need(prm.density > 0, "density must be > 0");
+  need(prm.tension_ratio > 0 && prm.tension_ratio <= 1, "tension_ratio must be in (0, 1]");
   need(prm.hoop_threshold > 0 && prm.hoop_growth > 0 && prm.hoop_interval > 0 && prm.hoop_shrink_threshold > 0 &&
            prm.hoop_shrink_step > 0,
        "hoop settings must be > 0");
@@ -131,7 +132,7 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   begin_ = blk.begin;
   sim.exclude_group_pair(group, group);  // topology gives the membrane-membrane bonds
   // Contact bonds east, up_a, up_b of every ball (RingGrid::up_neighbours), in the ring kernel.
-  ring_.init(sim, begin_, grid_, prm.bond_strength, prm.bond_strength);
+  ring_.init(sim, begin_, grid_, prm.bond_strength, prm.bond_strength, prm.tension_ratio);
   // Platen skirts: outer cylinders of the sample radius on the far side of each platen face.
   if (prm.has_skirts) {
     const Real overhang = std::max(Real(0), 0.5 * (length - h));
@@ -420,6 +421,14 @@ std::vector<MonitorEvent> Membrane::check_health() {
       const bool a_mem = a >= m0 && a < m1, b_mem = b >= m0 && b < m1;
       if (a_mem == b_mem) continue;
       const std::size_t mb = a_mem ? a : b, sb = a_mem ? b : a;
+      // A membrane ball pressed into a sphere (or platen-corner sphere) by more than half the smaller
+      // radius: the Fig. 4a failure on its way in, caught here before the engine's overlap limit
+      // (the same 0.5) so that the diagnosis names the membrane.
+      const Real r_min = std::min(ps.radius[mb], ps.radius[sb]);
+      if (pl.overlap[c] > 0.5 * r_min) {
+        out.push_back({MonitorEvent::penetration, step, (mb - begin_) / n, ps.id[mb], pl.overlap[c], 0.5 * r_min});
+        continue;
+      }
       if (ps.z[mb] < z_lo || ps.z[mb] > z_hi) continue;
       const std::size_t row = (mb - begin_) / n;
       const Real rho_m = norm2d(ps.x[mb] - rows_[row].geom.cx, ps.y[mb] - rows_[row].geom.cy);

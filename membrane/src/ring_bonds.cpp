@@ -1,5 +1,6 @@
 // The ring-array contact-bond kernel of the membrane (see ring_bonds.hpp for the layout).
 #include "dem/membrane/ring_bonds.hpp"
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -42,6 +43,7 @@ OutView out_view(Real* base, std::size_t stride) noexcept {
 constexpr std::size_t kOutComponents = 7;
 struct Consts {
   Real k_n, k_s, mu, dt, strength_n, strength_s;
+  Real k_t;           // normal stiffness in tension (the Tension variant; = k_n otherwise)
   Real shear_safe2;  // f2 below this proves |F_s| < strength_s without the square root
 };
 
@@ -145,7 +147,7 @@ template <bool Rotation, class T>
 /// breakage test of check_bond_breakage. Returns true if a lane failed (its mode is set). (Two
 /// functions: a row's geometry first, then its forces, keeps each loop short enough for the
 /// out-of-order window to overlap consecutive lane blocks.)
-template <bool Rotation, bool Energy, class T>
+template <bool Rotation, bool Energy, bool Tension, class T>
 [[gnu::always_inline]] inline bool force_lanes(const BondGeom<T>& g, std::size_t kk, std::size_t lo, const StateView& s,
                                                const OutView& o, const Consts& c, T& e_el) noexcept {
   using k::load;
@@ -158,7 +160,11 @@ template <bool Rotation, bool Energy, class T>
   k::rotate_shear(fs, g.n_old, n, g.phi);
   const T kdt = T(c.k_s) * T(c.dt);
   fs = Vec3<T>{fs.x - kdt * v_s.x, fs.y - kdt * v_s.y, fs.z - kdt * v_s.z};
-  const T fn = T(c.k_n) * u_n;
+  // Normal force K_n U_n; the Tension variant (membrane.tension_ratio < 1, the paper's Fig. 4b
+  // model) has a softer spring K_t while the bond is stretched (U_n < 0).
+  T k_eff(c.k_n);
+  if constexpr (Tension) k_eff = k::select(u_n < T(0), T(c.k_t), T(c.k_n));
+  const T fn = k_eff * u_n;
   store<T>(s.fs_x + kk, fs.x), store<T>(s.fs_y + kk, fs.y), store<T>(s.fs_z + kk, fs.z);
   if (s.on_x) store<T>(s.on_x + kk, n.x), store<T>(s.on_y + kk, n.y), store<T>(s.on_z + kk, n.z);
   store<T>(o.f_x + lo, fn * n.x + fs.x), store<T>(o.f_y + lo, fn * n.y + fs.y), store<T>(o.f_z + lo, fn * n.z + fs.z);
@@ -169,7 +175,7 @@ template <bool Rotation, bool Energy, class T>
   const T f2 = k::dot(fs, fs);
   if constexpr (Energy) {
     T e(0);
-    if (c.k_n > 0) e = T(0.5) * fn * fn / T(c.k_n);
+    if (c.k_n > 0) e = T(0.5) * fn * fn / k_eff;
     if (c.k_s > 0) e = e + T(0.5) * f2 / T(c.k_s);
     e_el += e;
   }
@@ -185,11 +191,11 @@ template <bool Rotation, bool Energy, class T>
 }
 
 /// geom_lanes + force_lanes (the scalar path).
-template <bool Rotation, bool Energy, class T>
+template <bool Rotation, bool Energy, bool Tension, class T>
 [[gnu::always_inline]] inline bool intact_lanes(std::size_t i, std::size_t j, std::size_t kk, std::size_t lo,
                                                 const Body& b, const StateView& s, const OutView& o, const Consts& c,
                                                 T& e_el) noexcept {
-  return force_lanes<Rotation, Energy, T>(geom_lanes<Rotation, T>(i, j, b, c.dt), kk, lo, s, o, c, e_el);
+  return force_lanes<Rotation, Energy, Tension, T>(geom_lanes<Rotation, T>(i, j, b, c.dt), kk, lo, s, o, c, e_el);
 }
 
 /// One broken contact bond (a frictional contact, compression only): the contact branch of
@@ -384,7 +390,7 @@ std::size_t RingBonds::partner(std::size_t ball, std::size_t slot) const noexcep
 k::Vec3<Real> RingBonds::force(std::size_t ball, std::size_t slot) const noexcept {
   const std::size_t kk = slot_index(ball, slot);
   if (overlap.size() <= kk) return {0, 0, 0};  // keep_overlap was off
-  const Real fn = k_n_ * overlap[kk];
+  const Real fn = (overlap[kk] < 0 && is_intact[kk] ? k_t_ : k_n_) * overlap[kk];
   if (!is_intact[kk] && overlap[kk] < 0) return {0, 0, 0};
   return {fn * n_x[kk] + fs_x[kk], fn * n_y[kk] + fs_y[kk], fn * n_z[kk] + fs_z[kk]};  // n_x: with keep_overlap
 }
@@ -396,7 +402,7 @@ k::Vec3<Real> RingBonds::lever_moment(std::size_t ball, std::size_t slot) const 
 }
 
 void RingBonds::init(const core::Simulation& sim, std::size_t begin, const RingGrid& grid, Real strength_n,
-                     Real strength_s) {
+                     Real strength_s, Real tension_ratio) {
   const auto& ps = sim.particles();
   require(grid.rows >= 1 && grid.cols >= 3, "the ring array needs >= 1 row of >= 3 balls");
   require(begin + grid.size() <= ps.size(), "block out of range");
@@ -407,7 +413,9 @@ void RingBonds::init(const core::Simulation& sim, std::size_t begin, const RingG
   grid_ = grid;
   begin_ = begin;
   nb_ = grid.size();
+  require(tension_ratio > 0 && tension_ratio <= 1, "tension_ratio must be in (0, 1]");
   k_n_ = k::series_stiffness(ps.k_n[begin], ps.k_n[begin]);
+  k_t_ = tension_ratio == 1 ? k_n_ : k_n_ * tension_ratio;
   k_s_ = k::series_stiffness(ps.k_s[begin], ps.k_s[begin]);
   mu_ = ps.mu[begin];
   strength_n_ = strength_n, strength_s_ = strength_s;
@@ -423,7 +431,7 @@ void RingBonds::init(const core::Simulation& sim, std::size_t begin, const RingG
   elastic_ = released_ = slip_ = 0;
 }
 
-template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulation& sim, std::size_t blk, Apply apply) {
+template <bool Rotation, bool Energy, bool Tension> void RingBonds::block_pass(core::Simulation& sim, std::size_t blk, Apply apply) {
   auto& ps = sim.particles();
   const Body body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
                   ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
@@ -432,7 +440,7 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
                      keep ? n_z.data() : nullptr, is_intact.data(), mode_.data()};
   // (1 - 1e-9)^2 margin: f2 < safe2 implies the correctly rounded sqrt(f2) < strength_s.
   const Real safe = strength_s_ * (1 - 1e-9);
-  const Consts cst{k_n_, k_s_, mu_, sim.params().dt, strength_n_, strength_s_, safe * safe};
+  const Consts cst{k_n_, k_s_, mu_, sim.params().dt, strength_n_, strength_s_, k_t_, safe * safe};
   const std::size_t cols = grid_.cols, rows = grid_.rows, L = k::kBatch;
   const std::size_t r0 = blk * grain_rows, r1 = std::min(rows, r0 + grain_rows);
   const std::size_t b0 = r0 * cols, nloc = (r1 - r0) * cols;
@@ -454,7 +462,7 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
   auto scalar = [&](std::size_t bb, std::size_t s, std::size_t partner_ball) {
     const std::size_t kk = slot_index(bb, s), lo = sc.at(s, bb - b0);
     if (is_intact[kk])
-      broke |= intact_lanes<Rotation, Energy, Real>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc);
+      broke |= intact_lanes<Rotation, Energy, Tension, Real>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc);
     else
       broken_bond<Rotation, Energy>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc, e_slip);
   };
@@ -476,7 +484,7 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
         bool all = true;
         for (std::size_t l = 0; l < L; ++l) all = all && is_intact[kk + l] != 0;
         if (all) [[likely]]
-          broke |= force_lanes<Rotation, Energy, RealBatch>(load_geom<RealBatch>(gr, c), kk, sc.at(s, bb - b0), st, sc,
+          broke |= force_lanes<Rotation, Energy, Tension, RealBatch>(load_geom<RealBatch>(gr, c), kk, sc.at(s, bb - b0), st, sc,
                                                             cst, e_vec);
         else
           for (std::size_t l = 0; l < L; ++l) scalar(bb + l, s, bb + l + off);
@@ -511,9 +519,9 @@ template <bool Rotation, bool Energy> void RingBonds::block_pass(core::Simulatio
         is_intact[kk] = 0;
         mode_[kk] = 0;
         if (u_n < 0) {
-          const Real fn = k_n_ * u_n;
+          const Real fn = k_t_ * u_n;  // stretched: the tension spring
           const Real f2 = fs_x[kk] * fs_x[kk] + fs_y[kk] * fs_y[kk] + fs_z[kk] * fs_z[kk];
-          rec.energy = k::detail::safe_half_sq_over(fn * fn, k_n_) + k::detail::safe_half_sq_over(f2, k_s_);
+          rec.energy = k::detail::safe_half_sq_over(fn * fn, k_t_) + k::detail::safe_half_sq_over(f2, k_s_);
           if constexpr (Energy) row_released_[bb / cols] += rec.energy;
           for (auto* v : {&fs_x, &fs_y, &fs_z}) (*v)[kk] = 0;
           sc.f_x[lo] = sc.f_y[lo] = sc.f_z[lo] = sc.m_x[lo] = sc.m_y[lo] = sc.m_z[lo] = 0;
@@ -557,7 +565,7 @@ template <bool Rotation, bool Energy> void RingBonds::edge_pass(core::Simulation
   gather_row<Rotation, Energy>(row, grid_, begin_, ps.radius.data(), first, 0, below, 0, ap, apply);
 }
 
-template <bool Rotation, bool Energy> void RingBonds::compute_impl(core::Simulation& sim, Apply apply) {
+template <bool Rotation, bool Energy, bool Tension> void RingBonds::compute_impl(core::Simulation& sim, Apply apply) {
   const std::size_t nblk = n_blocks();
   blk_broken_.resize(nblk);
   if (keep_overlap && overlap.size() != kSlots * nb_)
@@ -569,7 +577,7 @@ template <bool Rotation, bool Energy> void RingBonds::compute_impl(core::Simulat
     for (auto* v : {&res_.fx, &res_.fy, &res_.fz, &res_.tx, &res_.ty, &res_.tz}) v->resize(nb_);
   // Blocks: slot forces, breakage, resultants of all rows but the first, edge buffers.
   k::for_each_block(nblk, 1, [&](k::BlockRange br) {
-    for (std::size_t blk = br.begin; blk < br.end; ++blk) block_pass<Rotation, Energy>(sim, blk, apply);
+    for (std::size_t blk = br.begin; blk < br.end; ++blk) block_pass<Rotation, Energy, Tension>(sim, blk, apply);
   });
   // Breakage log and counters in block order, energy partials in row order.
   for (const auto& broken : blk_broken_) {
@@ -594,8 +602,15 @@ void RingBonds::compute(core::Simulation& sim, Apply apply) {
   const auto& ps = sim.particles();
   if (begin_ + nb_ > ps.size()) throw InvalidInput("ring bonds: the membrane block is out of range");
   const bool rot = sim.params().has_rotation, en = sim.params().track_energy;
-  if (rot) en ? compute_impl<true, true>(sim, apply) : compute_impl<true, false>(sim, apply);
-  else en ? compute_impl<false, true>(sim, apply) : compute_impl<false, false>(sim, apply);
+  // Variants chosen here, once per call: rotation, energy bookkeeping, a tension spring of its own.
+  const bool ten = k_t_ != k_n_;
+  if (ten) {
+    if (rot) en ? compute_impl<true, true, true>(sim, apply) : compute_impl<true, false, true>(sim, apply);
+    else en ? compute_impl<false, true, true>(sim, apply) : compute_impl<false, false, true>(sim, apply);
+  } else {
+    if (rot) en ? compute_impl<true, true, false>(sim, apply) : compute_impl<true, false, false>(sim, apply);
+    else en ? compute_impl<false, true, false>(sim, apply) : compute_impl<false, false, false>(sim, apply);
+  }
 }
 
 void RingBonds::add_stiffness(const core::Simulation& sim, std::span<Real> k_tr, std::span<Real> k_rot) const {
@@ -609,7 +624,7 @@ void RingBonds::add_stiffness(const core::Simulation& sim, std::span<Real> k_tr,
       const Real u_n = ps.radius[a] + ps.radius[q] - std::sqrt(ex * ex + ey * ey + ez * ez);
       if (!is_intact[kk] && u_n < 0) continue;  // an open broken contact bond has no stiffness
       const Real la = ps.radius[a] - 0.5 * u_n, lb = ps.radius[q] - 0.5 * u_n;
-      const Real kt = k_n_ + k_s_;
+      const Real kt = std::max(k_n_, k_t_) + k_s_;  // the stiffer normal spring bounds the timestep
       k_tr[a] += kt, k_tr[q] += kt;
       k_rot[a] += k_s_ * la * la, k_rot[q] += k_s_ * lb * lb;
     }
@@ -656,10 +671,10 @@ template <class V, class Index> void from_canonical(V& v, std::size_t nb, std::s
 }  // namespace
 
 void RingBonds::save_state(core::OutArchive& ar) const {
-  ar.tag("ring_bonds.2");  // .2: no per-slot normals (n_old is recomputed from x - v dt)
+  ar.tag("ring_bonds.3");  // .2: no per-slot normals (n_old is recomputed from x - v dt); .3: k_t
   ar.io(static_cast<std::uint64_t>(grid_.rows)), ar.io(static_cast<std::uint64_t>(grid_.cols));
   ar.io(static_cast<std::uint64_t>(begin_));
-  ar.io(k_n_), ar.io(k_s_), ar.io(mu_), ar.io(strength_n_), ar.io(strength_s_);
+  ar.io(k_n_), ar.io(k_t_), ar.io(k_s_), ar.io(mu_), ar.io(strength_n_), ar.io(strength_s_);
   auto idx = [this](std::size_t b, std::size_t s) { return slot_index(b, s); };
   ar.io(to_canonical(fs_x, nb_, kSlots, idx)), ar.io(to_canonical(fs_y, nb_, kSlots, idx));
   ar.io(to_canonical(fs_z, nb_, kSlots, idx));
@@ -671,7 +686,7 @@ void RingBonds::save_state(core::OutArchive& ar) const {
 }
 
 void RingBonds::load_state(core::InArchive& ar) {
-  ar.tag("ring_bonds.2");
+  ar.tag("ring_bonds.3");
   std::uint64_t rows = 0, cols = 0, begin = 0, n_intact = 0;
   ar.io(rows), ar.io(cols), ar.io(begin);
   if (nb_ == 0 && rows >= 1 && cols >= 3 && rows * cols < (std::uint64_t(1) << 40)) {  // a default-constructed object
@@ -683,7 +698,7 @@ void RingBonds::load_state(core::InArchive& ar) {
     throw core::ArchiveError(ar.origin() + ": ring bonds of a " + std::to_string(rows) + " x " + std::to_string(cols) +
                              " membrane at " + std::to_string(begin) + ", this one is " + std::to_string(grid_.rows) +
                              " x " + std::to_string(grid_.cols) + " at " + std::to_string(begin_));
-  ar.io(k_n_), ar.io(k_s_), ar.io(mu_), ar.io(strength_n_), ar.io(strength_s_);
+  ar.io(k_n_), ar.io(k_t_), ar.io(k_s_), ar.io(mu_), ar.io(strength_n_), ar.io(strength_s_);
   ar.io(fs_x), ar.io(fs_y), ar.io(fs_z);
   ar.io(is_intact);
   ar.io(n_intact);

@@ -10,7 +10,8 @@ Usage (from anywhere; paths are resolved before triax starts):
   --ci            CI size: 20 x 40 mm sample of 1.5-3 mm spheres (~1100), 2 % axial strain, short
                   ramps and holds, density scaling 100 (CI_OVERRIDES below). Minutes, not hours.
   --only LIST     comma-separated scenario names or groups: fig6, fig7, fig10 (= fig7_p1, fig7_p12),
-                  fig4 (= fig4a_soft, fig4b_large), fig4a, fig4b, hard; or full names (fig7_p4).
+                  fig4 (= fig4a_soft, fig4b_slide, fig4b_large), fig4a, fig4b (= fig4b_slide),
+                  hard; or full names (fig7_p4, fig4b_large).
                   Default: every scenario.
   --jobs N        runs at the same time (default 1). Each run gets --threads (default: all cores
                   divided by N).
@@ -23,8 +24,8 @@ OUTROOT/sample_64mpa.bin) so that one OUTROOT is self-contained and the runs of 
 numerical sample, as in the paper. A run that needs a sample another run is still generating waits
 for it. Then the figures go to OUTROOT/figures/ and every number to OUTROOT/results.json.
 
-Exit code: 0 when every run ended as expected (exit 0; fig4a_soft: exit 3, the monitor firing;
-fig4b_large and hard_64mpa: 0 or 3, both are results); 1 otherwise (a run exited 2, 130, crashed, or
+Exit code: 0 when every run ended as expected (exit 0; fig4a_soft and fig4b_slide: exit 3, the
+monitor firing; fig4b_large and hard_64mpa: 0 or 3, both are results); 1 otherwise (a run exited 2, 130, crashed, or
 a figure could not be made); 2 bad command line.
 
 Only the standard library and matplotlib (Debian's python3-matplotlib) are used.
@@ -61,6 +62,7 @@ SCENARIOS = [
     ("fig7_p8", "fig7_p8.toml", (0,)),
     ("fig7_p12", "fig7_p12.toml", (0,)),
     ("fig4a_soft", "fig4a_soft.toml", (3,)),
+    ("fig4b_slide", "fig4b_slide.toml", (3,)),
     ("fig4b_large", "fig4b_large.toml", (0, 3)),
     ("hard_64mpa", "hard_64mpa.toml", (0, 3)),
 ]
@@ -68,9 +70,9 @@ GROUPS = {
     "fig6": ["fig6_relief", "fig6_relief_stiff", "fig6_norelief", "fig6_noexpand"],
     "fig7": ["fig7_p1", "fig7_p4", "fig7_p8", "fig7_p12"],
     "fig10": ["fig7_p1", "fig7_p12"],
-    "fig4": ["fig4a_soft", "fig4b_large"],
+    "fig4": ["fig4a_soft", "fig4b_slide", "fig4b_large"],
     "fig4a": ["fig4a_soft"],
-    "fig4b": ["fig4b_large"],
+    "fig4b": ["fig4b_slide"],
     "hard": ["hard_64mpa"],
 }
 
@@ -671,6 +673,10 @@ def fig4(plt, root, name, tag, results, made, label):
     snaps = read_pvd(run_dir)
     out = os.path.join(root, "figures", "%s.png" % tag)
     head = "Fig. %s: %s (exit %s, %s)%s" % (tag[3:], name, r.get("exit_code"), r.get("status"), label)
+    failure = os.path.join(run_dir, "snapshots", "failure.vtp")
+    if os.path.isfile(failure):
+        fig4_failure(plt, failure, r, head, out, made)
+        return
     if not snaps:
         # stopped before the first snapshot (written at the start of shear): the confinement history
         # up to the stop, and the diagnosis
@@ -734,6 +740,66 @@ def fig4(plt, root, name, tag, results, made, label):
                  "membrane: %s; monitor warnings: %s" % (
                      head, 100 * snaps[-1][0], "%.3f" % g if g is not None else "n/a",
                      r.get("sample_spheres_outside_membrane"), r.get("monitor_warnings")), fontsize=8)
+    fig.tight_layout()
+    save(fig, out, made)
+    plt.close(fig)
+
+
+def fig4_failure(plt, path, r, head, out, made):
+    """The state a monitor stopped (snapshots/failure.vtp), around the particle the diagnosis names:
+    a vertical slab through the axis and that particle (seen from outside, the slab rotated onto the
+    x-z plane), and a horizontal slab at its height, zoomed on it; the particle in red."""
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle
+    snap = Snapshot(path)
+    msg = r.get("message") or ""
+    m = re.search(r"particle id (\d+)", msg)
+    k = snap.index.get(int(m.group(1))) if m else None
+    if k is None:  # no particle named: the membrane ball farthest from the axis
+        mem = snap.of_kind(1) or list(range(snap.n))
+        k = max(mem, key=lambda i: math.hypot(snap.x[i], snap.y[i]))
+    xf, yf, zf = snap.x[k], snap.y[k], snap.z[k]
+    th = math.atan2(yf, xf)
+    c, s_ = math.cos(th), math.sin(th)
+    rf = snap.radius[k]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10.5, 6.2))
+    # vertical: coordinates (u along the particle's azimuth, z), slab |v| < radius (cut circles)
+    for kinds, col in (((0,), "0.75"), ((1,), "C0")):
+        cir = []
+        for i in range(snap.n):
+            if snap.kind[i] not in kinds:
+                continue
+            u = c * snap.x[i] + s_ * snap.y[i]
+            v = -s_ * snap.x[i] + c * snap.y[i]
+            rr = snap.radius[i]
+            if abs(v) < rr and u > 0 and abs(snap.z[i] - zf) < 0.012:
+                cir.append(Circle((u * 1e3, snap.z[i] * 1e3), math.sqrt(rr * rr - v * v) * 1e3))
+        a1.add_collection(PatchCollection(cir, facecolor=col, edgecolor="0.3", linewidths=0.2))
+    uf = c * xf + s_ * yf
+    a1.add_patch(Circle((uf * 1e3, zf * 1e3), rf * 1e3, facecolor="red", edgecolor="k", linewidth=0.5))
+    a1.set_xlim(uf * 1e3 - 12, uf * 1e3 + 6)
+    a1.set_ylim(zf * 1e3 - 12, zf * 1e3 + 12)
+    # horizontal: slab at the particle's height (cut circles), zoomed on it
+    for kinds, col in (((0,), "0.75"), ((1,), "C0")):
+        cir = []
+        for i in range(snap.n):
+            if snap.kind[i] in kinds and abs(snap.z[i] - zf) < snap.radius[i] and \
+                    math.hypot(snap.x[i] - xf, snap.y[i] - yf) < 0.02:
+                rr = math.sqrt(snap.radius[i] ** 2 - (snap.z[i] - zf) ** 2)
+                cir.append(Circle((snap.x[i] * 1e3, snap.y[i] * 1e3), rr * 1e3))
+        a2.add_collection(PatchCollection(cir, facecolor=col, edgecolor="0.3", linewidths=0.2))
+    a2.add_patch(Circle((xf * 1e3, yf * 1e3), rf * 1e3, facecolor="red", edgecolor="k", linewidth=0.5))
+    a2.set_xlim(xf * 1e3 - 9, xf * 1e3 + 9)
+    a2.set_ylim(yf * 1e3 - 9, yf * 1e3 + 9)
+    for a, t, xl, yl in ((a1, "vertical slab through the axis and the red ball (outside to the right)", "radius [mm]",
+                          "z [mm]"),
+                         (a2, "horizontal slab at the red ball's height", "x [mm]", "y [mm]")):
+        a.set_aspect("equal")
+        a.set_title(t + "\ngrey: sample, blue: membrane", fontsize=8)
+        a.set_xlabel(xl)
+        a.set_ylabel(yl)
+    fig.suptitle(head + "\nthe state the monitor stopped (snapshots/failure.vtp); red: the particle of the diagnosis\n"
+                 + "\n".join(msg[j:j + 130] for j in range(0, len(msg), 130)), fontsize=7.5)
     fig.tight_layout()
     save(fig, out, made)
     plt.close(fig)
@@ -839,8 +905,14 @@ def claims(res):
     rc = g("fig4a_soft", "exit_code")
     add("fig4a: the soft membrane at 12 MPa is stopped by a monitor (exit 3)", None if rc is None else rc == 3,
         exit_code=rc, message=g("fig4a_soft", "message"))
+    rc, msg = g("fig4b_slide", "exit_code"), g("fig4b_slide", "message") or ""
+    add("fig4b: low tensile stiffness (tension_ratio 0.001) at 12 MPa: the membrane balls come apart and a membrane "
+        "monitor stops the run (exit 3: the in-row gap monitor, 'sliding apart', or, once apart, penetration)",
+        None if rc is None else (rc == 3 and "membrane monitor" in msg),
+        exit_code=rc, monitor="sliding apart (in-row gap)" if "sliding apart" in msg else
+        ("penetration" if "penetration" in msg else None), message=g("fig4b_slide", "message"))
     rc = g("fig4b_large", "exit_code")
-    add("fig4b: large membrane balls at 12 MPa: a monitor fires (exit 3 or warnings)",
+    add("fig4b (supplementary): large membrane balls (d_m = d_min) at 12 MPa: a monitor fires (exit 3 or warnings)",
         None if rc is None else (rc == 3 or (g("fig4b_large", "monitor_warnings") or 0) > 0),
         exit_code=rc, monitor_warnings=g("fig4b_large", "monitor_warnings"),
         max_in_row_gap_over_ball_diameter=g("fig4b_large", "max_in_row_gap_over_ball_diameter"),
@@ -963,7 +1035,7 @@ def main(argv):
         for n in GROUPS["fig10"]:
             if n in names:
                 jobs.append(("fig10 " + n, lambda n=n: fig10(plt, root, n, results, made, label)))
-        for n, tag in (("fig4a_soft", "fig4a"), ("fig4b_large", "fig4b")):
+        for n, tag in (("fig4a_soft", "fig4a"), ("fig4b_slide", "fig4b"), ("fig4b_large", "fig4b_large")):
             if n in names:
                 jobs.append((tag, lambda n=n, tag=tag: fig4(plt, root, n, tag, results, made, label)))
         if "hard_64mpa" in names:

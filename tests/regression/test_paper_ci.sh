@@ -29,7 +29,7 @@ fi
 
 # One run at a time with one thread: ctest may run other tests beside this one (ctest -j).
 "$PY" "$SRC/scenarios/paper/paper.py" --ci --jobs 1 --threads 1 --triax "$TRIAX" \
-  --only fig6,fig7_p1,fig7_p4,fig7_p12,fig4a "$WORK"
+  --only fig6,fig7_p1,fig7_p4,fig7_p12,fig4a,fig4b "$WORK"
 rc=$?
 echo "test_paper_ci: paper.py exit $rc"
 
@@ -69,6 +69,13 @@ check(g("fig4a_soft", "exit_code") == 3 and g("fig4a_soft", "status") == "numeri
       "fig4a_soft (kn = 1e5 at 12 MPa) exits 3: exit %s, %s" % (g("fig4a_soft", "exit_code"), g("fig4a_soft", "status")))
 check("membrane" in msg or "overlap" in msg, "fig4a_soft diagnosis names membrane penetration or overlap: %r" % msg)
 check(g("fig4a_soft", "final_axial_strain") is None, "fig4a_soft stopped before shear (during confinement)")
+# Fig. 4b: the same 12 MPa with the fig7 membrane stiffness but a tension spring 1000 x softer
+# (membrane.tension_ratio = 0.001, the paper's "low tensile stiffness" model): the balls come apart and a
+# membrane monitor stops the run; fig7_p12 above (the same membrane with the linear bond) completes silently.
+msg = g("fig4b_slide", "message") or ""
+check(g("fig4b_slide", "exit_code") == 3 and "membrane monitor" in msg,
+      "fig4b_slide (tension_ratio 0.001 at 12 MPa) is stopped by a membrane monitor: exit %s, %r"
+      % (g("fig4b_slide", "exit_code"), msg))
 
 # --- Fig. 6: hoop relief -------------------------------------------------------------------------------
 # σ3 and q climb without relief (slope fitted over the last 3/4 of the shear, MPa per 1 % strain), and

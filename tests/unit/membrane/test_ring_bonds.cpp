@@ -288,3 +288,56 @@ TEST_CASE("ring bonds: checkpoint state round trip", "[unit][membrane][bonds]") 
   core::InArchive in(out.bytes());
   CHECK_THROWS_AS(s3.mem->ring_bonds().load_state(in), core::ArchiveError);
 }
+
+TEST_CASE("ring bonds: a tension spring of its own (tension_ratio < 1, the paper's Fig. 4b model)",
+          "[unit][membrane][bonds]") {
+  // Two membranes in the same perturbed state, one with the linear bond and one with a tension spring
+  // 0.25 K_n. After one force evaluation each ball's resultant differs by exactly the stretched slots'
+  // (K_t - K_n) U_n n (+ on B, - on A; U_n < 0 stretched, n from A to B), computed here from the linear
+  // run's own U_n and normals; compressed slots, shear forces and moments are the same. Tolerance:
+  // 1e-12 of the largest resultant (the two runs sum the same terms in the same order; only the
+  // stretched slots' K differs, so any difference beyond round-off is a wrong spring).
+  membrane::MembraneParams lin = ring_params(1e100, 0.0), ten = lin;
+  ten.tension_ratio = 0.25;
+  auto a = make_membrane_scene(lin, false);
+  auto b = make_membrane_scene(ten, false);
+  a.mem->ring_bonds().keep_overlap = b.mem->ring_bonds().keep_overlap = true;
+  CHECK(b.mem->ring_bonds().k_t() == 0.25 * b.mem->ring_bonds().k_n());
+  CHECK(a.mem->ring_bonds().k_t() == a.mem->ring_bonds().k_n());
+  for (auto* s : {&a, &b}) perturb(*s->sim, s->mem->begin(), s->mem->n_balls(), 11, 2e-5, 0.2, 200.0);
+  // The stiffness for the timestep takes the stiffer (compressive) spring: the same for both.
+  CHECK(a.sim->critical_timestep() == b.sim->critical_timestep());
+  a.sim->step();
+  b.sim->step();
+  const auto& rb = a.mem->ring_bonds();
+  const std::size_t m0 = a.mem->begin(), n = a.mem->n_balls();
+  std::vector<Real> ex(n, 0), ey(n, 0), ez(n, 0);
+  const Real dk = 0.25 * rb.k_n() - rb.k_n();
+  std::size_t stretched = 0, compressed = 0;
+  for (std::size_t ball = 0; ball < n; ++ball)
+    for (std::size_t sl = 0; sl < rb.kSlots; ++sl) {
+      if (!rb.has_slot(ball, sl)) continue;
+      const std::size_t kk = rb.slot_index(ball, sl), q = rb.partner(ball, sl);
+      const Real u = rb.overlap[kk];
+      (u < 0 ? stretched : compressed)++;
+      if (u >= 0) continue;
+      const Real f = dk * u;
+      ex[q] += f * rb.n_x[kk], ey[q] += f * rb.n_y[kk], ez[q] += f * rb.n_z[kk];
+      ex[ball] -= f * rb.n_x[kk], ey[ball] -= f * rb.n_y[kk], ez[ball] -= f * rb.n_z[kk];
+    }
+  REQUIRE(stretched > 100);
+  REQUIRE(compressed > 100);
+  const auto& pa = a.sim->particles();
+  const auto& pb = b.sim->particles();
+  Real scale = 0, err = 0, err_t = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    scale = std::max(scale, std::hypot(pa.ax[m0 + i], pa.ay[m0 + i], pa.az[m0 + i]));
+    err = std::max(err, std::hypot(pb.ax[m0 + i] - pa.ax[m0 + i] - ex[i], pb.ay[m0 + i] - pa.ay[m0 + i] - ey[i],
+                                   pb.az[m0 + i] - pa.az[m0 + i] - ez[i]));
+    err_t = std::max(err_t, std::hypot(pb.atx[m0 + i] - pa.atx[m0 + i], pb.aty[m0 + i] - pa.aty[m0 + i],
+                                       pb.atz[m0 + i] - pa.atz[m0 + i]));
+  }
+  INFO("largest resultant " << scale << " N, force error " << err << " N, moment difference " << err_t);
+  CHECK(err < 1e-12 * scale);
+  CHECK(err_t == 0);
+}

@@ -81,7 +81,7 @@ TEST_CASE("scenarios/reference.toml gives exactly the built-in defaults and list
   }
   const auto keys = scenario_keys();
   CHECK(found == std::set<std::string>(keys.begin(), keys.end()));
-  CHECK(keys.size() == 55);
+  CHECK(keys.size() == 56);
 }
 
 TEST_CASE("empty file means all defaults", "[config]") {
@@ -241,6 +241,10 @@ TEST_CASE("malformed: bad enumerations and out-of-range fractions", "[config][ma
   CHECK_THAT(parse_fail("[membrane]\narea_convention = \"center\"\n").message,
              Contains("membrane.area_convention = \"center\"") && Contains("\"centre\", \"inner\""));
   CHECK_THAT(parse_fail("[sample]\ndamping = 1.0\n").message, Contains("sample.damping = 1 is invalid: must be in [0, 1)"));
+  CHECK_THAT(parse_fail("[membrane]\ntension_ratio = 0\n").message,
+             Contains("membrane.tension_ratio = 0 is invalid: must be in (0, 1]"));
+  CHECK_THAT(parse_fail("[membrane]\ntension_ratio = 1.5\n").message,
+             Contains("membrane.tension_ratio = 1.5 is invalid: must be in (0, 1]"));
   CHECK_THAT(parse_fail("[sample]\ndamping = -0.1\n").message, Contains("sample.damping = -0.1"));
   CHECK_THAT(parse_fail("[sample]\nporosity = 1\n").message, Contains("sample.porosity = 1") && Contains("(0, 1)"));
   CHECK_THAT(parse_fail("[sample]\nfriction = -0.5\n").message, Contains("sample.friction = -0.5") && Contains(">= 0"));

@@ -32,6 +32,9 @@ struct MembraneParams {
   Real density = 1000;              ///< [kg/m^3]
   Real friction = 0;                ///< membrane-sample and membrane-platen friction
   Real bond_strength = 1e100;       ///< contact-bond normal and shear strength [N]
+  /// Normal stiffness of a stretched membrane bond / k_n, in (0, 1]: 1 = linear contact bond; < 1 =
+  /// the paper's Fig. 4b model ("high compressive stiffness and low tensile stiffness").
+  Real tension_ratio = 1;
   bool vertical_pressure = true;    ///< D8: apply F_z = p [A(z+) - A(z-)]
   AreaConvention area_convention = AreaConvention::centre;  ///< D2 (both are always reported)
   bool tributary_split = false;     ///< D11: split a row's force by tributary length, not equally

@@ -61,7 +61,11 @@ class RingBonds {
   /// Bonds every ring-array neighbour pair of the rows x cols block at store indices
   /// [begin, begin + rows * cols). Springs by the series rule of the two balls, friction after
   /// breakage min(mu_A, mu_B) (the balls must share k_n, k_s, mu: the membrane's do); strengths [N].
-  void init(const core::Simulation& sim, std::size_t begin, const RingGrid& grid, Real strength_n, Real strength_s);
+  /// tension_ratio in (0, 1]: the normal spring while a bond is stretched is tension_ratio x K_n
+  /// (1: the linear contact bond; < 1: the paper's "high compressive, low tensile stiffness" model
+  /// of its Fig. 4b, a compiled kernel variant).
+  void init(const core::Simulation& sim, std::size_t begin, const RingGrid& grid, Real strength_n, Real strength_s,
+            Real tension_ratio = 1);
 
   /// One force evaluation (physics.md §4.4) from positions at t and velocities at t - dt/2; adds the
   /// per-ball resultants to the applied arrays (see Apply). With track_energy it also keeps the
@@ -117,6 +121,7 @@ class RingBonds {
   Real released_last() const noexcept { return released_; }
   Real slip_last() const noexcept { return slip_; }
   Real k_n() const noexcept { return k_n_; }
+  Real k_t() const noexcept { return k_t_; }  ///< normal spring in tension (= k_n unless tension_ratio < 1)
   Real k_s() const noexcept { return k_s_; }
 
   /// Per-ball bond resultants of the last compute() (ball-indexed; only kept with track_energy).
@@ -141,14 +146,14 @@ class RingBonds {
   std::vector<Real> overlap;           ///< output: U_n [m] of the last compute() (with keep_overlap)
 
  private:
-  template <bool Rotation, bool Energy> void compute_impl(core::Simulation& sim, Apply apply);
-  template <bool Rotation, bool Energy> void block_pass(core::Simulation& sim, std::size_t blk, Apply apply);
+  template <bool Rotation, bool Energy, bool Tension> void compute_impl(core::Simulation& sim, Apply apply);
+  template <bool Rotation, bool Energy, bool Tension> void block_pass(core::Simulation& sim, std::size_t blk, Apply apply);
   template <bool Rotation, bool Energy> void edge_pass(core::Simulation& sim, std::size_t blk, Apply apply);
   std::size_t n_blocks() const noexcept { return (grid_.rows + grain_rows - 1) / grain_rows; }
 
   RingGrid grid_{};
   std::size_t begin_ = 0, nb_ = 0;
-  Real k_n_ = 0, k_s_ = 0, mu_ = 0, strength_n_ = 1e100, strength_s_ = 1e100;
+  Real k_n_ = 0, k_t_ = 0, k_s_ = 0, mu_ = 0, strength_n_ = 1e100, strength_s_ = 1e100;
   std::size_t n_intact_ = 0;
   std::vector<core::BreakRecord> log_;
   Real elastic_ = 0, released_ = 0, slip_ = 0;
