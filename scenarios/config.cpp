@@ -88,6 +88,7 @@ const std::vector<Field>& fields() {
       real("membrane", "hoop_shrink_step", DEM_PTR(membrane.hoop_shrink_step), 0, false, 1, false),
       other("membrane", "vertical_pressure", Kind::boolean, DEM_PTR(membrane.vertical_pressure)),
       other("membrane", "area_convention", Kind::area, DEM_PTR(membrane.area_convention)),
+      other("membrane", "load_overhang", Kind::boolean, DEM_PTR(membrane.load_overhang)),
       real("platens", "kn", DEM_PTR(platens.kn), 0, false),
       real("platens", "ks", DEM_PTR(platens.ks), 0, true),
       real("platens", "friction", DEM_PTR(platens.friction), 0, true),

@@ -79,6 +79,7 @@ struct Scenario {
     double hoop_shrink_step = 0.001;       ///< relative radius decrement per shrink event
     bool vertical_pressure = true;
     AreaConvention area_convention = AreaConvention::centre;
+    bool load_overhang = false;         ///< D3 alternative: press the rows beyond the platens onto the skirts
     bool operator==(const Membrane&) const = default;
   } membrane;
 

@@ -91,6 +91,7 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   need(prm.k_n > 0 && prm.k_s >= 0, "k_n must be > 0 and k_s >= 0");
   need(prm.density > 0, "density must be > 0");
   need(prm.tension_ratio > 0 && prm.tension_ratio <= 1, "tension_ratio must be in (0, 1]");
+  need(!prm.load_overhang || prm.has_skirts, "load_overhang needs the platen skirts (has_skirts)");
   need(prm.hoop_threshold > 0 && prm.hoop_growth > 0 && prm.hoop_interval > 0 && prm.hoop_shrink_threshold > 0 &&
            prm.hoop_shrink_step > 0,
        "hoop settings must be > 0");
@@ -200,13 +201,19 @@ void Membrane::update_geometry() {
   for (std::size_t row = 0; row < K; ++row) {
     RowState& st = rows_[row];
     st.z_lo = st.z_hi = st.geom.z_mean;
-    st.thickness = 0;
+    st.thickness = st.load_thickness = 0;
     if (row == 0 || row + 1 == K) continue;
     const Real lo = 0.5 * (rows_[row - 1].geom.z_mean + st.geom.z_mean);
     const Real hi = 0.5 * (st.geom.z_mean + rows_[row + 1].geom.z_mean);
     st.z_lo = std::max(lo, zb);
     st.z_hi = std::min(hi, zt);
     st.thickness = std::max(Real(0), st.z_hi - st.z_lo);
+    st.load_thickness = st.thickness;
+    // D3 alternative: a row whose band reaches past a platen face is pressed over its whole band
+    // (the part beyond the face onto the skirt), folded rows included; rows on the sample as before.
+    if (prm_.load_overhang && (lo < zb || hi > zt))
+      st.load_thickness = 0.5 * (std::fabs(rows_[row + 1].geom.z_mean - st.geom.z_mean) +
+                                 std::fabs(st.geom.z_mean - rows_[row - 1].geom.z_mean));
   }
 }
 
@@ -274,15 +281,17 @@ void Membrane::row_ball_forces(std::size_t row, Real* ax, Real* ay, Real* az) {
   RowState& st = rows_[row];
   st.f_h = st.f_z = 0;
   const std::size_t o = begin_ + row * n;
-  if (st.thickness <= 0 || p_ <= 0) {  // the membrane balls' applied forces are assigned here
+  if (st.load_thickness <= 0 || p_ <= 0) {  // the membrane balls' applied forces are assigned here
     for (std::size_t j = 0; j < n; ++j) ax[j] = ay[j] = az[j] = 0;
     return;
   }
   const Real perim = conv == AreaConvention::centre ? st.geom.perimeter : st.perimeter_inner;
-  st.f_h = p_ * perim * st.thickness;  // radial force = p x perimeter x vertical thickness
+  st.f_h = p_ * perim * st.load_thickness;  // radial force = p x perimeter x vertical thickness
   // Band edges: z_hi lies between this row and the next, z_lo between the previous and this one
-  // (the rows' bracket as hint for the interpolation).
-  if (prm_.vertical_pressure) st.f_z = p_ * (area_at(st.z_hi, conv, row) - area_at(st.z_lo, conv, row - 1));
+  // (the rows' bracket as hint for the interpolation). Rows beyond the platens (load_overhang) have
+  // no vertical component: their band is not on the sample.
+  if (prm_.vertical_pressure && st.thickness > 0)
+    st.f_z = p_ * (area_at(st.z_hi, conv, row) - area_at(st.z_lo, conv, row - 1));
   const Real fh_each = st.f_h / static_cast<Real>(n);
   const Real fz_each = st.f_z / static_cast<Real>(n);
   // Neighbour order: ring order, or sorted azimuth for a self-intersecting row.
@@ -293,7 +302,7 @@ void Membrane::row_ball_forces(std::size_t row, Real* ax, Real* ay, Real* az) {
     for (std::size_t q = 0; q < n; ++q) pos[ord[q]] = q;
   }
   const Real orient = st.geom.area >= 0 || st.uses_fallback ? 1.0 : -1.0;
-  const Real trib_p = p_ * st.thickness * 0.5;  // tributary split: f = trib_p * chord * trib_f
+  const Real trib_p = p_ * st.load_thickness * 0.5;  // tributary split: f = trib_p * chord * trib_f
   const Real trib_f = conv == AreaConvention::centre ? 1.0 : perim / st.geom.perimeter;
   const Real cl_min = 1e-3 * d_m;
   auto ball = [&](std::size_t j) {

@@ -383,10 +383,24 @@ def bulge_index(snap, ref=None):
     return max(mid) / (sum(ends) / len(ends)), geo
 
 
+def inside_polygon(x, y, px, py):
+    """Even-odd crossing test of (x, y) against the closed polygon (px, py) (the C++ monitor's)."""
+    inside = False
+    n = len(px)
+    q = n - 1
+    for j in range(n):
+        if (py[j] > y) != (py[q] > y) and x < (px[q] - px[j]) * (y - py[j]) / (py[q] - py[j]) + px[j]:
+            inside = not inside
+        q = j
+    return inside
+
+
 def membrane_integrity(snap, ref=None):
     """Fig. 4 numbers from a snapshot: the largest in-row gap / ball diameter (the gap monitor fires
-    above 1), and the sample spheres between the platens whose centre lies outside the mean radius
-    of the nearest membrane row (poking through)."""
+    above 1), and the sample spheres between the platens whose centre lies outside the polygon of
+    the nearest membrane row (poking through; the penetration monitor's test, Membrane::check_health).
+    (Before 2026-12-15 this counted centres beyond the row's mean radius, which a sphere in a locally
+    bulged stretch of a row can be while inside the polygon: fig4b_large's "19 outside" was that.)"""
     rows = membrane_rows(snap, ref)
     ext = sample_extent(snap)
     if not rows or ext is None:
@@ -395,10 +409,13 @@ def membrane_integrity(snap, ref=None):
     max_gap = max(g["max_gap"] / (2 * g["r_ball"]) for g in geo)
     zs = [g["z"] for g in geo]
     outside = 0
+    zb, zt = ext
     for i in snap.of_kind(0):
+        if not zb + snap.radius[i] <= snap.z[i] <= zt - snap.radius[i]:
+            continue  # a sphere at the platens, where the rows wrap the platen corner
         k = min(range(len(zs)), key=lambda j: abs(zs[j] - snap.z[i]))
-        g = geo[k]
-        if math.hypot(snap.x[i] - g["cx"], snap.y[i] - g["cy"]) > g["r"]:
+        row = rows[k]
+        if not inside_polygon(snap.x[i], snap.y[i], [snap.x[j] for j in row], [snap.y[j] for j in row]):
             outside += 1
     return {"max_in_row_gap_over_ball_diameter": max_gap, "sample_spheres_outside_membrane": outside}
 
@@ -481,7 +498,43 @@ def analyse(run_dir, name, rc, wall):
         res["bulge_index_final"] = b1 = bulge_index(last, ref)[0]
         res["bulge_growth_in_shear"] = b1 / b0 if b0 and b1 else None
         res.update(membrane_integrity(last, ref))
+        res.update(platen_escape(snaps, ref, last))
     return res
+
+
+def platen_escape(snaps, ref, last):
+    """Sample spheres whose centre has passed a platen face (squeezed out past the platen rim into the
+    unloaded membrane beyond it; found 2026-12-15): the count at the last snapshot, the axial strain of
+    the first snapshot (every second one scanned) with one, and their solid volume as a fraction of the
+    sample volume at the start of shear (they leave the membrane's volume between the platens, so
+    they read as contraction: a sample of porosity n loses about that fraction / (1 - n) of volume).
+    The faces: the sample's z extent at the start of shear, the top one moved by ε_a times the height."""
+    ext = sample_extent(ref)
+    if ext is None:
+        return {}
+    zb0, zt0 = ext
+    h0 = zt0 - zb0
+    r0 = max(math.hypot(ref.x[i], ref.y[i]) + ref.radius[i] for i in ref.of_kind(0))
+    v0 = math.pi * r0 * r0 * h0
+
+    def escaped(snap, ea):
+        zt = zt0 - h0 * ea
+        return [i for i in snap.of_kind(0) if snap.z[i] > zt or snap.z[i] < zb0]
+
+    onset = None
+    for ea, path in snaps[1::2]:
+        if escaped(Snapshot(path), ea):
+            onset = ea
+            break
+    esc = escaped(last, snaps[-1][0])
+    vol = sum(4.0 / 3.0 * math.pi * last.radius[i] ** 3 for i in esc)
+    solid = sum(4.0 / 3.0 * math.pi * ref.radius[i] ** 3 for i in ref.of_kind(0))
+    f = vol / v0 if v0 > 0 else None
+    # as a volumetric strain: the escaped solid with its share of voids, (V_esc / V0) / (1 - n0)
+    eq = f / (solid / v0) if f is not None and solid > 0 else None
+    return {"sample_spheres_past_platens": len(esc), "sample_spheres_past_top_platen":
+            sum(1 for i in esc if last.z[i] > zb0 + 0.5 * h0), "platen_escape_onset_axial_strain": onset,
+            "platen_escape_solid_volume_fraction": f, "platen_escape_equivalent_volumetric_strain": eq}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -891,6 +944,20 @@ def claims(res):
     v = [g(n, "volumetric_strain_final") for n in have]
     add("fig7: dilation decreases with p (final ε_v increases, compression +)",
         None if len(v) < 2 or None in v else all(x < y for x, y in zip(v, v[1:])), volumetric_strain_final=v)
+    # The spheres squeezed out past the top platen leave the membrane's volume between the platens
+    # (platen_escape): the same ordering with their equivalent volume taken out (an estimate, not a
+    # measurement of the sample: see docs/results.md).
+    esc = [g(n, "platen_escape_equivalent_volumetric_strain") for n in have]
+    vc = None if None in v or None in esc else [a - b for a, b in zip(v, esc)]
+    add("fig7 (estimate): dilation decreases with p once the spheres squeezed past the top platen are taken out "
+        "(final ε_v − their equivalent volumetric strain)",
+        None if vc is None or len(vc) < 2 else all(x < y for x, y in zip(vc, vc[1:])),
+        volumetric_strain_final_corrected=vc, escape_equivalent_volumetric_strain=esc)
+    ok = [n for n in GROUPS["fig6"] + GROUPS["fig7"] if g(n, "sample_spheres_past_platens") is not None]
+    add("the sample stays between the platens: no sphere squeezed out past a platen rim (reference membrane runs)",
+        None if not ok else all(g(n, "sample_spheres_past_platens") == 0 for n in ok),
+        spheres_past_platens={n: g(n, "sample_spheres_past_platens") for n in ok},
+        onset_axial_strain={n: g(n, "platen_escape_onset_axial_strain") for n in ok})
     for n, e in (("fig7_p1", 0.010), ("fig7_p12", 0.075)):
         x = g(n, "axial_strain_at_max_dilation_rate")
         add("fig7/10: max dilation rate of %s near %.1f %% axial strain (paper)" % (n, 100 * e),

@@ -192,3 +192,52 @@ TEST_CASE("self-intersecting row: detected, fallback polygon keeps the area sane
   for (const auto& e : events) flagged |= e.kind == membrane::MonitorEvent::self_intersection && e.row == k;
   CHECK(flagged);
 }
+
+TEST_CASE("load_overhang (D3 alternative): rows beyond the platens pressed over their whole band, "
+          "the rows on the sample and the volume unchanged", "[unit][membrane]") {
+  // On the perfect cylinder every row's band is the row pitch dz. Reference: only rows whose clipped
+  // band is > 0 are loaded. With load_overhang every row but the two end rings gets p L dz (to 1e-12,
+  // round-off of the band from the rows' mean heights; a row straddling a platen face too: the part
+  // beyond the face presses the sleeve onto the skirt), without a vertical component beyond the
+  // platens; the rows wholly on the sample and the volume are bitwise unchanged.
+  membrane::MembraneParams on = static_params();
+  on.has_skirts = true;
+  membrane::MembraneParams off = on;
+  on.load_overhang = true;
+  auto a = make_membrane_scene(off, false);
+  auto b = make_membrane_scene(on, false);
+  for (auto* s : {&a, &b}) {
+    s->mem->set_pressure(1e6);
+    s->mem->update();
+  }
+  const auto& ra = a.mem->rows();
+  const auto& rb = b.mem->rows();
+  const std::size_t K = ra.size();
+  std::size_t beyond = 0;
+  const Real zb = a.mem->z_bottom(), zt = a.mem->z_top();
+  for (std::size_t k = 0; k < K; ++k) {
+    if (k == 0 || k + 1 == K) {  // the clamped end rings: never loaded
+      CHECK(rb[k].f_h == 0);
+      continue;
+    }
+    CHECK(rb[k].f_z == ra[k].f_z);  // the vertical component only from the band on the sample
+    const Real lo = 0.5 * (ra[k - 1].geom.z_mean + ra[k].geom.z_mean), hi = 0.5 * (ra[k].geom.z_mean + ra[k + 1].geom.z_mean);
+    if (lo >= zb && hi <= zt) {  // a row wholly on the sample: bitwise the same
+      CHECK(rb[k].f_h == ra[k].f_h);
+      continue;
+    }
+    const Real dz = 0.5 * (ra[k + 1].geom.z_mean - ra[k - 1].geom.z_mean);
+    CHECK(rb[k].f_h == Approx(1e6 * ra[k].geom.perimeter * dz).epsilon(1e-12));
+    if (ra[k].thickness <= 0) {
+      CHECK(rb[k].f_z == 0);
+      CHECK(ra[k].f_h == 0);
+      ++beyond;
+    }
+  }
+  CHECK(beyond > 10);  // the 10 % membrane length beyond each platen (D4)
+  CHECK(b.mem->volume(AreaConvention::centre) == a.mem->volume(AreaConvention::centre));
+  // without skirts it is refused
+  membrane::MembraneParams bad = static_params();
+  bad.load_overhang = true;
+  CHECK_THROWS_WITH(make_membrane_scene(bad, false), Catch::Contains("load_overhang needs the platen skirts"));
+}

@@ -47,6 +47,12 @@ struct MembraneParams {
   Real hoop_shrink_step = 0.005;      ///< D7 relative radius decrement per shrink event
   bool top_ring_follows_platen = true;  ///< D10: top O-ring moves with the top platen
   bool has_skirts = true;           ///< platen skirts (outer cylinders moving with the platens)
+  /// D3 alternative: also press the rows beyond the platen faces (every row but the end rings, over
+  /// its whole band 0.5 (|z_{k+1} - z_k| + |z_k - z_{k-1}|)) onto the skirts, as the cell pressure
+  /// presses a sleeve onto the loading caps. Off (the reference): those rows are unloaded, and the
+  /// sleeve above the moving top platen can balloon, letting sample spheres squeeze out past the
+  /// platen rim (docs/results.md). Needs has_skirts.
+  bool load_overhang = false;
   Real skirt_length = 0;            ///< [m]; 0 = membrane overhang + 20 % of H (travel)
 };
 
@@ -61,7 +67,8 @@ struct MembraneGeometry {
 struct RowState {
   RowGeom geom;
   Real area_inner = 0, perimeter_inner = 0;
-  Real z_lo = 0, z_hi = 0, thickness = 0;   ///< clipped band
+  Real z_lo = 0, z_hi = 0, thickness = 0;   ///< clipped band (volume, vertical pressure)
+  Real load_thickness = 0;                  ///< band the radial pressure acts on: = thickness, or the whole band with load_overhang
   Real f_h = 0, f_z = 0;                    ///< row totals applied this step [N]
   std::uint64_t last_growth_step = 0;
   int n_growth = 0;
