@@ -209,9 +209,11 @@ void Membrane::update_geometry() {
     st.z_hi = std::min(hi, zt);
     st.thickness = std::max(Real(0), st.z_hi - st.z_lo);
     st.load_thickness = st.thickness;
-    // D3 alternative: a row whose band reaches past a platen face is pressed over its whole band
-    // (the part beyond the face onto the skirt), folded rows included; rows on the sample as before.
-    if (prm_.load_overhang && (lo < zb || hi > zt))
+    // D3 alternative: a row wholly beyond a platen face is pressed over its whole band onto the
+    // skirt, folded rows included; the rows on the sample, straddling ones included, as before
+    // (pressing a straddling row over its whole band pushes its balls into the corner spheres:
+    // fig7_p8 stopped at 4.7 % strain that way).
+    if (prm_.load_overhang && st.thickness <= 0)
       st.load_thickness = 0.5 * (std::fabs(rows_[row + 1].geom.z_mean - st.geom.z_mean) +
                                  std::fabs(st.geom.z_mean - rows_[row - 1].geom.z_mean));
   }

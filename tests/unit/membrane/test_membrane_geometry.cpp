@@ -196,10 +196,10 @@ TEST_CASE("self-intersecting row: detected, fallback polygon keeps the area sane
 TEST_CASE("load_overhang (D3 alternative): rows beyond the platens pressed over their whole band, "
           "the rows on the sample and the volume unchanged", "[unit][membrane]") {
   // On the perfect cylinder every row's band is the row pitch dz. Reference: only rows whose clipped
-  // band is > 0 are loaded. With load_overhang every row but the two end rings gets p L dz (to 1e-12,
-  // round-off of the band from the rows' mean heights; a row straddling a platen face too: the part
-  // beyond the face presses the sleeve onto the skirt), without a vertical component beyond the
-  // platens; the rows wholly on the sample and the volume are bitwise unchanged.
+  // band is > 0 are loaded. With load_overhang every row wholly beyond a platen face (but the two end
+  // rings) gets p L dz (to 1e-12, round-off of the band from the rows' mean heights), without a
+  // vertical component; the rows on the sample (straddling ones included) and the volume are bitwise
+  // unchanged.
   membrane::MembraneParams on = static_params();
   on.has_skirts = true;
   membrane::MembraneParams off = on;
@@ -214,15 +214,13 @@ TEST_CASE("load_overhang (D3 alternative): rows beyond the platens pressed over 
   const auto& rb = b.mem->rows();
   const std::size_t K = ra.size();
   std::size_t beyond = 0;
-  const Real zb = a.mem->z_bottom(), zt = a.mem->z_top();
   for (std::size_t k = 0; k < K; ++k) {
     if (k == 0 || k + 1 == K) {  // the clamped end rings: never loaded
       CHECK(rb[k].f_h == 0);
       continue;
     }
     CHECK(rb[k].f_z == ra[k].f_z);  // the vertical component only from the band on the sample
-    const Real lo = 0.5 * (ra[k - 1].geom.z_mean + ra[k].geom.z_mean), hi = 0.5 * (ra[k].geom.z_mean + ra[k + 1].geom.z_mean);
-    if (lo >= zb && hi <= zt) {  // a row wholly on the sample: bitwise the same
+    if (ra[k].thickness > 0) {  // a row on the sample (straddling a face included): bitwise the same
       CHECK(rb[k].f_h == ra[k].f_h);
       continue;
     }

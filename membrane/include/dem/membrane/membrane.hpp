@@ -47,8 +47,8 @@ struct MembraneParams {
   Real hoop_shrink_step = 0.005;      ///< D7 relative radius decrement per shrink event
   bool top_ring_follows_platen = true;  ///< D10: top O-ring moves with the top platen
   bool has_skirts = true;           ///< platen skirts (outer cylinders moving with the platens)
-  /// D3 alternative: also press the rows beyond the platen faces (every row but the end rings, over
-  /// its whole band 0.5 (|z_{k+1} - z_k| + |z_k - z_{k-1}|)) onto the skirts, as the cell pressure
+  /// D3 alternative: also press the rows wholly beyond the platen faces (but the end rings, over
+  /// their whole band 0.5 (|z_{k+1} - z_k| + |z_k - z_{k-1}|)) onto the skirts, as the cell pressure
   /// presses a sleeve onto the loading caps. Off (the reference): those rows are unloaded, and the
   /// sleeve above the moving top platen can balloon, letting sample spheres squeeze out past the
   /// platen rim (docs/results.md). Needs has_skirts.
