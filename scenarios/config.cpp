@@ -92,6 +92,7 @@ const std::vector<Field>& fields() {
       real("platens", "kn", DEM_PTR(platens.kn), 0, false),
       real("platens", "ks", DEM_PTR(platens.ks), 0, true),
       real("platens", "friction", DEM_PTR(platens.friction), 0, true),
+      other("platens", "seal", Kind::boolean, DEM_PTR(platens.seal)),
       real("loading", "confining_pressure", DEM_PTR(loading.confining_pressure), 0, false),
       integer("loading", "ramp_steps", Kind::count, DEM_PTR(loading.ramp_steps), 1),
       real("loading", "platen_velocity", DEM_PTR(loading.platen_velocity), 0, false),

@@ -86,6 +86,10 @@ struct Scenario {
   struct Platens {
     double kn = 1e8, ks = 1e8;  ///< [N/m]
     double friction = 0;
+    /// Sample spheres cannot pass a platen's face plane outside its rim (the cap sealed to the
+    /// membrane; see sample spheres squeezed out past the top platen in docs/results.md). Membrane
+    /// balls still see the disc and its skirt.
+    bool seal = true;
     bool operator==(const Platens&) const = default;
   } platens;
 

@@ -273,6 +273,10 @@ void TriaxialRun::install_bonds_and_membrane() {
   mem_ = std::make_unique<Membrane>(*sim_, *bonds_, g, mp);
   st_.n_membrane = mem_->n_balls();
   sim_->remove_wall(st_.w_cyl);
+  if (sc_.platens.seal) {  // sample spheres (group 0) see the platen faces as planes
+    sim_->set_wall_plane_group(st_.w_bot, 0);
+    sim_->set_wall_plane_group(st_.w_top, 0);
+  }
   // Density scaling (the fast preset): every mass and inertia times f, so dt grows by sqrt(f).
   if (sc_.numerics.density_scaling != 1.0) {
     for (std::size_t i = 0; i < ps.size(); ++i) {

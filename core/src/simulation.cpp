@@ -155,6 +155,14 @@ void Simulation::set_wall_velocity(std::size_t w, std::array<Real, 3> v) {
   walls_[w].vx = v[0], walls_[w].vy = v[1], walls_[w].vz = v[2];
 }
 
+void Simulation::set_wall_plane_group(std::size_t w, int group) {
+  require(w < walls_.size(), "set_wall_plane_group: no wall " + std::to_string(w));
+  require(walls_[w].kind == k::WallKind::disc, "set_wall_plane_group: wall '" + wall_props_[w].name + "' is not a disc");
+  require(group >= -1 && group <= 255, "set_wall_plane_group: group = " + std::to_string(group) + " (allowed: -1..255)");
+  walls_[w].plane_group = group;
+  needs_rebuild_ = true;
+}
+
 void Simulation::set_wall_radius(std::size_t w, Real radius) {
   require(w < walls_.size(), "set_wall_radius: no wall " + std::to_string(w));
   require(radius > 0 && std::isfinite(radius), "wall radius = " + num(radius) + " (allowed: > 0)");
@@ -379,7 +387,7 @@ void Simulation::build_wall_list() {
     for (std::size_t q = 0; q < walls_.size(); ++q) {
       if (!wall_enabled_[q]) continue;
       Real dist = 0, nx = 0, ny = 0, nz = 0;
-      if (!k::wall_closest(walls_[q], ps.x[i], ps.y[i], ps.z[i], dist, nx, ny, nz)) continue;
+      if (!k::wall_closest(walls_[q], ps.group[i], ps.x[i], ps.y[i], ps.z[i], dist, nx, ny, nz)) continue;
       if (dist < ps.radius[i] + params_.skin) {
         p.push_back(static_cast<Index>(i));
         w.push_back(static_cast<Index>(q));
@@ -450,7 +458,8 @@ template <class Features> void step_phases(Simulation& s) {
     k::compute_contact_forces<Features>(r, body, pv, dt, prm.viscous_no_tension);
   });
   // compute_wall_contacts
-  const k::WallContactView wv = s.wall_contacts_.view();
+  k::WallContactView wv = s.wall_contacts_.view();
+  wv.group = ps.group.data();
   k::for_each_block(wv.n_entries, prm.grain_particles, [&](k::BlockRange r) {
     k::compute_wall_forces<Features>(r, body, s.walls_.data(), wv, dt, prm.viscous_no_tension);
   });

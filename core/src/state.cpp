@@ -146,7 +146,7 @@ void Simulation::save_state(OutArchive& ar) const {
   ar.tag("simulation");
   ar.io(params_);
   particles_.save_state(ar);
-  ar.tag("walls");
+  ar.tag("walls.2");  // .2: WallGeom::plane_group
   ar.io(walls_);
   ar.io(static_cast<std::uint64_t>(wall_props_.size()));
   for (const WallProps& w : wall_props_) {
@@ -173,7 +173,7 @@ void Simulation::load_state(InArchive& ar) {
   SimParams p{};
   ar.io(p);
   particles_.load_state(ar);
-  ar.tag("walls");
+  ar.tag("walls.2");  // .2: WallGeom::plane_group
   ar.io(walls_);
   std::uint64_t nw = 0;
   ar.io(nw);

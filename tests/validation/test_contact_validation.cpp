@@ -290,3 +290,34 @@ TEST_CASE("case 7: objectivity under rigid rotation (90 deg / 1000 steps) and tr
   CHECK(ps.fx[1] == Approx(fx).epsilon(1e-9));  // round-off in the moving positions only
   CHECK(ps.fy[1] == Approx(fy).epsilon(1e-9));
 }
+
+TEST_CASE("sealed platen: a disc is an infinite plane for its plane group only (platens.seal)",
+          "[validation][contact][wall]") {
+  // Disc of radius R at z = 0 facing +z. Three held balls pressed u_n into the face plane: one inside
+  // the rim, two outside it (centre 2r beyond the rim: out of reach of the rim circle, distance
+  // sqrt(4 r^2 + (r - u_n)^2) > r). Plane group 0 sees the face everywhere, F_z = K u_n exactly, with
+  // K = kn/2 (ball and wall in series); group 1 sees the disc: no contact outside the rim.
+  const Real r = 1e-3, R = 0.01, kn = 2e7, u_n = 1e-6, K = 0.5 * kn;
+  Simulation sim(exact_params(1e-6));
+  auto inside = sphere(0, 0, r - u_n, r, kn, kn, 0), out0 = sphere(R + 2 * r, 0, r - u_n, r, kn, kn, 0);
+  auto out1 = sphere(0, -(R + 2 * r), r - u_n, r, kn, kn, 0);
+  for (auto* s : {&inside, &out0, &out1}) s->flags = kFixedTranslation | kFixedRotation;
+  out1.group = 1;
+  std::vector<ParticleSpec> vs{inside, out0, out1};
+  sim.add_particles(vs, /*is_sortable=*/false);
+  const std::size_t w = sim.add_disc({0, 0, 0}, {0, 0, 1}, R, kn, kn, 0);
+  auto& ps = sim.particles();
+  sim.run(1);
+  CHECK(ps.fz[0] == Approx(K * u_n).epsilon(1e-9));
+  CHECK(ps.fz[1] == 0.0);  // default: the disc for everyone
+  CHECK(ps.fz[2] == 0.0);
+  sim.set_wall_plane_group(w, 0);
+  sim.run(1);
+  CHECK(ps.fz[0] == Approx(K * u_n).epsilon(1e-9));
+  CHECK(ps.fz[1] == Approx(K * u_n).epsilon(1e-9));  // sealed: the face plane outside the rim
+  CHECK(ps.fx[1] == 0.0);
+  CHECK(ps.fz[2] == 0.0);  // another group still sees the disc
+  CHECK_THROWS_WITH(sim.set_wall_plane_group(w, 300), Catch::Contains("allowed: -1..255"));
+  const std::size_t pl = sim.add_plane({0, 0, -1}, {0, 0, 1}, kn, kn, 0);
+  CHECK_THROWS_WITH(sim.set_wall_plane_group(pl, 0), Catch::Contains("not a disc"));
+}

@@ -105,6 +105,9 @@ class Simulation {
                                  Real k_n, Real k_s, Real mu, std::string name = "outer cylinder");
   void set_wall_velocity(std::size_t w, std::array<Real, 3> v);
   void set_wall_radius(std::size_t w, Real radius);
+  /// A disc seen as an infinite plane by the balls of particle group `group` (-1: by none): the platen
+  /// sealed to the membrane, so that sample spheres cannot pass its face plane outside the rim.
+  void set_wall_plane_group(std::size_t w, int group);
   void remove_wall(std::size_t w);  ///< disables it (keeps indices stable)
   std::size_t n_walls() const noexcept { return walls_.size(); }
   const kernels::WallGeom& wall(std::size_t w) const { return walls_.at(w); }

@@ -25,16 +25,21 @@ struct WallGeom {
   Real radius = 0;              // disc or cylinder radius [m]
   Real length = 0;              // axial extent of cylinder_outer [m] (<= 0: infinite)
   Real vx = 0, vy = 0, vz = 0;  // translational velocity [m/s]
+  /// Disc only: balls of this particle group see the face as an infinite plane, so they cannot pass
+  /// the face plane at any radius (a cap sealed to the membrane); -1: none. Other groups see the disc.
+  std::int32_t plane_group = -1;
 };
 
 /// Signed gap geometry of a ball against a wall: returns the distance from the ball centre to the
 /// closest wall point and the unit direction from that point to the centre (the contact normal,
-/// pushing the ball away). Returns false if the wall has no defined closest point (ball on the axis).
-inline bool wall_closest(const WallGeom& w, Real x, Real y, Real z, Real& dist, Real& nx, Real& ny,
+/// pushing the ball away), for a ball of particle group `group`. Returns false if the wall has no
+/// defined closest point (ball on the axis).
+inline bool wall_closest(const WallGeom& w, int group, Real x, Real y, Real z, Real& dist, Real& nx, Real& ny,
                          Real& nz) noexcept {
   const Real rx = x - w.px, ry = y - w.py, rz = z - w.pz;
   const Real h = rx * w.nx + ry * w.ny + rz * w.nz;  // height along the normal / axis
-  switch (w.kind) {
+  const WallKind kind = (w.kind == WallKind::disc && group == w.plane_group) ? WallKind::plane : w.kind;
+  switch (kind) {
     case WallKind::plane:
       dist = h;
       nx = w.nx, ny = w.ny, nz = w.nz;
@@ -87,6 +92,7 @@ struct WallContactView {
   Real *t_x, *t_y, *t_z;                       // output: moment on the ball [N m]
   Real* overlap;                               // output [m]
   Real *e_elastic, *e_slip, *e_visc;           // energy outputs (only if Energy)
+  const std::uint8_t* group = nullptr;         // particle groups (for WallGeom::plane_group)
 };
 
 /// Computes entries [r.begin, r.end). Scalar: wall contacts are few and branchy.
@@ -98,7 +104,7 @@ inline void compute_wall_forces(BlockRange r, const BodyView& b, const WallGeom*
     const WallGeom& w = walls[q.w[c]];
     Real dist = 0;
     Vec3<Real> n{0, 0, 0};
-    const bool has = wall_closest(w, b.x[i], b.y[i], b.z[i], dist, n.x, n.y, n.z);
+    const bool has = wall_closest(w, q.group ? int(q.group[i]) : -1, b.x[i], b.y[i], b.z[i], dist, n.x, n.y, n.z);
     const Real u_n = has ? b.r[i] - dist : Real(-1);
     const bool active = has && u_n >= 0;
     q.overlap[c] = u_n;
