@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <numeric>
 #include <sstream>
@@ -415,13 +416,18 @@ std::vector<MonitorEvent> Membrane::check_health() {
       out.push_back({MonitorEvent::self_intersection, step, row, ps.id[begin_ + row * n], 0, 0});
   }
   // Penetration (Fig. 4a): a membrane ball between the platen faces that has entered the sample, i.e.
-  // whose centre is nearer the axis than the centre of a sample sphere it touches, by more than 10 %
-  // of its own radius (a healthy membrane ball lies radially outside the spheres it confines). The
-  // tolerance is for a ball level with a sphere centre in a surface void of a dilated sample: seen at
-  // 0.011 r_m (fig7_p8, 8 MPa, 15 % strain, a healthy run); the failures seen go deeper: 0.34 r_m (k_m
-  // = 0.1 MN/m at 12 MPa, validation case 5) and 0.79 r_m (0.2 MN/m at 1 MPa, 14 % strain). Balls
-  // beyond the platens rest on the skirts and may touch a corner sphere from above or below: they are
-  // not tested.
+  // a sample sphere it touches lies on the outer side of the membrane surface at the ball, by more
+  // than 10 % of the ball's radius (a healthy membrane ball lies outside the spheres it confines).
+  // The surface normal at the ball is the cross product of central differences over its neighbours
+  // (in-row: columns c +- 1; across: the mean of the two up neighbours minus that of the two down
+  // ones), oriented away from the row's centre. (Until 2026-12-15 the radial distance from the axis:
+  // that fired on a healthy fold of a barrelled membrane, fig7_p8 at 8 MPa and 15 % strain, a sphere
+  // resting on a ball from above, 1.7 mm higher and 0.12 mm further out, where the next rows step
+  // out by 1.3 mm over 0.3 mm of height.) The tolerance is for a ball level with a sphere centre in
+  // a surface void of a dilated sample; the failures seen go deeper: 0.34 r_m (k_m = 0.1 MN/m at
+  // 12 MPa, validation case 5) and 0.79 r_m (0.2 MN/m at 1 MPa, 14 % strain). Balls beyond the
+  // platens rest on the skirts and may touch a corner sphere from above or below: they are not
+  // tested.
   const Real z_lo = z_bottom(), z_hi = z_top();
   {
     const auto& pl = sim_->pairs();
@@ -441,14 +447,35 @@ std::vector<MonitorEvent> Membrane::check_health() {
         continue;
       }
       if (ps.z[mb] < z_lo || ps.z[mb] > z_hi) continue;
-      const std::size_t row = (mb - begin_) / n;
-      const Real rho_m = norm2d(ps.x[mb] - rows_[row].geom.cx, ps.y[mb] - rows_[row].geom.cy);
-      const Real rho_s = norm2d(ps.x[sb] - rows_[row].geom.cx, ps.y[sb] - rows_[row].geom.cy);
+      const std::size_t local = mb - begin_, row = local / n, col = local % n;
+      if (row == 0 || row + 1 >= K) continue;  // end rings: clamped to the platens
+      auto at = [&](std::size_t r, std::size_t cc) { return begin_ + r * n + cc % n; };
+      const std::size_t cw = col + n - 1, ce = col + 1;
+      // up neighbours: (row even) columns c - 1, c; (odd) c, c + 1; down: (row - 1 even) c, c + 1;
+      // (odd) c - 1, c (RingBonds' slots)
+      const std::size_t u0 = at(row + 1, row % 2 == 0 ? cw : col), u1 = at(row + 1, row % 2 == 0 ? col : ce);
+      const std::size_t d0 = at(row - 1, (row - 1) % 2 == 0 ? col : cw), d1 = at(row - 1, (row - 1) % 2 == 0 ? ce : col);
+      const std::size_t e = at(row, ce), w = at(row, cw);
+      const Real t1x = ps.x[e] - ps.x[w], t1y = ps.y[e] - ps.y[w], t1z = ps.z[e] - ps.z[w];
+      const Real t2x = 0.5 * (ps.x[u0] + ps.x[u1] - ps.x[d0] - ps.x[d1]);
+      const Real t2y = 0.5 * (ps.y[u0] + ps.y[u1] - ps.y[d0] - ps.y[d1]);
+      const Real t2z = 0.5 * (ps.z[u0] + ps.z[u1] - ps.z[d0] - ps.z[d1]);
+      Real nx = t1y * t2z - t1z * t2y, ny = t1z * t2x - t1x * t2z, nz = t1x * t2y - t1y * t2x;
+      const Real nn = std::sqrt(nx * nx + ny * ny + nz * nz);
+      if (!(nn > 0)) continue;
+      const Real sgn = (nx * (ps.x[mb] - rows_[row].geom.cx) + ny * (ps.y[mb] - rows_[row].geom.cy)) < 0 ? -1 : 1;
+      nx *= sgn / nn, ny *= sgn / nn, nz *= sgn / nn;
+      const Real depth = (ps.x[sb] - ps.x[mb]) * nx + (ps.y[sb] - ps.y[mb]) * ny + (ps.z[sb] - ps.z[mb]) * nz;
       const Real limit = 0.1 * ps.radius[mb];
-      if (rho_s - rho_m > limit) out.push_back({MonitorEvent::penetration, step, row, ps.id[mb], rho_s - rho_m, limit});
+      if (depth > limit) out.push_back({MonitorEvent::penetration, step, row, ps.id[mb], depth, limit});
     }
   }
-  // Penetration (sample side): a sample sphere centre outside the polygon of the nearest row.
+  // Penetration (sample side): a sample sphere centre outside the polygon of the nearest row. Nearest
+  // at the sphere's azimuth, not by mean z: in shear the rows tilt and slope (by 1.6 mm against a
+  // row pitch of 1.3 mm at the azimuth of a false alarm seen in fig7_p8, 8 MPa, 13.9 % strain, the
+  // sphere inside rows 75-76 there but outside row 74, the nearest by mean z). So among the rows
+  // within 3 of the nearest by mean z, the one whose ball nearest in azimuth (about the row's centre)
+  // is nearest in z.
   const Real zb = z_bottom(), zt = z_top();
   const Real cos_half = std::cos(std::numbers::pi / static_cast<Real>(n));
   for (std::size_t i = 0; i < ps.size(); ++i) {
@@ -459,12 +486,33 @@ std::vector<MonitorEvent> Membrane::check_health() {
       const std::size_t mid = (lo + hi) / 2;
       (rows_[mid].geom.z_mean <= ps.z[i] ? lo : hi) = mid;
     }
-    const std::size_t row =
+    const std::size_t near =
         std::fabs(rows_[lo].geom.z_mean - ps.z[i]) <= std::fabs(rows_[hi].geom.z_mean - ps.z[i]) ? lo : hi;
+    {
+      const RowState& st = rows_[near];
+      if (norm2d(ps.x[i] - st.geom.cx, ps.y[i] - st.geom.cy) < st.geom.radial_min * cos_half)
+        continue;  // inside the inscribed circle of the nearest row by mean z: cheap reject
+    }
+    std::size_t row = near;
+    Real best_dz = std::numeric_limits<Real>::infinity();
+    for (std::size_t r = near >= 3 ? near - 3 : 0; r <= std::min(K - 1, near + 3); ++r) {
+      const RowState& st = rows_[r];
+      const Real ux = ps.x[i] - st.geom.cx, uy = ps.y[i] - st.geom.cy;
+      const std::size_t o = begin_ + r * n;
+      std::size_t jb = 0;
+      Real cb = -std::numeric_limits<Real>::infinity();
+      for (std::size_t j = 0; j < n; ++j) {  // max cos of the azimuth difference
+        const Real vx = ps.x[o + j] - st.geom.cx, vy = ps.y[o + j] - st.geom.cy;
+        const Real c = (ux * vx + uy * vy) / (norm2d(vx, vy) + 1e-300);
+        if (c > cb) cb = c, jb = j;
+      }
+      const Real dz = std::fabs(ps.z[o + jb] - ps.z[i]);
+      if (dz < best_dz) best_dz = dz, row = r;
+    }
     const RowState& st = rows_[row];
     const Real dx = ps.x[i] - st.geom.cx, dy = ps.y[i] - st.geom.cy;
     const Real rho = norm2d(dx, dy);
-    if (rho < st.geom.radial_min * cos_half) continue;  // inside the inscribed circle: cheap reject
+    if (rho < st.geom.radial_min * cos_half) continue;
     const std::size_t o = begin_ + row * n;
     bool inside = false;
     for (std::size_t j = 0, q = n - 1; j < n; q = j++) {

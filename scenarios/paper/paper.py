@@ -86,13 +86,16 @@ CI_OVERRIDES = [
     "loading.ramp_steps=1000", "numerics.density_scaling=100", "output.history_every=200",
     "output.snapshot_every_strain=0.0025",
 ]
-# Per-scenario additions. hard_64mpa: its timestep is ~3 x smaller (kn 1e8), so its step-counted
+# Per-scenario additions (after CI_OVERRIDES and the preset). hard_64mpa: its timestep is ~3 x smaller (kn 1e8), so its step-counted
 # confinement ramp and hold cap are 3 x those of the other runs in every mode (the fast preset would
 # otherwise overwrite the file's 150000 / 600000 with the reference-stiffness values). "fast": 3 x the
 # preset's loading.confine_ramp_steps = 5000 and loading.max_hold_steps = 20000 (scenarios/triax.cpp
 # fast_preset(), density scaling x100); update them with the preset.
 EXTRA = {
-    "ci": {"hard_64mpa": ["loading.confine_ramp_steps=6000", "loading.max_hold_steps=9000"]},
+    # fig4b_slide at CI size: the balls come apart at 2.8 % strain (full size: 2.8 % too), past the
+    # CI runs' 2 %, so it shears on to 5 % (stopped there by the penetration monitor at 2.8 %, 22 s).
+    "ci": {"hard_64mpa": ["loading.confine_ramp_steps=6000", "loading.max_hold_steps=9000"],
+           "fig4b_slide": ["loading.target_axial_strain=0.05"]},
     "fast": {"hard_64mpa": ["loading.confine_ramp_steps=15000", "loading.max_hold_steps=60000"]},
     "reference": {},
 }
@@ -398,7 +401,8 @@ def inside_polygon(x, y, px, py):
 def membrane_integrity(snap, ref=None):
     """Fig. 4 numbers from a snapshot: the largest in-row gap / ball diameter (the gap monitor fires
     above 1), and the sample spheres between the platens whose centre lies outside the polygon of
-    the nearest membrane row (poking through; the penetration monitor's test, Membrane::check_health).
+    the nearest membrane row at the sphere's azimuth (poking through; the penetration monitor's test,
+    Membrane::check_health).
     (Before 2026-12-15 this counted centres beyond the row's mean radius, which a sphere in a locally
     bulged stretch of a row can be while inside the polygon: fig4b_large's "19 outside" was that.)"""
     rows = membrane_rows(snap, ref)
@@ -414,7 +418,18 @@ def membrane_integrity(snap, ref=None):
         if not zb + snap.radius[i] <= snap.z[i] <= zt - snap.radius[i]:
             continue  # a sphere at the platens, where the rows wrap the platen corner
         k = min(range(len(zs)), key=lambda j: abs(zs[j] - snap.z[i]))
-        row = rows[k]
+        # the nearest row at the sphere's azimuth (rows tilt and slope in shear), among k +- 3:
+        # the C++ monitor's choice
+        best = None
+        for r in range(max(0, k - 3), min(len(rows), k + 4)):
+            g = geo[r]
+            ux, uy = snap.x[i] - g["cx"], snap.y[i] - g["cy"]
+            jb = max(rows[r], key=lambda j: (ux * (snap.x[j] - g["cx"]) + uy * (snap.y[j] - g["cy"]))
+                     / (math.hypot(snap.x[j] - g["cx"], snap.y[j] - g["cy"]) + 1e-300))
+            dz = abs(snap.z[jb] - snap.z[i])
+            if best is None or dz < best[0]:
+                best = (dz, r)
+        row = rows[best[1]]
         if not inside_polygon(snap.x[i], snap.y[i], [snap.x[j] for j in row], [snap.y[j] for j in row]):
             outside += 1
     return {"max_in_row_gap_over_ball_diameter": max_gap, "sample_spheres_outside_membrane": outside}
