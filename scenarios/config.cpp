@@ -89,6 +89,7 @@ const std::vector<Field>& fields() {
       other("membrane", "vertical_pressure", Kind::boolean, DEM_PTR(membrane.vertical_pressure)),
       other("membrane", "area_convention", Kind::area, DEM_PTR(membrane.area_convention)),
       other("membrane", "load_overhang", Kind::boolean, DEM_PTR(membrane.load_overhang)),
+      other("membrane", "top_ring_follows_platen", Kind::boolean, DEM_PTR(membrane.top_ring_follows_platen)),
       real("platens", "kn", DEM_PTR(platens.kn), 0, false),
       real("platens", "ks", DEM_PTR(platens.ks), 0, true),
       real("platens", "friction", DEM_PTR(platens.friction), 0, true),

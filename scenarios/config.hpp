@@ -80,6 +80,7 @@ struct Scenario {
     bool vertical_pressure = true;
     AreaConvention area_convention = AreaConvention::centre;
     bool load_overhang = false;         ///< D3 alternative: press the rows beyond the platens onto the skirts
+    bool top_ring_follows_platen = true;  ///< D10: the top O-ring moves with the top platen (false: fixed in space)
     bool operator==(const Membrane&) const = default;
   } membrane;
 

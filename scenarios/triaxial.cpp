@@ -265,6 +265,7 @@ void TriaxialRun::install_bonds_and_membrane() {
   mp.diameter_ratio = m.diameter_ratio, mp.extension = m.extension, mp.k_n = m.kn, mp.k_s = m.ks;
   mp.tension_ratio = m.tension_ratio;
   mp.load_overhang = m.load_overhang;
+  mp.top_ring_follows_platen = m.top_ring_follows_platen;
   mp.density = m.density, mp.friction = m.friction, mp.vertical_pressure = m.vertical_pressure;
   mp.area_convention = conv();
   mp.hoop_relief = m.hoop_relief, mp.hoop_threshold = m.hoop_threshold, mp.hoop_growth = m.hoop_growth;

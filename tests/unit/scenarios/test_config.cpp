@@ -81,7 +81,7 @@ TEST_CASE("scenarios/reference.toml gives exactly the built-in defaults and list
   }
   const auto keys = scenario_keys();
   CHECK(found == std::set<std::string>(keys.begin(), keys.end()));
-  CHECK(keys.size() == 58);
+  CHECK(keys.size() == 59);
 }
 
 TEST_CASE("empty file means all defaults", "[config]") {
