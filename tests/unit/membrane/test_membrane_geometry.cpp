@@ -239,3 +239,27 @@ TEST_CASE("load_overhang (D3 alternative): rows beyond the platens pressed over 
   bad.load_overhang = true;
   CHECK_THROWS_WITH(make_membrane_scene(bad, false), Catch::Contains("load_overhang needs the platen skirts"));
 }
+
+TEST_CASE("end rings (D10): the top ring moves with the top platen, or stays fixed in space",
+          "[unit][membrane]") {
+  // The top platen moves down at v; after update() the top ring's balls have exactly the platen's
+  // velocity (reference) or zero (top_ring_follows_platen = false); the bottom ring has the bottom
+  // platen's (here 0) either way, and no ball moves sideways.
+  const Real v = -0.05;
+  for (bool follows : {true, false}) {
+    membrane::MembraneParams mp = static_params();
+    mp.top_ring_follows_platen = follows;
+    auto s = make_membrane_scene(mp, false);
+    const std::size_t top = s.sim->n_walls() > 1 ? 1 : 0;
+    s.sim->set_wall_velocity(top, {0, 0, v});
+    s.mem->update();
+    const auto& ps = s.sim->particles();
+    const std::size_t n = s.mem->grid().cols, last = s.mem->begin() + (s.mem->grid().rows - 1) * n;
+    for (std::size_t j = 0; j < n; ++j) {
+      CHECK(ps.vz[last + j] == (follows ? v : 0.0));
+      CHECK(ps.vz[s.mem->begin() + j] == 0.0);
+      CHECK(ps.vx[last + j] == 0.0);
+      CHECK(ps.vy[s.mem->begin() + j] == 0.0);
+    }
+  }
+}
