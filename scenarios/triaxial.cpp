@@ -257,6 +257,11 @@ void TriaxialRun::install_bonds_and_membrane() {
       std::fprintf(stderr, "[bond] %llu parallel bonds at the sample contacts\n",
                    static_cast<unsigned long long>(st_.bonds_initial));
   }
+  // The platens' shear stiffness and friction from [platens] (the sample was generated on
+  // frictionless platens of stiffness platens.kn; until 2026-12-15 ks and friction were ignored).
+  // Before the membrane, whose skirts take the platens' stiffness.
+  for (const std::size_t w : {st_.w_bot, st_.w_top})
+    sim_->set_wall_material(w, sc_.platens.kn, sc_.platens.ks, sc_.platens.friction);
   membrane::MembraneGeometry g;
   g.r_sample = 0.5 * sc_.sample.diameter, g.d_min = sc_.sample.d_min;
   g.bottom_wall = st_.w_bot, g.top_wall = st_.w_top;

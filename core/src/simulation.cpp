@@ -155,6 +155,13 @@ void Simulation::set_wall_velocity(std::size_t w, std::array<Real, 3> v) {
   walls_[w].vx = v[0], walls_[w].vy = v[1], walls_[w].vz = v[2];
 }
 
+void Simulation::set_wall_material(std::size_t w, Real k_n, Real k_s, Real mu) {
+  require(w < walls_.size(), "set_wall_material: no wall " + std::to_string(w));
+  check_wall_material(k_n, k_s, mu, wall_props_[w].name);
+  wall_props_[w].k_n = k_n, wall_props_[w].k_s = k_s, wall_props_[w].mu = mu;
+  needs_rebuild_ = true;  // the contact constants are set at the rebuild
+}
+
 void Simulation::set_wall_plane_group(std::size_t w, int group) {
   require(w < walls_.size(), "set_wall_plane_group: no wall " + std::to_string(w));
   require(walls_[w].kind == k::WallKind::disc, "set_wall_plane_group: wall '" + wall_props_[w].name + "' is not a disc");

@@ -321,3 +321,27 @@ TEST_CASE("sealed platen: a disc is an infinite plane for its plane group only (
   const std::size_t pl = sim.add_plane({0, 0, -1}, {0, 0, 1}, kn, kn, 0);
   CHECK_THROWS_WITH(sim.set_wall_plane_group(pl, 0), Catch::Contains("not a disc"));
 }
+
+TEST_CASE("set_wall_material: a wall's friction and stiffness take effect at the next step",
+          "[validation][contact][wall]") {
+  // case 6's held ball on a dragged plane, far past slip: the plateau is min(mu_ball, mu_wall) F_n,
+  // with F_n from the series stiffness; a new wall material changes both (mu 0.4 -> 0.2, kn -> 3 kn).
+  const Real r = 1e-3, kn = 2e7, ks = 1e7, u_n = 1e-6, v = 0.01;
+  Simulation sim(exact_params(1e-6));
+  auto s = sphere(0, 0, r - u_n, r, kn, ks, 0.4);
+  s.flags = kFixedTranslation | kFixedRotation;
+  std::vector<ParticleSpec> vs{s};
+  sim.add_particles(vs);
+  const std::size_t w = sim.add_plane({0, 0, 0}, {0, 0, 1}, kn, ks, 0.4);
+  sim.set_wall_velocity(w, {v, 0, 0});
+  auto& ps = sim.particles();
+  sim.run(300);
+  CHECK(ps.fx[0] == Approx(0.4 * 0.5 * kn * u_n).epsilon(1e-12));
+  sim.set_wall_material(w, 3 * kn, ks, 0.2);
+  sim.run(300);
+  const Real Kn = kn * 3 * kn / (kn + 3 * kn);
+  CHECK(ps.fz[0] == Approx(Kn * u_n).epsilon(1e-9));
+  CHECK(ps.fx[0] == Approx(0.2 * Kn * u_n).epsilon(1e-12));
+  CHECK_THROWS_WITH(sim.set_wall_material(w, kn, ks, -1), Catch::Contains("mu"));
+  CHECK_THROWS_WITH(sim.set_wall_material(7, kn, ks, 0), Catch::Contains("no wall"));
+}

@@ -105,6 +105,8 @@ class Simulation {
                                  Real k_n, Real k_s, Real mu, std::string name = "outer cylinder");
   void set_wall_velocity(std::size_t w, std::array<Real, 3> v);
   void set_wall_radius(std::size_t w, Real radius);
+  /// New stiffness and friction of a wall (its contacts take them at the next rebuild, requested here).
+  void set_wall_material(std::size_t w, Real k_n, Real k_s, Real mu);
   /// A disc seen as an infinite plane by the balls of particle group `group` (-1: by none): the platen
   /// sealed to the membrane, so that sample spheres cannot pass its face plane outside the rim.
   void set_wall_plane_group(std::size_t w, int group);
