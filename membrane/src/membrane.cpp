@@ -449,13 +449,12 @@ std::vector<MonitorEvent> Membrane::check_health() {
       if (ps.z[mb] < z_lo || ps.z[mb] > z_hi) continue;
       const std::size_t local = mb - begin_, row = local / n, col = local % n;
       if (row == 0 || row + 1 >= K) continue;  // end rings: clamped to the platens
-      auto at = [&](std::size_t r, std::size_t cc) { return begin_ + r * n + cc % n; };
-      const std::size_t cw = col + n - 1, ce = col + 1;
-      // up neighbours: (row even) columns c - 1, c; (odd) c, c + 1; down: (row - 1 even) c, c + 1;
-      // (odd) c - 1, c (RingBonds' slots)
-      const std::size_t u0 = at(row + 1, row % 2 == 0 ? cw : col), u1 = at(row + 1, row % 2 == 0 ? col : ce);
-      const std::size_t d0 = at(row - 1, (row - 1) % 2 == 0 ? col : cw), d1 = at(row - 1, (row - 1) % 2 == 0 ? ce : col);
-      const std::size_t e = at(row, ce), w = at(row, cw);
+      std::size_t u0 = 0, u1 = 0, d0 = 0, d1 = 0;  // RingGrid indices (relative to begin_)
+      grid_.up_neighbours(row, col, u0, u1);
+      grid_.down_neighbours(row, col, d0, d1);
+      u0 += begin_, u1 += begin_, d0 += begin_, d1 += begin_;
+      const std::size_t e = begin_ + grid_.index(row, static_cast<std::ptrdiff_t>(col) + 1);
+      const std::size_t w = begin_ + grid_.index(row, static_cast<std::ptrdiff_t>(col) - 1);
       const Real t1x = ps.x[e] - ps.x[w], t1y = ps.y[e] - ps.y[w], t1z = ps.z[e] - ps.z[w];
       const Real t2x = 0.5 * (ps.x[u0] + ps.x[u1] - ps.x[d0] - ps.x[d1]);
       const Real t2y = 0.5 * (ps.y[u0] + ps.y[u1] - ps.y[d0] - ps.y[d1]);

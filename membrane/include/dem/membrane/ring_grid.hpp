@@ -19,6 +19,13 @@ struct RingGrid {
     if (row % 2 == 0) a = index(row + 1, c - 1), b = index(row + 1, c);
     else a = index(row + 1, c), b = index(row + 1, c + 1);
   }
+  /// The two hexagonal neighbours of (row, col) in row `row - 1` (for row >= 1): the balls whose
+  /// up_neighbours include it.
+  void down_neighbours(std::size_t row, std::size_t col, std::size_t& a, std::size_t& b) const noexcept {
+    const auto c = static_cast<std::ptrdiff_t>(col);
+    if ((row - 1) % 2 == 0) a = index(row - 1, c), b = index(row - 1, c + 1);
+    else a = index(row - 1, c - 1), b = index(row - 1, c);
+  }
 };
 
 }  // namespace dem::membrane
