@@ -190,6 +190,10 @@ void BM_membrane_share(benchmark::State& state) {
   auto& s = scene();
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
   HookTiming timing{&s, 0, 0};
+  auto& ring = s.mem->ring_bonds();
+  const auto rotation = ring.shear_rotation;
+  ring.shear_rotation = state.range(1) ? membrane::RingBonds::ShearRotation::first_order
+                                       : membrane::RingBonds::ShearRotation::exact;
   s.sim->set_force_hook(&timed_membrane_hook, &timing);  // same work as the membrane's own hook
   double step = 0;
   for (auto _ : state) {
@@ -203,6 +207,7 @@ void BM_membrane_share(benchmark::State& state) {
   state.counters["ring_us"] = 1e6 * (timing.own - timing.update) / n;
   state.counters["step_us"] = 1e6 * step / n;
   state.counters["share_percent"] = 100 * timing.own / step;
+  ring.shear_rotation = rotation;
 }
 
 BENCHMARK(BM_membrane_update)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
@@ -211,7 +216,13 @@ BENCHMARK(BM_membrane_own)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->U
 BENCHMARK(BM_bonds_compute)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_bond_kernel, sample, "sample")->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_triax_step)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond)->MinTime(2.0);
-BENCHMARK(BM_membrane_share)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond)->MinTime(2.0);
+// first_order: the membrane bonds' shear rotation (RingBonds::ShearRotation: 0 exact, 1 first order).
+BENCHMARK(BM_membrane_share)
+    ->ArgNames({"threads", "first_order"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond)
+    ->MinTime(2.0);
 
 }  // namespace
 

@@ -17,7 +17,7 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr std::int64_t kIntMax = std::numeric_limits<std::int64_t>::max();
 
-enum class Kind : std::uint8_t { real, count, integer, boolean, text, area, path };
+enum class Kind : std::uint8_t { real, count, integer, boolean, text, area, rotation, path };
 
 /// One key of the scenario: where it lives in the struct, its type and its own range.
 struct Field {
@@ -88,6 +88,7 @@ const std::vector<Field>& fields() {
       real("membrane", "hoop_shrink_step", DEM_PTR(membrane.hoop_shrink_step), 0, false, 1, false),
       other("membrane", "vertical_pressure", Kind::boolean, DEM_PTR(membrane.vertical_pressure)),
       other("membrane", "area_convention", Kind::area, DEM_PTR(membrane.area_convention)),
+      other("membrane", "shear_rotation", Kind::rotation, DEM_PTR(membrane.shear_rotation)),
       other("membrane", "load_overhang", Kind::boolean, DEM_PTR(membrane.load_overhang)),
       other("membrane", "top_ring_follows_platen", Kind::boolean, DEM_PTR(membrane.top_ring_follows_platen)),
       real("platens", "kn", DEM_PTR(platens.kn), 0, false),
@@ -229,6 +230,7 @@ const char* kind_text(Kind k) {
     case Kind::text: return "a string";
     case Kind::path: return "a string (file path)";
     case Kind::area: return "one of \"centre\", \"inner\"";
+    case Kind::rotation: return "one of \"first_order\", \"exact\"";
   }
   return "?";
 }
@@ -284,6 +286,14 @@ void read_value(Scenario& s, const Field& f, const toml::node& n) {
       else wrong_type();
       break;
     }
+    case Kind::rotation: {
+      const auto* t = n.as_string();
+      if (!t) wrong_type();
+      if (t->get() == "first_order") *static_cast<ShearRotation*>(p) = ShearRotation::first_order;
+      else if (t->get() == "exact") *static_cast<ShearRotation*>(p) = ShearRotation::exact;
+      else wrong_type();
+      break;
+    }
   }
 }
 
@@ -333,6 +343,8 @@ std::string value_text(const Scenario& s, const Field& f) {
       return out + "\"";
     }
     case Kind::area: return *static_cast<const AreaConvention*>(p) == AreaConvention::centre ? "\"centre\"" : "\"inner\"";
+    case Kind::rotation:
+      return *static_cast<const ShearRotation*>(p) == ShearRotation::first_order ? "\"first_order\"" : "\"exact\"";
   }
   return {};
 }
@@ -372,6 +384,12 @@ void validate(const Scenario& s) {
       case Kind::area: {
         const auto a = *static_cast<const AreaConvention*>(p);
         if (a != AreaConvention::centre && a != AreaConvention::inner)
+          invalid(f.path(), std::to_string(static_cast<int>(a)), kind_text(f.kind));
+        break;
+      }
+      case Kind::rotation: {
+        const auto a = *static_cast<const ShearRotation*>(p);
+        if (a != ShearRotation::first_order && a != ShearRotation::exact)
           invalid(f.path(), std::to_string(static_cast<int>(a)), kind_text(f.kind));
         break;
       }
@@ -488,7 +506,7 @@ void apply_override(Scenario& s, std::string_view assignment) {
     } catch (const toml::parse_error&) {
     }
   }
-  const bool stringy = f->kind == Kind::text || f->kind == Kind::area || f->kind == Kind::path;
+  const bool stringy = f->kind == Kind::text || f->kind == Kind::area || f->kind == Kind::rotation || f->kind == Kind::path;
   if (!parsed || (stringy && !t["v"].is_string())) {
     if (!stringy) throw ConfigError(ctx + f->path() + " = " + std::string(value) + " is invalid: must be " +
                                         kind_text(f->kind), f->path());

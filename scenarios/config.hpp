@@ -33,6 +33,8 @@ class ConfigError : public std::runtime_error {
 };
 
 enum class AreaConvention : std::uint8_t { centre, inner };  ///< membrane area convention (physics.md D2)
+/// The membrane bonds' shear-force rotation (membrane::RingBonds::ShearRotation).
+enum class ShearRotation : std::uint8_t { first_order, exact };
 
 struct Scenario {
   std::string name = "paper2012_bonded_p1";  ///< [A-Za-z0-9_.-]+ (used in output names)
@@ -79,6 +81,7 @@ struct Scenario {
     double hoop_shrink_step = 0.001;       ///< relative radius decrement per shrink event
     bool vertical_pressure = true;
     AreaConvention area_convention = AreaConvention::centre;
+    ShearRotation shear_rotation = ShearRotation::first_order;
     bool load_overhang = false;         ///< D3 alternative: press the rows beyond the platens onto the skirts
     bool top_ring_follows_platen = true;  ///< D10: the top O-ring moves with the top platen (false: fixed in space)
     bool operator==(const Membrane&) const = default;

@@ -269,6 +269,8 @@ void TriaxialRun::install_bonds_and_membrane() {
   const auto& m = sc_.membrane;
   mp.diameter_ratio = m.diameter_ratio, mp.extension = m.extension, mp.k_n = m.kn, mp.k_s = m.ks;
   mp.tension_ratio = m.tension_ratio;
+  mp.shear_rotation = m.shear_rotation == ShearRotation::exact ? membrane::RingBonds::ShearRotation::exact
+                                                                : membrane::RingBonds::ShearRotation::first_order;
   mp.load_overhang = m.load_overhang;
   mp.top_ring_follows_platen = m.top_ring_follows_platen;
   mp.density = m.density, mp.friction = m.friction, mp.vertical_pressure = m.vertical_pressure;

@@ -135,6 +135,7 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   sim.exclude_group_pair(group, group);  // topology gives the membrane-membrane bonds
   // Contact bonds east, up_a, up_b of every ball (RingGrid::up_neighbours), in the ring kernel.
   ring_.init(sim, begin_, grid_, prm.bond_strength, prm.bond_strength, prm.tension_ratio);
+  ring_.shear_rotation = prm.shear_rotation;
   // Platen skirts: outer cylinders of the sample radius on the far side of each platen face.
   if (prm.has_skirts) {
     const Real overhang = std::max(Real(0), 0.5 * (length - h));

@@ -9,7 +9,7 @@ static_assert(std::is_trivially_copyable_v<RowState> && std::is_trivially_copyab
               std::is_trivially_copyable_v<MembraneGeometry> && std::is_trivially_copyable_v<RingGrid>);
 
 void Membrane::save_state(core::OutArchive& ar) const {
-  ar.tag("membrane");
+  ar.tag("membrane.2");  // .2: MembraneParams::shear_rotation
   ar.io(geom_), ar.io(prm_), ar.io(grid_);
   ar.io(static_cast<std::uint64_t>(begin_));
   ar.io(r_m_), ar.io(r_c_), ar.io(dz_), ar.io(p_);
@@ -21,7 +21,7 @@ void Membrane::save_state(core::OutArchive& ar) const {
 
 std::unique_ptr<Membrane> Membrane::restore(Simulation& sim, core::BondStore& bonds, core::InArchive& ar) {
   std::unique_ptr<Membrane> m(new Membrane(sim, bonds));
-  ar.tag("membrane");
+  ar.tag("membrane.2");
   ar.io(m->geom_), ar.io(m->prm_), ar.io(m->grid_);
   std::uint64_t begin = 0, n_growth = 0;
   ar.io(begin);
@@ -32,10 +32,13 @@ std::unique_ptr<Membrane> Membrane::restore(Simulation& sim, core::BondStore& bo
   ar.io(n_growth);
   m->n_growth_total_ = static_cast<std::size_t>(n_growth);
   m->ring_.load_state(ar);
+  m->ring_.shear_rotation = m->prm_.shear_rotation;  // a kernel variant, not ring-bond state
   const auto& ps = sim.particles();
   const bool ok = m->grid_.cols >= 3 && m->rows_.size() == m->grid_.rows && m->begin_ + m->grid_.size() <= ps.size() &&
                   m->geom_.bottom_wall < sim.n_walls() && m->geom_.top_wall < sim.n_walls() &&
-                  (!m->prm_.has_skirts || (m->skirt_[0] < sim.n_walls() && m->skirt_[1] < sim.n_walls()));
+                  (!m->prm_.has_skirts || (m->skirt_[0] < sim.n_walls() && m->skirt_[1] < sim.n_walls())) &&
+                  (m->prm_.shear_rotation == RingBonds::ShearRotation::exact ||
+                   m->prm_.shear_rotation == RingBonds::ShearRotation::first_order);
   if (!ok) throw core::ArchiveError(ar.origin() + ": inconsistent membrane state (corrupted)");
   m->attach_hooks();
   return m;

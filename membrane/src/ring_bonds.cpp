@@ -83,24 +83,48 @@ struct GeomRow {
   Real *n_x, *n_y, *n_z, *no_x, *no_y, *no_z, *vs_x, *vs_y, *vs_z, *un, *phi;
 };
 constexpr std::size_t kGeomComponents = 11;
-template <class T> [[gnu::always_inline]] inline void store_geom(const GeomRow& g, std::size_t q, const BondGeom<T>& v) noexcept {
+/// (FirstOrder: n_old is not needed, neither stored nor loaded.)
+template <bool FirstOrder, class T>
+[[gnu::always_inline]] inline void store_geom(const GeomRow& g, std::size_t q, const BondGeom<T>& v) noexcept {
   k::store<T>(g.n_x + q, v.n.x), k::store<T>(g.n_y + q, v.n.y), k::store<T>(g.n_z + q, v.n.z);
-  k::store<T>(g.no_x + q, v.n_old.x), k::store<T>(g.no_y + q, v.n_old.y), k::store<T>(g.no_z + q, v.n_old.z);
+  if constexpr (!FirstOrder)
+    k::store<T>(g.no_x + q, v.n_old.x), k::store<T>(g.no_y + q, v.n_old.y), k::store<T>(g.no_z + q, v.n_old.z);
   k::store<T>(g.vs_x + q, v.v_s.x), k::store<T>(g.vs_y + q, v.v_s.y), k::store<T>(g.vs_z + q, v.v_s.z);
   k::store<T>(g.un + q, v.u_n), k::store<T>(g.phi + q, v.phi);
 }
-template <class T> [[gnu::always_inline]] inline BondGeom<T> load_geom(const GeomRow& g, std::size_t q) noexcept {
+template <bool FirstOrder, class T>
+[[gnu::always_inline]] inline BondGeom<T> load_geom(const GeomRow& g, std::size_t q) noexcept {
   using k::load;
+  Vec3<T> n_old{T(0), T(0), T(0)};
+  if constexpr (!FirstOrder) n_old = Vec3<T>{load<T>(g.no_x + q), load<T>(g.no_y + q), load<T>(g.no_z + q)};
   return {{load<T>(g.n_x + q), load<T>(g.n_y + q), load<T>(g.n_z + q)},
-          {load<T>(g.no_x + q), load<T>(g.no_y + q), load<T>(g.no_z + q)},
+          n_old,
           {load<T>(g.vs_x + q), load<T>(g.vs_y + q), load<T>(g.vs_z + q)},
           load<T>(g.un + q),
           load<T>(g.phi + q)};
 }
 
+/// The first-order shear rotation (RingBonds::ShearRotation::first_order): F_s is carried into the
+/// new tangent plane by projection, F_s - (F_s . n) n, and turned about n by the twist phi to first
+/// order, + phi n x F_s. For a per-step turn a of the normal this is the exact rotation up to
+/// O(a^2) |F_s|: the magnitude shrinks by cos a per step (no restoring factor), a relative
+/// 1 - prod cos a_i ~ sum a_i^2 / 2 over a run (2e-6 for a 90 deg turn in 1e6 steps), and a twist
+/// adds |F_s| phi^2 / 2 per step. No n_old, no square root, no sincos: ~15 flops per lane instead
+/// of ~80 (with n_old's ~20 in geom_lanes).
+template <bool Rotation, class T>
+[[gnu::always_inline]] inline void rotate_shear_first_order(Vec3<T>& fs, const Vec3<T>& n, const T& phi) noexcept {
+  const T fn = k::dot(fs, n);
+  Vec3<T> p{fs.x - fn * n.x, fs.y - fn * n.y, fs.z - fn * n.z};
+  if constexpr (Rotation) {
+    const Vec3<T> nxp = k::cross(n, p);
+    p = Vec3<T>{p.x + phi * nxp.x, p.y + phi * nxp.y, p.z + phi * nxp.z};
+  }
+  fs = p;
+}
+
 /// Geometry of lanes: A at store indices [i, i + lanes), B at [j, j + lanes) (contiguous for a
 /// batch; any j for a scalar).
-template <bool Rotation, class T>
+template <bool Rotation, bool FirstOrder, class T>
 [[gnu::always_inline]] inline BondGeom<T> geom_lanes(std::size_t i, std::size_t j, const Body& b, Real dt) noexcept {
   using k::load;
   const Vec3<T> dx{load<T>(b.x + j) - load<T>(b.x + i), load<T>(b.y + j) - load<T>(b.y + i),
@@ -113,6 +137,8 @@ template <bool Rotation, class T>
   const T u_n = ri + rj - d;
   Vec3<T> v{load<T>(b.vx + j) - load<T>(b.vx + i), load<T>(b.vy + j) - load<T>(b.vy + i),
             load<T>(b.vz + j) - load<T>(b.vz + i)};
+  Vec3<T> n_old{T(0), T(0), T(0)};
+  if constexpr (!FirstOrder) {  // (the first-order rotation needs no n_old)
   const T h(dt);
   const Vec3<T> dxo{dx.x - h * v.x, dx.y - h * v.y, dx.z - h * v.z};  // x_j - x_i at the previous step
   // |dxo|^2 = d^2 (1 - eps), eps = dt (2 dx.v - dt |v|^2) / d^2, ~1e-6 per step (relative speeds of
@@ -127,7 +153,8 @@ template <bool Rotation, class T>
     const auto has_o = d_o > T(0);
     inv_o = k::select(small, inv_o, k::select(has_o, T(1) / k::select(has_o, d_o, T(1)), T(0)));
   }
-  const Vec3<T> n_old{dxo.x * inv_o, dxo.y * inv_o, dxo.z * inv_o};
+  n_old = Vec3<T>{dxo.x * inv_o, dxo.y * inv_o, dxo.z * inv_o};
+  }
   T phi(0);
   if constexpr (Rotation) {
     const T l_i = ri - T(0.5) * u_n, l_j = rj - T(0.5) * u_n;
@@ -147,7 +174,7 @@ template <bool Rotation, class T>
 /// breakage test of check_bond_breakage. Returns true if a lane failed (its mode is set). (Two
 /// functions: a row's geometry first, then its forces, keeps each loop short enough for the
 /// out-of-order window to overlap consecutive lane blocks.)
-template <bool Rotation, bool Energy, bool Tension, class T>
+template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, class T>
 [[gnu::always_inline]] inline bool force_lanes(const BondGeom<T>& g, std::size_t kk, std::size_t lo, const StateView& s,
                                                const OutView& o, const Consts& c, T& e_el) noexcept {
   using k::load;
@@ -157,7 +184,8 @@ template <bool Rotation, bool Energy, bool Tension, class T>
   const T u_n = g.u_n;
   store<T>(o.un + lo, u_n);
   Vec3<T> fs{load<T>(s.fs_x + kk), load<T>(s.fs_y + kk), load<T>(s.fs_z + kk)};
-  k::rotate_shear(fs, g.n_old, n, g.phi);
+  if constexpr (FirstOrder) rotate_shear_first_order<Rotation>(fs, n, g.phi);
+  else k::rotate_shear(fs, g.n_old, n, g.phi);
   const T kdt = T(c.k_s) * T(c.dt);
   fs = Vec3<T>{fs.x - kdt * v_s.x, fs.y - kdt * v_s.y, fs.z - kdt * v_s.z};
   // Normal force K_n U_n; the Tension variant (membrane.tension_ratio < 1, the paper's Fig. 4b
@@ -191,16 +219,17 @@ template <bool Rotation, bool Energy, bool Tension, class T>
 }
 
 /// geom_lanes + force_lanes (the scalar path).
-template <bool Rotation, bool Energy, bool Tension, class T>
+template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, class T>
 [[gnu::always_inline]] inline bool intact_lanes(std::size_t i, std::size_t j, std::size_t kk, std::size_t lo,
                                                 const Body& b, const StateView& s, const OutView& o, const Consts& c,
                                                 T& e_el) noexcept {
-  return force_lanes<Rotation, Energy, Tension, T>(geom_lanes<Rotation, T>(i, j, b, c.dt), kk, lo, s, o, c, e_el);
+  return force_lanes<Rotation, Energy, Tension, FirstOrder, T>(geom_lanes<Rotation, FirstOrder, T>(i, j, b, c.dt), kk, lo, s,
+                                                               o, c, e_el);
 }
 
 /// One broken contact bond (a frictional contact, compression only): the contact branch of
 /// kernels::compute_bond_forces for is_intact == 0.
-template <bool Rotation, bool Energy>
+template <bool Rotation, bool Energy, bool FirstOrder>
 inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_t lo, const Body& b,
                         const StateView& s, const OutView& o, const Consts& c, Real& e_el, Real& e_slip) noexcept {
   using V3 = Vec3<Real>;
@@ -227,7 +256,8 @@ inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_
   const V3 v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
   V3 fs{s.fs_x[kk], s.fs_y[kk], s.fs_z[kk]};
   const bool active = u_n >= 0;
-  k::rotate_shear(fs, n_old, n, phi);  // an open contact had F_s = 0: nothing to rotate
+  if constexpr (FirstOrder) rotate_shear_first_order<Rotation>(fs, n, phi);
+  else k::rotate_shear(fs, n_old, n, phi);  // an open contact had F_s = 0: nothing to rotate
   fs = V3{fs.x - c.k_s * c.dt * v_s.x, fs.y - c.k_s * c.dt * v_s.y, fs.z - c.k_s * c.dt * v_s.z};
   Real fn = c.k_n * u_n;
   Real slip = k::coulomb_limit(fs, c.mu * (fn > 0 ? fn : Real(0)), c.k_s);
@@ -431,7 +461,7 @@ void RingBonds::init(const core::Simulation& sim, std::size_t begin, const RingG
   elastic_ = released_ = slip_ = 0;
 }
 
-template <bool Rotation, bool Energy, bool Tension> void RingBonds::block_pass(core::Simulation& sim, std::size_t blk, Apply apply) {
+template <bool Rotation, bool Energy, bool Tension, bool FirstOrder> void RingBonds::block_pass(core::Simulation& sim, std::size_t blk, Apply apply) {
   auto& ps = sim.particles();
   const Body body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
                   ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
@@ -443,11 +473,14 @@ template <bool Rotation, bool Energy, bool Tension> void RingBonds::block_pass(c
   const Consts cst{k_n_, k_s_, mu_, sim.params().dt, strength_n_, strength_s_, k_t_, safe * safe};
   const std::size_t cols = grid_.cols, rows = grid_.rows, L = k::kBatch;
   const std::size_t r0 = blk * grain_rows, r1 = std::min(rows, r0 + grain_rows);
-  const std::size_t b0 = r0 * cols, nloc = (r1 - r0) * cols;
-  // Outputs of the block's slots, per thread (stays in cache from one block to the next).
+  // Outputs of the slots of two rows (the row being done and the one below it, which its gather
+  // needs), per thread: the row's slots are gathered right after they are computed, while they are
+  // still in L1 (a block's worth of outputs, 160 kB for 8 rows, would go through L2).
+  // Row `row` is at local offset lrow(row) = (row % 2) * cols.
   thread_local std::vector<Real> scratch;
-  if (scratch.size() < kOutComponents * kSlots * nloc) scratch.resize(kOutComponents * kSlots * nloc);
-  const OutView sc = out_view(scratch.data(), nloc);
+  if (scratch.size() < kOutComponents * kSlots * 2 * cols) scratch.resize(kOutComponents * kSlots * 2 * cols);
+  const OutView sc = out_view(scratch.data(), 2 * cols);
+  auto lrow = [cols](std::size_t row) { return (row % 2) * cols; };
   thread_local std::vector<Real> geom;
   if (geom.size() < kGeomComponents * cols) geom.resize(kGeomComponents * cols);
   Real* const g0 = geom.data();
@@ -455,21 +488,34 @@ template <bool Rotation, bool Energy, bool Tension> void RingBonds::block_pass(c
                    g0 + 6 * cols, g0 + 7 * cols, g0 + 8 * cols, g0 + 9 * cols, g0 + 10 * cols};
   std::vector<core::BreakRecord>& broken = blk_broken_[blk];
   broken.clear();
+  const Applied ap{ps.ax.data(),  ps.ay.data(),  ps.az.data(),  ps.atx.data(), ps.aty.data(), ps.atz.data(),
+                   res_.fx.data(), res_.fy.data(), res_.fz.data(), res_.tx.data(), res_.ty.data(), res_.tz.data()};
+  const std::size_t e = kOutComponents * kSlots * cols;
+  const OutView first = out_view(edge_.data() + (2 * blk) * e, cols), top = out_view(edge_.data() + (2 * blk + 1) * e, cols);
+  auto copy = [&](const OutView& to, std::size_t s, std::size_t row) {
+    for (std::size_t c = 0; c < cols; ++c) {
+      const std::size_t q = sc.at(s, lrow(row) + c), t = to.at(s, c);
+      to.f_x[t] = sc.f_x[q], to.f_y[t] = sc.f_y[q], to.f_z[t] = sc.f_z[q];
+      to.m_x[t] = sc.m_x[q], to.m_y[t] = sc.m_y[q], to.m_z[t] = sc.m_z[q], to.un[t] = sc.un[q];
+    }
+  };
   RealBatch e_vec(0);
   Real e_sc = 0, e_slip = 0;
   bool broke = false;
-  // 1. Slot forces and breakage tests.
   auto scalar = [&](std::size_t bb, std::size_t s, std::size_t partner_ball) {
-    const std::size_t kk = slot_index(bb, s), lo = sc.at(s, bb - b0);
+    const std::size_t row = bb / cols;
+    const std::size_t kk = slot_index(bb, s), lo = sc.at(s, lrow(row) + (bb - row * cols));
     if (is_intact[kk])
-      broke |= intact_lanes<Rotation, Energy, Tension, Real>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc);
+      broke |= intact_lanes<Rotation, Energy, Tension, FirstOrder, Real>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc);
     else
-      broken_bond<Rotation, Energy>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc, e_slip);
+      broken_bond<Rotation, Energy, FirstOrder>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc, e_slip);
   };
   for (std::size_t row = r0; row < r1; ++row) {
-    const std::size_t o = row * cols;
+    const std::size_t o = row * cols, lr = lrow(row);
     const bool even = row % 2 == 0;
     const std::size_t n_slots = row + 1 < rows ? kSlots : 1;
+    // 1. The row's slot forces and breakage tests.
+    broke = false;
     for (std::size_t s = 0; s < n_slots; ++s) {
       // Columns [lo, hi) have the partner at ball + off (no wrap).
       std::size_t off = 1, lo = 0, hi = cols - 1;
@@ -478,14 +524,14 @@ template <bool Rotation, bool Energy, bool Tension> void RingBonds::block_pass(c
       for (std::size_t c = 0; c < lo; ++c) scalar(o + c, s, partner(o + c, s));
       const std::size_t c_end = lo + (hi - lo) / L * L;
       for (std::size_t c = lo; c < c_end; c += L)
-        store_geom(gr, c, geom_lanes<Rotation, RealBatch>(begin_ + o + c, begin_ + o + c + off, body, cst.dt));
+        store_geom<FirstOrder>(gr, c, geom_lanes<Rotation, FirstOrder, RealBatch>(begin_ + o + c, begin_ + o + c + off, body, cst.dt));
       for (std::size_t c = lo; c < c_end; c += L) {
         const std::size_t bb = o + c, kk = slot_index(bb, s);
         bool all = true;
         for (std::size_t l = 0; l < L; ++l) all = all && is_intact[kk + l] != 0;
         if (all) [[likely]]
-          broke |= force_lanes<Rotation, Energy, Tension, RealBatch>(load_geom<RealBatch>(gr, c), kk, sc.at(s, bb - b0), st, sc,
-                                                            cst, e_vec);
+          broke |= force_lanes<Rotation, Energy, Tension, FirstOrder, RealBatch>(load_geom<FirstOrder, RealBatch>(gr, c), kk,
+                                                                                sc.at(s, lr + c), st, sc, cst, e_vec);
         else
           for (std::size_t l = 0; l < L; ++l) scalar(bb + l, s, bb + l + off);
       }
@@ -497,61 +543,51 @@ template <bool Rotation, bool Energy, bool Tension> void RingBonds::block_pass(c
       row_el_[row] = xsimd::hadd(e_vec) + e_sc, row_slip_[row] = e_slip, row_released_[row] = 0;
       e_vec = RealBatch(0), e_sc = 0, e_slip = 0;
     }
-  }
-  // 2. Breakage of this block's bonds, in (ball, slot) order (BondStore's semantics: a contact bond
-  // becomes a frictional contact; if it is open its force, moment and energy are dropped at once).
-  if (broke) {
-    for (std::size_t bb = b0; bb < b0 + nloc; ++bb)
-      for (std::size_t s = 0; s < kSlots; ++s) {
-        const std::size_t kk = slot_index(bb, s);
-        if (mode_[kk] == 0) continue;
-        const std::size_t a = begin_ + bb, q = begin_ + partner(bb, s), lo = sc.at(s, bb - b0);
-        const Real u_n = sc.un[lo];
-        core::BreakRecord rec;
-        rec.step = sim.step_count();
-        rec.mode = static_cast<BreakMode>(mode_[kk]);
-        rec.bond = kk;
-        rec.id_a = ps.id[a], rec.id_b = ps.id[q];
-        const Real ex = ps.x[q] - ps.x[a], ey = ps.y[q] - ps.y[a], ez = ps.z[q] - ps.z[a];
-        const Real d = std::sqrt(ex * ex + ey * ey + ez * ez);
-        const Real f = d > 0 ? (ps.radius[a] - 0.5 * u_n) / d : Real(0);
-        rec.x = ps.x[a] + f * ex, rec.y = ps.y[a] + f * ey, rec.z = ps.z[a] + f * ez;
-        is_intact[kk] = 0;
-        mode_[kk] = 0;
-        if (u_n < 0) {
-          const Real fn = k_t_ * u_n;  // stretched: the tension spring
-          const Real f2 = fs_x[kk] * fs_x[kk] + fs_y[kk] * fs_y[kk] + fs_z[kk] * fs_z[kk];
-          rec.energy = k::detail::safe_half_sq_over(fn * fn, k_t_) + k::detail::safe_half_sq_over(f2, k_s_);
-          if constexpr (Energy) row_released_[bb / cols] += rec.energy;
-          for (auto* v : {&fs_x, &fs_y, &fs_z}) (*v)[kk] = 0;
-          sc.f_x[lo] = sc.f_y[lo] = sc.f_z[lo] = sc.m_x[lo] = sc.m_y[lo] = sc.m_z[lo] = 0;
+    // 2. Breakage of the row's bonds, in (ball, slot) order (BondStore's semantics: a contact bond
+    // becomes a frictional contact; if it is open its force, moment and energy are dropped at once).
+    // Rows in order: the block's failures in (ball, slot) order.
+    if (broke) {
+      for (std::size_t bb = o; bb < o + cols; ++bb)
+        for (std::size_t s = 0; s < kSlots; ++s) {
+          const std::size_t kk = slot_index(bb, s);
+          if (mode_[kk] == 0) continue;
+          const std::size_t a = begin_ + bb, q = begin_ + partner(bb, s), lo = sc.at(s, lr + (bb - o));
+          const Real u_n = sc.un[lo];
+          core::BreakRecord rec;
+          rec.step = sim.step_count();
+          rec.mode = static_cast<BreakMode>(mode_[kk]);
+          rec.bond = kk;
+          rec.id_a = ps.id[a], rec.id_b = ps.id[q];
+          const Real ex = ps.x[q] - ps.x[a], ey = ps.y[q] - ps.y[a], ez = ps.z[q] - ps.z[a];
+          const Real d = std::sqrt(ex * ex + ey * ey + ez * ez);
+          const Real f = d > 0 ? (ps.radius[a] - 0.5 * u_n) / d : Real(0);
+          rec.x = ps.x[a] + f * ex, rec.y = ps.y[a] + f * ey, rec.z = ps.z[a] + f * ez;
+          is_intact[kk] = 0;
+          mode_[kk] = 0;
+          if (u_n < 0) {
+            const Real fn = k_t_ * u_n;  // stretched: the tension spring
+            const Real f2 = fs_x[kk] * fs_x[kk] + fs_y[kk] * fs_y[kk] + fs_z[kk] * fs_z[kk];
+            rec.energy = k::detail::safe_half_sq_over(fn * fn, k_t_) + k::detail::safe_half_sq_over(f2, k_s_);
+            if constexpr (Energy) row_released_[row] += rec.energy;
+            for (auto* v : {&fs_x, &fs_y, &fs_z}) (*v)[kk] = 0;
+            sc.f_x[lo] = sc.f_y[lo] = sc.f_z[lo] = sc.m_x[lo] = sc.m_y[lo] = sc.m_z[lo] = 0;
+          }
+          broken.push_back(rec);
         }
-        broken.push_back(rec);
-      }
-  }
-  if (keep_overlap)
-    for (std::size_t row = r0; row < r1; ++row)
-      for (std::size_t s = 0; s < (row + 1 < rows ? kSlots : 1); ++s)
-        for (std::size_t c = 0; c < cols; ++c) overlap[slot_index(row * cols + c, s)] = sc.un[sc.at(s, (row - r0) * cols + c)];
-  // 3. Resultants of the rows above the block's first (their down-neighbours are in the block).
-  const Applied ap{ps.ax.data(),  ps.ay.data(),  ps.az.data(),  ps.atx.data(), ps.aty.data(), ps.atz.data(),
-                   res_.fx.data(), res_.fy.data(), res_.fz.data(), res_.tx.data(), res_.ty.data(), res_.tz.data()};
-  for (std::size_t row = r0 + 1; row < r1; ++row)
-    gather_row<Rotation, Energy>(row, grid_, begin_, ps.radius.data(), sc, (row - r0) * cols, sc, (row - 1 - r0) * cols,
-                                 ap, apply);
-  // 4. Edge buffers: the first row's slots (for its own resultants) and the top row's up slots (for
-  // the block above).
-  const std::size_t e = kOutComponents * kSlots * cols;
-  const OutView first = out_view(edge_.data() + (2 * blk) * e, cols), top = out_view(edge_.data() + (2 * blk + 1) * e, cols);
-  auto copy = [&](const OutView& to, std::size_t s, std::size_t local_row) {
-    for (std::size_t c = 0; c < cols; ++c) {
-      const std::size_t q = sc.at(s, local_row * cols + c), t = to.at(s, c);
-      to.f_x[t] = sc.f_x[q], to.f_y[t] = sc.f_y[q], to.f_z[t] = sc.f_z[q];
-      to.m_x[t] = sc.m_x[q], to.m_y[t] = sc.m_y[q], to.m_z[t] = sc.m_z[q], to.un[t] = sc.un[q];
     }
-  };
-  for (std::size_t s = 0; s < (r0 + 1 < rows ? kSlots : 1); ++s) copy(first, s, 0);
-  if (r1 < rows) copy(top, up_a, r1 - 1 - r0), copy(top, up_b, r1 - 1 - r0);
+    if (keep_overlap)
+      for (std::size_t s = 0; s < n_slots; ++s)
+        for (std::size_t c = 0; c < cols; ++c) overlap[slot_index(o + c, s)] = sc.un[sc.at(s, lr + c)];
+    // 3. The row's resultants (its down-neighbours' slots are the row below's, done just before), or
+    // for the block's first row the edge buffer (gathered by edge_pass with the block below's top row).
+    if (row == r0) {
+      for (std::size_t s = 0; s < n_slots; ++s) copy(first, s, row);
+    } else {
+      gather_row<Rotation, Energy>(row, grid_, begin_, ps.radius.data(), sc, lr, sc, lrow(row - 1), ap, apply);
+    }
+    // 4. The block's top row's up slots, for the block above.
+    if (row + 1 == r1 && r1 < rows) copy(top, up_a, row), copy(top, up_b, row);
+  }
 }
 
 template <bool Rotation, bool Energy> void RingBonds::edge_pass(core::Simulation& sim, std::size_t blk, Apply apply) {
@@ -565,7 +601,7 @@ template <bool Rotation, bool Energy> void RingBonds::edge_pass(core::Simulation
   gather_row<Rotation, Energy>(row, grid_, begin_, ps.radius.data(), first, 0, below, 0, ap, apply);
 }
 
-template <bool Rotation, bool Energy, bool Tension> void RingBonds::compute_impl(core::Simulation& sim, Apply apply) {
+template <bool Rotation, bool Energy, bool Tension, bool FirstOrder> void RingBonds::compute_impl(core::Simulation& sim, Apply apply) {
   const std::size_t nblk = n_blocks();
   blk_broken_.resize(nblk);
   if (keep_overlap && overlap.size() != kSlots * nb_)
@@ -577,7 +613,7 @@ template <bool Rotation, bool Energy, bool Tension> void RingBonds::compute_impl
     for (auto* v : {&res_.fx, &res_.fy, &res_.fz, &res_.tx, &res_.ty, &res_.tz}) v->resize(nb_);
   // Blocks: slot forces, breakage, resultants of all rows but the first, edge buffers.
   k::for_each_block(nblk, 1, [&](k::BlockRange br) {
-    for (std::size_t blk = br.begin; blk < br.end; ++blk) block_pass<Rotation, Energy, Tension>(sim, blk, apply);
+    for (std::size_t blk = br.begin; blk < br.end; ++blk) block_pass<Rotation, Energy, Tension, FirstOrder>(sim, blk, apply);
   });
   // Breakage log and counters in block order, energy partials in row order.
   for (const auto& broken : blk_broken_) {
@@ -603,14 +639,18 @@ void RingBonds::compute(core::Simulation& sim, Apply apply) {
   if (begin_ + nb_ > ps.size()) throw InvalidInput("ring bonds: the membrane block is out of range");
   const bool rot = sim.params().has_rotation, en = sim.params().track_energy;
   // Variants chosen here, once per call: rotation, energy bookkeeping, a tension spring of its own.
-  const bool ten = k_t_ != k_n_;
-  if (ten) {
-    if (rot) en ? compute_impl<true, true, true>(sim, apply) : compute_impl<true, false, true>(sim, apply);
-    else en ? compute_impl<false, true, true>(sim, apply) : compute_impl<false, false, true>(sim, apply);
-  } else {
-    if (rot) en ? compute_impl<true, true, false>(sim, apply) : compute_impl<true, false, false>(sim, apply);
-    else en ? compute_impl<false, true, false>(sim, apply) : compute_impl<false, false, false>(sim, apply);
-  }
+  // and the shear rotation (exact or first order).
+  const bool ten = k_t_ != k_n_, fo = shear_rotation == ShearRotation::first_order;
+  auto run = [&]<bool R, bool E, bool T>() {
+    fo ? compute_impl<R, E, T, true>(sim, apply) : compute_impl<R, E, T, false>(sim, apply);
+  };
+  auto with_tension = [&]<bool R, bool E>() {
+    ten ? run.template operator()<R, E, true>() : run.template operator()<R, E, false>();
+  };
+  auto with_energy = [&]<bool R>() {
+    en ? with_tension.template operator()<R, true>() : with_tension.template operator()<R, false>();
+  };
+  rot ? with_energy.template operator()<true>() : with_energy.template operator()<false>();
 }
 
 void RingBonds::add_stiffness(const core::Simulation& sim, std::span<Real> k_tr, std::span<Real> k_rot) const {

@@ -20,6 +20,7 @@ membrane::MembraneParams ring_params(Real strength, Real mu) {
   mp.has_skirts = false;
   mp.bond_strength = strength;
   mp.friction = mu;
+  mp.shear_rotation = membrane::RingBonds::ShearRotation::exact;  // BondStore's law (first_order: its own test)
   return mp;
 }
 
@@ -217,9 +218,14 @@ TEST_CASE("ring bonds: breakage (tension and shear), frictional contact after br
 }
 
 TEST_CASE("ring bonds: bitwise identical at 1, 2 and 4 threads (with breakage)", "[regression][membrane][threads]") {
-  auto run = [](std::size_t threads, bool energy, std::size_t grain_rows = 2) {
+  using Rot = membrane::RingBonds::ShearRotation;
+  const Rot rot = GENERATE(Rot::exact, Rot::first_order);
+  INFO("shear rotation " << (rot == Rot::exact ? "exact" : "first_order"));
+  auto run = [rot](std::size_t threads, bool energy, std::size_t grain_rows = 2) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-    auto s = make_membrane_scene(ring_params(6.0, 0.3), false);
+    membrane::MembraneParams mp = ring_params(6.0, 0.3);
+    mp.shear_rotation = rot;
+    auto s = make_membrane_scene(mp, false);
     SimParams p = s.sim->params();
     p.track_energy = energy;
     p.grain_particles = 256;
@@ -287,6 +293,103 @@ TEST_CASE("ring bonds: checkpoint state round trip", "[unit][membrane][bonds]") 
   auto s3 = make_membrane_scene(ring_params(6.0, 0.3), false, 1e-7, 0.02);
   core::InArchive in(out.bytes());
   CHECK_THROWS_AS(s3.mem->ring_bonds().load_state(in), core::ArchiveError);
+}
+
+// The first-order shear rotation (RingBonds::ShearRotation::first_order) against its analytic error.
+// A loaded membrane is turned rigidly by theta per step about an oblique axis u through its centre
+// (positions set exactly, v = omega x r, w = omega, so the shear increment V_s dt is zero and only
+// the rotation acts on F_s). For a slot whose normal makes the angle g with u, the normal turns by
+// a = theta sin g per step and the twist is phi = theta cos g; the projection shrinks |F_s| by
+// sqrt(1 - a^2 cos^2 b) and the first-order twist grows it by sqrt(1 + phi^2), where b is the angle
+// of F_s to the normal's direction of motion (u x n), constant in the rotating frame. After N steps:
+//   |F_s,N| / |F_s,0| - 1 = -N theta^2 (sin^2 g cos^2 b - cos^2 g) / 2 + O((N theta^2)^2, N theta^3).
+// With theta = 1e-3 and N = 1000 (1 rad in all) the prediction is up to 5e-4 and the neglected
+// terms ~1e-6: checked to 2 % of N theta^2 / 2 (1e-5). The exact rotation keeps |F_s| to round-off:
+// its floor here is the shear increment's, K_s dt V_s with V_s = 0 computed from velocities of
+// omega R ~ 300 m/s, i.e. N K_s dt eps omega R ~ 4e-12 N after 1000 steps (checked: 1e-10 N). Both follow the rigid rotation's direction to O(theta^2) per step (the
+// exact one too: it splits the turn into n_old -> n and the twist), checked to N theta^2 = 1e-3 rad;
+// a scheme without the twist would be off by N theta cos g ~ 1 rad.
+TEST_CASE("ring bonds: first-order shear rotation, |F_s| under a rigid rotation as predicted; exact keeps it",
+          "[unit][membrane][bonds]") {
+  using Rot = membrane::RingBonds::ShearRotation;
+  const Rot rot = GENERATE(Rot::exact, Rot::first_order);
+  INFO("shear rotation " << (rot == Rot::exact ? "exact" : "first_order"));
+  membrane::MembraneParams mp = ring_params(1e100, 0.0);
+  mp.shear_rotation = rot;
+  auto s = make_membrane_scene(mp, false);
+  auto& rb = s.mem->ring_bonds();
+  const std::size_t m0 = s.mem->begin(), n = s.mem->n_balls();
+  perturb(*s.sim, m0, n, 7, 2e-5, 0.2, 200.0);
+  s.sim->run(20);  // shear springs loaded
+  auto& ps = s.sim->particles();
+  const Real dt = s.sim->params().dt, theta = 1e-3;
+  const int steps = 1000;
+  const kernels::Vec3<Real> c{0, 0, 0.05};  // the membrane's centre (H = 0.1 m)
+  const Real ul = std::sqrt(1.0 + 0.25 + 0.09);
+  const kernels::Vec3<Real> u{1 / ul, 0.5 / ul, 0.3 / ul}, w{u.x * theta / dt, u.y * theta / dt, u.z * theta / dt};
+  std::vector<kernels::Vec3<Real>> x0(n);
+  for (std::size_t b = 0; b < n; ++b) x0[b] = {ps.x[m0 + b] - c.x, ps.y[m0 + b] - c.y, ps.z[m0 + b] - c.z};
+  auto rotate = [&](const kernels::Vec3<Real>& v, Real ang) {  // Rodrigues about u
+    const Real co = std::cos(ang), si = std::sin(ang), ud = kernels::dot(u, v);
+    const auto uxv = kernels::cross(u, v);
+    return kernels::Vec3<Real>{co * v.x + si * uxv.x + (1 - co) * ud * u.x, co * v.y + si * uxv.y + (1 - co) * ud * u.y,
+                               co * v.z + si * uxv.z + (1 - co) * ud * u.z};
+  };
+  auto place = [&](Real ang, bool moving) {
+    for (std::size_t b = 0; b < n; ++b) {
+      const auto r = rotate(x0[b], ang);
+      const std::size_t i = m0 + b;
+      ps.x[i] = c.x + r.x, ps.y[i] = c.y + r.y, ps.z[i] = c.z + r.z;
+      const auto v = kernels::cross(w, r);
+      ps.vx[i] = moving ? v.x : 0, ps.vy[i] = moving ? v.y : 0, ps.vz[i] = moving ? v.z : 0;
+      ps.wx[i] = moving ? w.x : 0, ps.wy[i] = moving ? w.y : 0, ps.wz[i] = moving ? w.z : 0;
+    }
+  };
+  place(0, false);
+  rb.compute(*s.sim);  // at rest: F_s carried into the planes of the starting normals
+  const std::vector<Real> f0x = rb.fs_x, f0y = rb.fs_y, f0z = rb.fs_z;
+  for (int k = 1; k <= steps; ++k) {
+    place(k * theta, true);
+    rb.compute(*s.sim);
+  }
+  Real worst_mag = 0, worst_abs = 0, worst_dir = 0, largest_pred = 0, largest_f = 0;
+  std::size_t checked = 0;
+  for (std::size_t b = 0; b < n; ++b)
+    for (std::size_t sl = 0; sl < rb.kSlots; ++sl) {
+      if (!rb.has_slot(b, sl)) continue;
+      const std::size_t kk = rb.slot_index(b, sl), q = rb.partner(b, sl);
+      const kernels::Vec3<Real> f0{f0x[kk], f0y[kk], f0z[kk]}, f1{rb.fs_x[kk], rb.fs_y[kk], rb.fs_z[kk]};
+      const Real m = std::sqrt(kernels::dot(f0, f0));
+      if (m < 1e-3) continue;  // nearly unloaded slots: the relative change is round-off
+      auto nv = x0[q] - x0[b];
+      const Real nl = std::sqrt(kernels::dot(nv, nv));
+      nv = {nv.x / nl, nv.y / nl, nv.z / nl};
+      const Real cg = kernels::dot(u, nv), sg2 = 1 - cg * cg;
+      auto mv = kernels::cross(u, nv);
+      const Real ml = std::sqrt(kernels::dot(mv, mv));
+      const Real cb = ml > 0 ? kernels::dot(f0, mv) / (ml * m) : Real(0);
+      const Real pred = rot == Rot::exact ? 0 : -steps * theta * theta * (sg2 * cb * cb - cg * cg) / 2;
+      const Real m1 = std::sqrt(kernels::dot(f1, f1)), rel = m1 / m - 1;
+      worst_mag = std::max(worst_mag, std::fabs(rel - pred));
+      worst_abs = std::max(worst_abs, std::fabs(m1 - m));
+      largest_f = std::max(largest_f, m);
+      largest_pred = std::max(largest_pred, std::fabs(pred));
+      const auto fr = rotate(f0, steps * theta);  // the rigid rotation's F_s
+      const auto d = f1 - fr;
+      worst_dir = std::max(worst_dir, std::sqrt(kernels::dot(d, d)) / m);
+      ++checked;
+    }
+  INFO("slots checked " << checked << ", largest predicted change " << largest_pred << ", worst |change - predicted| "
+                        << worst_mag << ", worst ||F_s,N| - |F_s,0|| " << worst_abs << " N (largest |F_s| "
+                        << largest_f << " N), worst direction error " << worst_dir << " rad");
+  REQUIRE(checked > 1000);
+  if (rot == Rot::exact) {
+    CHECK(worst_abs < 1e-10);
+  } else {
+    CHECK(largest_pred > 2e-4);  // the effect is really measured
+    CHECK(worst_mag < 0.02 * steps * theta * theta / 2);
+  }
+  CHECK(worst_dir < steps * theta * theta);
 }
 
 TEST_CASE("ring bonds: a tension spring of its own (tension_ratio < 1, the paper's Fig. 4b model)",

@@ -58,6 +58,7 @@ TEST_CASE("defaults are the reference scenario and valid", "[config]") {
   CHECK(s.bonds.kn == 3.183e12);
   CHECK(s.membrane.diameter_ratio == 2.0 / 3.0);
   CHECK(s.membrane.area_convention == AreaConvention::centre);
+  CHECK(s.membrane.shear_rotation == ShearRotation::first_order);
   CHECK(s.loading.ramp_steps == 100000);
   CHECK(s.numerics.threads == 0);
 }
@@ -81,7 +82,7 @@ TEST_CASE("scenarios/reference.toml gives exactly the built-in defaults and list
   }
   const auto keys = scenario_keys();
   CHECK(found == std::set<std::string>(keys.begin(), keys.end()));
-  CHECK(keys.size() == 59);
+  CHECK(keys.size() == 60);
 }
 
 TEST_CASE("empty file means all defaults", "[config]") {
@@ -98,12 +99,14 @@ TEST_CASE("to_toml round-trips, including non-default values", "[config]") {
   s.bonds.enabled = false;
   s.membrane.diameter_ratio = 0.1 + 0.2;
   s.membrane.area_convention = AreaConvention::inner;
+  s.membrane.shear_rotation = ShearRotation::exact;
   s.loading.confining_pressure = 4e6;
   s.numerics.threads = 2;
   s.output.snapshot_every_strain = 0;
   const std::string text = to_toml(s);
   CHECK(parse_scenario(text, "rt.toml") == s);
   CHECK_THAT(text, Contains("area_convention = \"inner\""));
+  CHECK_THAT(text, Contains("shear_rotation = \"exact\""));
   CHECK(parse_scenario(to_toml(Scenario{}), "d.toml") == Scenario{});
 }
 
@@ -120,6 +123,7 @@ TEST_CASE("overrides set any key, in order", "[config]") {
   apply_override(s, "loading.confining_pressure=4e6");
   apply_override(s, " bonds.enabled = false ");
   apply_override(s, "membrane.area_convention=inner");
+  apply_override(s, "membrane.shear_rotation=exact");
   apply_override(s, "name=p4");
   apply_override(s, "name=\"p4b\"");
   apply_override(s, "seed=7");
@@ -128,6 +132,7 @@ TEST_CASE("overrides set any key, in order", "[config]") {
   CHECK(s.loading.confining_pressure == 4e6);
   CHECK_FALSE(s.bonds.enabled);
   CHECK(s.membrane.area_convention == AreaConvention::inner);
+  CHECK(s.membrane.shear_rotation == ShearRotation::exact);
   CHECK(s.name == "p4b");
   CHECK(s.seed == 7);
   CHECK(s.sample.n_particles == 3000);
@@ -240,6 +245,9 @@ TEST_CASE("malformed: TOML syntax errors name the position", "[config][malformed
 TEST_CASE("malformed: bad enumerations and out-of-range fractions", "[config][malformed]") {
   CHECK_THAT(parse_fail("[membrane]\narea_convention = \"center\"\n").message,
              Contains("membrane.area_convention = \"center\"") && Contains("\"centre\", \"inner\""));
+  CHECK_THAT(parse_fail("[membrane]\nshear_rotation = \"second_order\"\n").message,
+             Contains("membrane.shear_rotation = \"second_order\"") && Contains("\"first_order\", \"exact\""));
+  CHECK_THAT(parse_fail("[membrane]\nshear_rotation = 1\n").message, Contains("membrane.shear_rotation = 1"));
   CHECK_THAT(parse_fail("[sample]\ndamping = 1.0\n").message, Contains("sample.damping = 1 is invalid: must be in [0, 1)"));
   CHECK_THAT(parse_fail("[membrane]\ntension_ratio = 0\n").message,
              Contains("membrane.tension_ratio = 0 is invalid: must be in (0, 1]"));

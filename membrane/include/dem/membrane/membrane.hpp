@@ -35,6 +35,10 @@ struct MembraneParams {
   /// Normal stiffness of a stretched membrane bond / k_n, in (0, 1]: 1 = linear contact bond; < 1 =
   /// the paper's Fig. 4b model ("high compressive stiffness and low tensile stiffness").
   Real tension_ratio = 1;
+  /// The membrane bonds' shear-force rotation (RingBonds::ShearRotation): first_order (default,
+  /// ~10 % less membrane work per step; README "Membrane bonds: first-order shear rotation" has the
+  /// speed against the error) or exact (BondStore's rotate_shear).
+  RingBonds::ShearRotation shear_rotation = RingBonds::ShearRotation::first_order;
   bool vertical_pressure = true;    ///< D8: apply F_z = p [A(z+) - A(z-)]
   AreaConvention area_convention = AreaConvention::centre;  ///< D2 (both are always reported)
   bool tributary_split = false;     ///< D11: split a row's force by tributary length, not equally

@@ -6,20 +6,21 @@
 // neighbours in row + 1, RingGrid::up_neighbours order); the top row owns only its east slot. The
 // state of slot s of ball b = row * cols + col lives at k = (row * 3 + s) * cols + col of the SoA
 // arrays (slot_index; checkpoints keep the canonical order s * n_balls + b). A step runs, per fixed
-// block of grain_rows rows (in parallel):
-//   1. the slot forces (SIMD over contiguous columns: away from the wrap column the partner of a
-//      slot is ball + a constant offset), with the breakage test, into a per-thread scratch that
-//      stays in cache (only the state and U_n go to the slot arrays),
-//   2. breakage handling of the block's failures in (ball, slot) order,
-//   3. per-ball resultants of the block's rows but its first: the ball's own three slots (as A) plus
-//      the mirrored slots of its two down-neighbours and its west neighbour (as B), summed in a
-//      fixed order and added straight to the applied arrays;
+// block of grain_rows rows (in parallel), row by row:
+//   1. the row's slot forces (SIMD over contiguous columns: away from the wrap column the partner of
+//      a slot is ball + a constant offset), with the breakage test, into a per-thread scratch of two
+//      rows (this one and the one below) that stays in cache (only the state goes to the slot arrays),
+//   2. breakage handling of the row's failures in (ball, slot) order,
+//   3. the row's per-ball resultants (but for the block's first row): the ball's own three slots (as
+//      A) plus the mirrored slots of its two down-neighbours and its west neighbour (as B), summed in
+//      a fixed order and added straight to the applied arrays;
 // then the breakage log and counters are merged serially in block order, and the first row of each
 // block gathers the same way from small edge buffers (its own row, the block below's top row).
 // Every ball sums the same terms in the same order wherever the block edges are: no atomics,
 // bitwise identical for any thread count (and any grain_rows).
-// The physics is exactly BondStore's contact-bond law (kernels/bond_forces.hpp): K_n U_n with
-// tension, incremental shear spring rotated with the pair (rotate_shear), no slip while intact,
+// The physics is BondStore's contact-bond law (kernels/bond_forces.hpp): K_n U_n with tension,
+// incremental shear spring rotated with the pair (rotate_shear, or to first order: shear_rotation),
+// no slip while intact,
 // lever-arm moments of the shear force; after breakage a frictional contact (compression only,
 // Coulomb slip at mu F_n, nothing while open), with the same breakage test and energy terms.
 #pragma once
@@ -81,6 +82,16 @@ class RingBonds {
   /// Simulation::set_internal_applied, so their work stays out of work_body.
   void book_energy(core::Simulation& sim, const core::BondStore* store);
 
+  /// How the incremental shear force follows the pair's turn each step (a compiled kernel variant).
+  /// exact: BondStore's rotate_shear (n_old -> n by Rodrigues, twist by sincos, magnitude kept);
+  /// first_order: projection onto the new tangent plane plus the twist to first order, exact up to
+  /// O(a^2) |F_s| per step for a turn a (~1e-5 rad per step in a triaxial test), i.e. the shear
+  /// force magnitude decays by a relative sum a^2 / 2 over a run; cheaper (no n_old, no sqrt, no
+  /// sincos). The speed against the error: README "Membrane bonds: first-order shear rotation"
+  /// (bm_membrane BM_membrane_share/threads:T/first_order:0|1, and the test_ring_bonds case
+  /// "first-order shear rotation" against the analytic error of a rigid rotation).
+  enum class ShearRotation : std::uint8_t { exact, first_order };
+  ShearRotation shear_rotation = ShearRotation::exact;
   std::size_t grain_rows = 8;  ///< fixed block size in rows (results depend neither on threads nor on it)
   /// Also store every slot's U_n in `overlap` and its normal in n_x, n_y, n_z (for force(),
   /// lever_moment() and diagnostics; off: 1.5 MB less memory traffic per step, the kernel keeps
@@ -146,8 +157,8 @@ class RingBonds {
   std::vector<Real> overlap;           ///< output: U_n [m] of the last compute() (with keep_overlap)
 
  private:
-  template <bool Rotation, bool Energy, bool Tension> void compute_impl(core::Simulation& sim, Apply apply);
-  template <bool Rotation, bool Energy, bool Tension> void block_pass(core::Simulation& sim, std::size_t blk, Apply apply);
+  template <bool Rotation, bool Energy, bool Tension, bool FirstOrder> void compute_impl(core::Simulation& sim, Apply apply);
+  template <bool Rotation, bool Energy, bool Tension, bool FirstOrder> void block_pass(core::Simulation& sim, std::size_t blk, Apply apply);
   template <bool Rotation, bool Energy> void edge_pass(core::Simulation& sim, std::size_t blk, Apply apply);
   std::size_t n_blocks() const noexcept { return (grid_.rows + grain_rows - 1) / grain_rows; }
 
