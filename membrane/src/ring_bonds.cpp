@@ -523,17 +523,34 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder> void RingBo
       if (s == up_b) off = even ? cols : cols + 1, lo = 0, hi = even ? cols : cols - 1;
       for (std::size_t c = 0; c < lo; ++c) scalar(o + c, s, partner(o + c, s));
       const std::size_t c_end = lo + (hi - lo) / L * L;
-      for (std::size_t c = lo; c < c_end; c += L)
-        store_geom<FirstOrder>(gr, c, geom_lanes<Rotation, FirstOrder, RealBatch>(begin_ + o + c, begin_ + o + c + off, body, cst.dt));
-      for (std::size_t c = lo; c < c_end; c += L) {
-        const std::size_t bb = o + c, kk = slot_index(bb, s);
+      auto all_intact = [&](std::size_t kk) {
         bool all = true;
         for (std::size_t l = 0; l < L; ++l) all = all && is_intact[kk + l] != 0;
-        if (all) [[likely]]
-          broke |= force_lanes<Rotation, Energy, Tension, FirstOrder, RealBatch>(load_geom<FirstOrder, RealBatch>(gr, c), kk,
-                                                                                sc.at(s, lr + c), st, sc, cst, e_vec);
-        else
-          for (std::size_t l = 0; l < L; ++l) scalar(bb + l, s, bb + l + off);
+        return all;
+      };
+      if constexpr (FirstOrder) {
+        // Geometry and forces in one loop: the first-order body is short enough for the
+        // out-of-order window, and the geometry scratch's 8 stores + 8 loads per lane block go.
+        for (std::size_t c = lo; c < c_end; c += L) {
+          const std::size_t bb = o + c, kk = slot_index(bb, s);
+          if (all_intact(kk)) [[likely]]
+            broke |= force_lanes<Rotation, Energy, Tension, FirstOrder, RealBatch>(
+                geom_lanes<Rotation, FirstOrder, RealBatch>(begin_ + bb, begin_ + bb + off, body, cst.dt), kk,
+                sc.at(s, lr + c), st, sc, cst, e_vec);
+          else
+            for (std::size_t l = 0; l < L; ++l) scalar(bb + l, s, bb + l + off);
+        }
+      } else {
+        for (std::size_t c = lo; c < c_end; c += L)
+          store_geom<FirstOrder>(gr, c, geom_lanes<Rotation, FirstOrder, RealBatch>(begin_ + o + c, begin_ + o + c + off, body, cst.dt));
+        for (std::size_t c = lo; c < c_end; c += L) {
+          const std::size_t bb = o + c, kk = slot_index(bb, s);
+          if (all_intact(kk)) [[likely]]
+            broke |= force_lanes<Rotation, Energy, Tension, FirstOrder, RealBatch>(load_geom<FirstOrder, RealBatch>(gr, c), kk,
+                                                                                  sc.at(s, lr + c), st, sc, cst, e_vec);
+          else
+            for (std::size_t l = 0; l < L; ++l) scalar(bb + l, s, bb + l + off);
+        }
       }
       std::size_t c = c_end;
       for (; c < hi; ++c) scalar(o + c, s, o + c + off);
