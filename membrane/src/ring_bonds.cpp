@@ -492,12 +492,12 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder> void RingBo
                    res_.fx.data(), res_.fy.data(), res_.fz.data(), res_.tx.data(), res_.ty.data(), res_.tz.data()};
   const std::size_t e = kOutComponents * kSlots * cols;
   const OutView first = out_view(edge_.data() + (2 * blk) * e, cols), top = out_view(edge_.data() + (2 * blk + 1) * e, cols);
-  auto copy = [&](const OutView& to, std::size_t s, std::size_t row) {
-    for (std::size_t c = 0; c < cols; ++c) {
-      const std::size_t q = sc.at(s, lrow(row) + c), t = to.at(s, c);
-      to.f_x[t] = sc.f_x[q], to.f_y[t] = sc.f_y[q], to.f_z[t] = sc.f_z[q];
-      to.m_x[t] = sc.m_x[q], to.m_y[t] = sc.m_y[q], to.m_z[t] = sc.m_z[q], to.un[t] = sc.un[q];
-    }
+  auto copy = [&](const OutView& to, std::size_t s, std::size_t row) {  // one row of a slot, 7 contiguous runs
+    const std::size_t q = sc.at(s, lrow(row)), t = to.at(s, 0), bytes = cols * sizeof(Real);
+    std::memcpy(to.f_x + t, sc.f_x + q, bytes), std::memcpy(to.f_y + t, sc.f_y + q, bytes);
+    std::memcpy(to.f_z + t, sc.f_z + q, bytes), std::memcpy(to.m_x + t, sc.m_x + q, bytes);
+    std::memcpy(to.m_y + t, sc.m_y + q, bytes), std::memcpy(to.m_z + t, sc.m_z + q, bytes);
+    std::memcpy(to.un + t, sc.un + q, bytes);
   };
   RealBatch e_vec(0);
   Real e_sc = 0, e_slip = 0;
@@ -523,10 +523,16 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder> void RingBo
       if (s == up_b) off = even ? cols : cols + 1, lo = 0, hi = even ? cols : cols - 1;
       for (std::size_t c = 0; c < lo; ++c) scalar(o + c, s, partner(o + c, s));
       const std::size_t c_end = lo + (hi - lo) / L * L;
-      auto all_intact = [&](std::size_t kk) {
-        bool all = true;
-        for (std::size_t l = 0; l < L; ++l) all = all && is_intact[kk + l] != 0;
-        return all;
+      auto all_intact = [&](std::size_t kk) {  // the L flags (0 or 1) of a lane block, as one word when L = 8
+        if constexpr (k::kBatch == 8) {
+          std::uint64_t w;
+          std::memcpy(&w, is_intact.data() + kk, 8);
+          return w == 0x0101010101010101ull;
+        } else {
+          bool all = true;
+          for (std::size_t l = 0; l < L; ++l) all = all && is_intact[kk + l] != 0;
+          return all;
+        }
       };
       if constexpr (FirstOrder) {
         // Geometry and forces in one loop: the first-order body is short enough for the
