@@ -108,9 +108,9 @@ template <bool FirstOrder, class T>
 /// new tangent plane by projection, F_s - (F_s . n) n, and turned about n by the twist phi to first
 /// order, + phi n x F_s. For a per-step turn a of the normal this is the exact rotation up to
 /// O(a^2) |F_s|: the magnitude shrinks by cos a per step (no restoring factor), a relative
-/// 1 - prod cos a_i ~ sum a_i^2 / 2 over a run (2e-6 for a 90 deg turn in 1e6 steps), and a twist
-/// adds |F_s| phi^2 / 2 per step. No n_old, no square root, no sincos: ~15 flops per lane instead
-/// of ~80 (with n_old's ~20 in geom_lanes).
+/// 1 - prod cos a_i ~ sum a_i^2 / 2 over a run (1.2e-6 for a 90 deg turn in 1e6 steps), and a twist
+/// adds |F_s| phi^2 / 2 per step. No n_old, no square root, no sincos: ~15 vector operations per
+/// lane block instead of ~95 (rotate_shear's ~72 and n_old's ~22 in geom_lanes).
 template <bool Rotation, class T>
 [[gnu::always_inline]] inline void rotate_shear_first_order(Vec3<T>& fs, const Vec3<T>& n, const T& phi) noexcept {
   const T fn = k::dot(fs, n);
@@ -172,8 +172,9 @@ template <bool Rotation, bool FirstOrder, class T>
 /// [lo, lo + lanes) of the outputs. Together with geom_lanes the arithmetic of
 /// kernels::detail::intact_contact_bond_lanes (and of the scalar intact-contact branch), with the
 /// breakage test of check_bond_breakage. Returns true if a lane failed (its mode is set). (Two
-/// functions: a row's geometry first, then its forces, keeps each loop short enough for the
-/// out-of-order window to overlap consecutive lane blocks.)
+/// functions: for the exact rotation a row's geometry first, then its forces, keeps each loop short
+/// enough for the out-of-order window to overlap consecutive lane blocks; the shorter first-order
+/// body runs both in one loop, which saves the geometry scratch's stores and loads.)
 template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, class T>
 [[gnu::always_inline]] inline bool force_lanes(const BondGeom<T>& g, std::size_t kk, std::size_t lo, const StateView& s,
                                                const OutView& o, const Consts& c, T& e_el) noexcept {
@@ -475,7 +476,9 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder> void RingBo
   const std::size_t r0 = blk * grain_rows, r1 = std::min(rows, r0 + grain_rows);
   // Outputs of the slots of two rows (the row being done and the one below it, which its gather
   // needs), per thread: the row's slots are gathered right after they are computed, while they are
-  // still in L1 (a block's worth of outputs, 160 kB for 8 rows, would go through L2).
+  // hot in cache; 40 kB for the reference membrane instead of a block's 160 kB (8 rows). (No speed
+  // change measured on the 2-core VM against gathering after the whole block, but a quarter of the
+  // scratch.)
   // Row `row` is at local offset lrow(row) = (row % 2) * cols.
   thread_local std::vector<Real> scratch;
   if (scratch.size() < kOutComponents * kSlots * 2 * cols) scratch.resize(kOutComponents * kSlots * 2 * cols);
