@@ -8,7 +8,10 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <span>
 #include <sstream>
+#include <string_view>
+#include <type_traits>
 #include <toml++/toml.h>
 
 namespace dem::scenarios {
@@ -17,7 +20,8 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr std::int64_t kIntMax = std::numeric_limits<std::int64_t>::max();
 
-enum class Kind : std::uint8_t { real, count, integer, boolean, text, area, rotation, path };
+/// choice: an enumeration with std::uint8_t values 0, 1, ..., written as the strings Field::names.
+enum class Kind : std::uint8_t { real, count, integer, boolean, text, choice, path };
 
 /// One key of the scenario: where it lives in the struct, its type and its own range.
 struct Field {
@@ -28,6 +32,7 @@ struct Field {
   double lo = -kInf, hi = kInf;  ///< real range
   bool lo_incl = true, hi_incl = true;
   std::int64_t ilo = 0, ihi = kIntMax;  ///< integer range (inclusive)
+  std::span<const char* const> names = {};  ///< choice: the spelling of each value, in value order
 
   std::string path() const { return *section ? std::string(section) + "." + key : std::string(key); }
 };
@@ -47,6 +52,19 @@ Field integer(const char* sec, const char* key, Kind kind, void* (*p)(Scenario&)
   return f;
 }
 Field other(const char* sec, const char* key, Kind kind, void* (*p)(Scenario&)) { return Field{sec, key, kind, p}; }
+Field choice(const char* sec, const char* key, void* (*p)(Scenario&), std::span<const char* const> names) {
+  Field f{sec, key, Kind::choice, p};
+  f.names = names;
+  return f;
+}
+
+// The enumerations' spellings, in value order (choice keys store the value as its std::uint8_t).
+constexpr const char* kAreaNames[] = {"centre", "inner"};
+static_assert(std::is_same_v<std::underlying_type_t<AreaConvention>, std::uint8_t> &&
+              static_cast<int>(AreaConvention::centre) == 0 && static_cast<int>(AreaConvention::inner) == 1);
+constexpr const char* kShearRotationNames[] = {"first_order", "exact"};
+static_assert(std::is_same_v<std::underlying_type_t<ShearRotation>, std::uint8_t> &&
+              static_cast<int>(ShearRotation::first_order) == 0 && static_cast<int>(ShearRotation::exact) == 1);
 
 const std::vector<Field>& fields() {
   static const std::vector<Field> f = {
@@ -87,8 +105,8 @@ const std::vector<Field>& fields() {
       real("membrane", "hoop_shrink_threshold", DEM_PTR(membrane.hoop_shrink_threshold), 0, false, 1, false),
       real("membrane", "hoop_shrink_step", DEM_PTR(membrane.hoop_shrink_step), 0, false, 1, false),
       other("membrane", "vertical_pressure", Kind::boolean, DEM_PTR(membrane.vertical_pressure)),
-      other("membrane", "area_convention", Kind::area, DEM_PTR(membrane.area_convention)),
-      other("membrane", "shear_rotation", Kind::rotation, DEM_PTR(membrane.shear_rotation)),
+      choice("membrane", "area_convention", DEM_PTR(membrane.area_convention), kAreaNames),
+      choice("membrane", "shear_rotation", DEM_PTR(membrane.shear_rotation), kShearRotationNames),
       other("membrane", "load_overhang", Kind::boolean, DEM_PTR(membrane.load_overhang)),
       other("membrane", "top_ring_follows_platen", Kind::boolean, DEM_PTR(membrane.top_ring_follows_platen)),
       real("platens", "kn", DEM_PTR(platens.kn), 0, false),
@@ -221,16 +239,19 @@ std::string describe(const toml::node& n) {
   return s;
 }
 
-const char* kind_text(Kind k) {
-  switch (k) {
+std::string kind_text(const Field& f) {
+  switch (f.kind) {
     case Kind::real: return "a number";
     case Kind::count:
     case Kind::integer: return "an integer";
     case Kind::boolean: return "true or false";
     case Kind::text: return "a string";
     case Kind::path: return "a string (file path)";
-    case Kind::area: return "one of \"centre\", \"inner\"";
-    case Kind::rotation: return "one of \"first_order\", \"exact\"";
+    case Kind::choice: {
+      std::string out = "one of ";
+      for (std::size_t q = 0; q < f.names.size(); ++q) out += (q ? ", \"" : "\"") + std::string(f.names[q]) + "\"";
+      return out;
+    }
   }
   return "?";
 }
@@ -238,7 +259,7 @@ const char* kind_text(Kind k) {
 /// Stores one TOML value into the scenario after checking its type and the key's own range.
 void read_value(Scenario& s, const Field& f, const toml::node& n) {
   void* p = f.ptr(s);
-  const auto wrong_type = [&] { invalid(f.path(), describe(n), kind_text(f.kind)); };
+  const auto wrong_type = [&] { invalid(f.path(), describe(n), kind_text(f)); };
   switch (f.kind) {
     case Kind::real: {
       double v = 0;
@@ -278,20 +299,12 @@ void read_value(Scenario& s, const Field& f, const toml::node& n) {
       *static_cast<std::string*>(p) = t->get();
       break;
     }
-    case Kind::area: {
+    case Kind::choice: {
       const auto* t = n.as_string();
       if (!t) wrong_type();
-      if (t->get() == "centre") *static_cast<AreaConvention*>(p) = AreaConvention::centre;
-      else if (t->get() == "inner") *static_cast<AreaConvention*>(p) = AreaConvention::inner;
-      else wrong_type();
-      break;
-    }
-    case Kind::rotation: {
-      const auto* t = n.as_string();
-      if (!t) wrong_type();
-      if (t->get() == "first_order") *static_cast<ShearRotation*>(p) = ShearRotation::first_order;
-      else if (t->get() == "exact") *static_cast<ShearRotation*>(p) = ShearRotation::exact;
-      else wrong_type();
+      const auto it = std::find(f.names.begin(), f.names.end(), std::string_view(t->get()));
+      if (it == f.names.end()) wrong_type();
+      *static_cast<std::uint8_t*>(p) = static_cast<std::uint8_t>(it - f.names.begin());
       break;
     }
   }
@@ -342,9 +355,10 @@ std::string value_text(const Scenario& s, const Field& f) {
       }
       return out + "\"";
     }
-    case Kind::area: return *static_cast<const AreaConvention*>(p) == AreaConvention::centre ? "\"centre\"" : "\"inner\"";
-    case Kind::rotation:
-      return *static_cast<const ShearRotation*>(p) == ShearRotation::first_order ? "\"first_order\"" : "\"exact\"";
+    case Kind::choice: {
+      const std::uint8_t v = *static_cast<const std::uint8_t*>(p);
+      return v < f.names.size() ? "\"" + std::string(f.names[v]) + "\"" : std::to_string(v);
+    }
   }
   return {};
 }
@@ -381,16 +395,9 @@ void validate(const Scenario& s) {
           invalid(f.path(), "\"" + *static_cast<const std::string*>(p) + "\"",
                   "1 to 128 characters from [A-Za-z0-9_.-]");
         break;
-      case Kind::area: {
-        const auto a = *static_cast<const AreaConvention*>(p);
-        if (a != AreaConvention::centre && a != AreaConvention::inner)
-          invalid(f.path(), std::to_string(static_cast<int>(a)), kind_text(f.kind));
-        break;
-      }
-      case Kind::rotation: {
-        const auto a = *static_cast<const ShearRotation*>(p);
-        if (a != ShearRotation::first_order && a != ShearRotation::exact)
-          invalid(f.path(), std::to_string(static_cast<int>(a)), kind_text(f.kind));
+      case Kind::choice: {
+        const std::uint8_t v = *static_cast<const std::uint8_t*>(p);
+        if (v >= f.names.size()) invalid(f.path(), std::to_string(static_cast<int>(v)), kind_text(f));
         break;
       }
       case Kind::path:
@@ -488,7 +495,7 @@ void apply_override(Scenario& s, std::string_view assignment) {
     throw ConfigError(ctx + "unknown key " + std::string(path) + " (did you mean " + suggest_key(section, key) + "?)",
                       std::string(path));
   }
-  if (value.empty()) throw ConfigError(ctx + "missing value for " + f->path() + " (must be " + kind_text(f->kind) +
+  if (value.empty()) throw ConfigError(ctx + "missing value for " + f->path() + " (must be " + kind_text(*f) +
                                            (f->kind == Kind::real || f->kind == Kind::count ||
                                                     f->kind == Kind::integer
                                                 ? ", " + range_text(*f)
@@ -506,10 +513,10 @@ void apply_override(Scenario& s, std::string_view assignment) {
     } catch (const toml::parse_error&) {
     }
   }
-  const bool stringy = f->kind == Kind::text || f->kind == Kind::area || f->kind == Kind::rotation || f->kind == Kind::path;
+  const bool stringy = f->kind == Kind::text || f->kind == Kind::choice || f->kind == Kind::path;
   if (!parsed || (stringy && !t["v"].is_string())) {
     if (!stringy) throw ConfigError(ctx + f->path() + " = " + std::string(value) + " is invalid: must be " +
-                                        kind_text(f->kind), f->path());
+                                        kind_text(*f), f->path());
     t.insert_or_assign("v", std::string(value));
   }
   try {
