@@ -74,3 +74,20 @@ TEST_CASE("det::cbrt, det::nth_root, det::pow_int within 2 ulp of libm", "[unit]
   CHECK(det::pow_int(0.003, 4) == 0.003 * 0.003 * 0.003 * 0.003);
   CHECK(ulps(det::pow_int(0.003, 4), std::pow(0.003, 4)) <= 2);
 }
+
+TEST_CASE("det::log within 2 ulp of libm on (1e-300, 1e300); exact at 1", "[unit][detmath]") {
+  // 2 ulp: the atanh series to s^23 is exact to 1e-19 on |s| <= 0.172 and e ln 2 is split so that
+  // e * ln2_hi is exact; what is left is the rounding of ~30 operations.
+  double worst = 0;
+  for (int q = -30000; q <= 30000; ++q) {
+    const double x = std::pow(10.0, q / 100.0) * (1 + 1e-3 * std::sin(q));
+    if (std::fabs(std::log(x)) > 1e-3) worst = std::max(worst, ulps(det::log(x), std::log(x)));
+  }
+  for (double e : {0.1, 0.3, 0.5, 0.7, 0.9, 0.99, 0.999999}) worst = std::max(worst, ulps(det::log(e), std::log(e)));
+  INFO("worst " << worst << " ulp");
+  CHECK(worst <= 2);
+  CHECK(det::log(1.0) == 0.0);
+  CHECK(std::isnan(det::log(0.0)));
+  CHECK(std::isnan(det::log(-1.0)));
+  CHECK(det::log(HUGE_VAL) == HUGE_VAL);
+}

@@ -137,4 +137,22 @@ inline Real nth_root(Real x, int n) noexcept {
   return y;
 }
 
+/// Natural logarithm of x > 0 (NaN for x <= 0 or NaN, x for +inf): x = m 2^e with m in
+/// [sqrt(1/2), sqrt(2)), log m = 2 atanh(s), s = (m - 1)/(m + 1), |s| <= 0.172, by its series to s^23
+/// (the next term is below 1e-19 of the sum), plus e ln 2 in two parts (hi has 32 significant bits,
+/// so e * hi is exact). Used for set-up constants (the damping ratio of a restitution coefficient).
+inline Real log(Real x) noexcept {
+  if (!(x > 0)) return std::numeric_limits<Real>::quiet_NaN();
+  if (!std::isfinite(x)) return x;
+  int e = 0;
+  Real m = std::frexp(x, &e);  // m in [0.5, 1)
+  if (m < 0x1.6a09e667f3bcdp-1) m *= 2, e -= 1;  // sqrt(1/2)
+  const Real s = (m - 1) / (m + 1), t = s * s;
+  Real p = 1.0 / 23;
+  for (int k = 21; k >= 1; k -= 2) p = 1.0 / k + t * p;
+  constexpr Real ln2_hi = 0x1.62e42fefp-1, ln2_lo = 0x1.473de6af278edp-34;
+  const Real de = static_cast<Real>(e);
+  return de * ln2_hi + (de * ln2_lo + 2 * s * p);
+}
+
 }  // namespace dem::det
