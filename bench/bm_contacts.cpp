@@ -88,7 +88,7 @@ void contact_loop(benchmark::State& state, const core::Simulation& sim) {
   const bool no_tension = sim.params().viscous_no_tension;
   for (auto _ : state) {
     k::for_each_block(pv.n_pairs, grain, [&](k::BlockRange r) {
-      k::compute_contact_forces<Features, Path>(r, body, pv, dt, no_tension);
+      k::compute_contact_forces<k::ContactLaw<k::LinearSpring>, Features, Path>(r, body, pv, dt, no_tension);
     });
     benchmark::ClobberMemory();
   }

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <numeric>
 #include <sstream>
+#include <type_traits>
+#include <utility>
 #include "dem/kernels/exec.hpp"
 #include "dem/kernels/integrate.hpp"
 
@@ -28,6 +30,44 @@ std::string num(Real v) {
 std::uint64_t pair_key(Index a, Index b) {
   return (static_cast<std::uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
 }
+void check_contact_law(const SimParams& p) {
+  require(static_cast<std::size_t>(p.contact_law) < ContactModels::size,
+          "contact_law = " + std::to_string(static_cast<int>(p.contact_law)) + " is not a compiled contact law");
+  if (p.contact_law == ContactLawKind::hertz_mindlin) {
+    const auto& h = p.hertz_mindlin;
+    require(h.youngs_modulus > 0 && std::isfinite(h.youngs_modulus),
+            "hertz_mindlin.youngs_modulus = " + num(h.youngs_modulus) + " is invalid (allowed: finite, > 0)");
+    require(h.poisson_ratio >= 0 && h.poisson_ratio < 0.5,
+            "hertz_mindlin.poisson_ratio = " + num(h.poisson_ratio) + " is invalid (allowed: [0, 0.5))");
+    require(h.restitution > 0 && h.restitution <= 1,
+            "hertz_mindlin.restitution = " + num(h.restitution) + " is invalid (allowed: (0, 1])");
+  }
+  require(p.rolling.mu_r >= 0 && std::isfinite(p.rolling.mu_r),
+          "rolling.mu_r = " + num(p.rolling.mu_r) + " is invalid (allowed: finite, >= 0)");
+  require(p.rolling.eta_r >= 0 && p.rolling.eta_r <= 1,
+          "rolling.eta_r = " + num(p.rolling.eta_r) + " is invalid (allowed: [0, 1])");
+  require(!p.has_rolling() || p.has_rotation, "rolling resistance (rolling.mu_r > 0) needs has_rotation");
+}
+/// The scene's parameters of contact law `Law` (the one mapping of SimParams onto the laws' Params).
+template <class Law> typename Law::Params law_params(const SimParams& p) {
+  typename Law::Params out;
+  using Model = typename Law::model_type;
+  if constexpr (std::is_same_v<Model, k::LinearSpring>) out.model = k::LinearSpring::Params{p.beta_n, p.beta_s};
+  else if constexpr (std::is_same_v<Model, k::HertzMindlin>) out.model = p.hertz_mindlin;
+  else static_assert(sizeof(Model) == 0, "law_params: map the new model's Params from SimParams here");
+  if constexpr (Law::has_rolling) out.rolling = p.rolling;
+  return out;
+}
+/// The constant-column count and rolling history of the scene's law.
+struct LawShape {
+  std::size_t n_constants = 0;
+  bool has_rolling = false;
+};
+LawShape law_shape(const SimParams& p) {
+  LawShape out;
+  visit_contact_law(p.contact_law, p.has_rolling(), [&]<class Law>() { out = {Law::n_constants, Law::has_rolling}; });
+  return out;
+}
 }  // namespace
 
 Simulation::Simulation(SimParams params) { set_params(params); }
@@ -45,11 +85,37 @@ void Simulation::set_params(const SimParams& p) {
   require(p.grain_particles >= k::kLanes && p.grain_particles % k::kLanes == 0,
           "grain_particles must be a positive multiple of the virtual lane count " + std::to_string(k::kLanes));
   require(p.timestep_check_interval > 0, "timestep_check_interval must be > 0");
+  check_contact_law(p);
   const bool recompute = params_.has_viscous != p.has_viscous || params_.beta_n != p.beta_n ||
-                         params_.beta_s != p.beta_s;
+                         params_.beta_s != p.beta_s || !(params_.hertz_mindlin == p.hertz_mindlin) ||
+                         !(params_.rolling == p.rolling);
+  // Another law (or rolling on or off) has other constant columns: the lists take them at once.
+  const bool reshape = params_.contact_law != p.contact_law || params_.has_rolling() != p.has_rolling();
   params_ = p;
   select_variant();
-  if (recompute && pairs_.size() > 0) set_pair_constants();
+  if (reshape) {
+    reshape_contact_lists();
+    set_pair_constants();
+  } else if (recompute && pairs_.size() > 0) {
+    set_pair_constants();
+  }
+}
+
+void Simulation::reshape_contact_lists() {
+  const LawShape shape = law_shape(params_);
+  auto reshape = [&](auto& l) {
+    const std::size_t m = l.size();
+    for (std::size_t q = 0; q < l.constants.size(); ++q) {
+      if (q < shape.n_constants) l.constants[q].assign(m, Real(0));
+      else l.constants[q].clear();
+    }
+    for (auto* v : {&l.mr_x, &l.mr_y, &l.mr_z}) {  // the shear history is kept; a new rolling spring starts at 0
+      if (!shape.has_rolling) v->clear();
+      else if (v->size() != m) v->assign(m, Real(0));
+    }
+  };
+  reshape(pairs_);
+  reshape(wall_contacts_);
 }
 
 void Simulation::set_timestep(Real dt) {
@@ -193,17 +259,21 @@ void Simulation::rebuild_neighbors() {
   for (std::size_t c = 0; c < pairs_.size(); ++c) {
     if (pairs_.n_x[c] == 0 && pairs_.n_y[c] == 0 && pairs_.n_z[c] == 0) continue;  // not in contact
     const Index a = ps.id[pairs_.i[c]], b = ps.id[pairs_.j[c]];
+    const bool roll = !pairs_.mr_x.empty();
     pair_history_.push_back({pair_key(a, b), b > a, pairs_.fs_x[c], pairs_.fs_y[c], pairs_.fs_z[c],
-                             pairs_.n_x[c], pairs_.n_y[c], pairs_.n_z[c]});
+                             pairs_.n_x[c], pairs_.n_y[c], pairs_.n_z[c], roll ? pairs_.mr_x[c] : 0,
+                             roll ? pairs_.mr_y[c] : 0, roll ? pairs_.mr_z[c] : 0});
   }
   std::sort(pair_history_.begin(), pair_history_.end(),
             [](const HistoryRecord& l, const HistoryRecord& r) { return l.key < r.key; });
   wall_history_.clear();
   for (std::size_t c = 0; c < wall_contacts_.size(); ++c) {
     if (wall_contacts_.n_x[c] == 0 && wall_contacts_.n_y[c] == 0 && wall_contacts_.n_z[c] == 0) continue;
-    wall_history_.push_back({(static_cast<std::uint64_t>(ps.id[wall_contacts_.p[c]]) << 32) | wall_contacts_.w[c],
-                             true, wall_contacts_.fs_x[c], wall_contacts_.fs_y[c], wall_contacts_.fs_z[c],
-                             wall_contacts_.n_x[c], wall_contacts_.n_y[c], wall_contacts_.n_z[c]});
+    const auto& wc = wall_contacts_;
+    const bool roll = !wc.mr_x.empty();
+    wall_history_.push_back({(static_cast<std::uint64_t>(ps.id[wc.p[c]]) << 32) | wc.w[c], true, wc.fs_x[c],
+                             wc.fs_y[c], wc.fs_z[c], wc.n_x[c], wc.n_y[c], wc.n_z[c], roll ? wc.mr_x[c] : 0,
+                             roll ? wc.mr_y[c] : 0, roll ? wc.mr_z[c] : 0});
   }
   std::sort(wall_history_.begin(), wall_history_.end(),
             [](const HistoryRecord& l, const HistoryRecord& r) { return l.key < r.key; });
@@ -358,7 +428,8 @@ void Simulation::build_pair_list(const std::vector<Index>& cell_start, const std
   pl.row.assign(n + 1, 0);
   for (std::size_t i = 0; i < n; ++i) pl.row[i + 1] = pl.row[i] + count[i];
   const std::size_t m = pl.row[n];
-  pl.resize(m);
+  const LawShape shape = law_shape(params_);
+  pl.resize(m, shape.n_constants, shape.has_rolling);
   {
     std::size_t off = 0;
     for (const auto& bj : block_j) {
@@ -392,6 +463,7 @@ void Simulation::build_pair_list(const std::vector<Index>& cell_start, const std
         const Real s = same ? 1.0 : -1.0;
         pl.fs_x[c] = s * it->fs_x, pl.fs_y[c] = s * it->fs_y, pl.fs_z[c] = s * it->fs_z;
         pl.n_x[c] = s * it->n_x, pl.n_y[c] = s * it->n_y, pl.n_z[c] = s * it->n_z;
+        if (shape.has_rolling) pl.mr_x[c] = s * it->mr_x, pl.mr_y[c] = s * it->mr_y, pl.mr_z[c] = s * it->mr_z;
       }
     });
   }
@@ -415,7 +487,8 @@ void Simulation::build_wall_list() {
     }
     wl.row[i + 1] = static_cast<Index>(p.size());
   }
-  wl.resize(p.size());
+  const LawShape shape = law_shape(params_);
+  wl.resize(p.size(), shape.n_constants, shape.has_rolling);
   wl.p = std::move(p);
   wl.w = std::move(w);
   for (std::size_t c = 0; c < wl.size(); ++c) {
@@ -425,44 +498,42 @@ void Simulation::build_wall_list() {
     if (it == wall_history_.end() || it->key != key) continue;
     wl.fs_x[c] = it->fs_x, wl.fs_y[c] = it->fs_y, wl.fs_z[c] = it->fs_z;
     wl.n_x[c] = it->n_x, wl.n_y[c] = it->n_y, wl.n_z[c] = it->n_z;
+    if (shape.has_rolling) wl.mr_x[c] = it->mr_x, wl.mr_y[c] = it->mr_y, wl.mr_z[c] = it->mr_z;
   }
 }
 
 void Simulation::set_pair_constants() {
   const ParticleStore& ps = particles_;
-  PairList& pl = pairs_;
   const bool visc = params_.has_viscous;
-  k::for_each_block(pl.size(), params_.grain_pairs, [&](k::BlockRange r) {
-    for (std::size_t c = r.begin; c < r.end; ++c) {
-      const Index a = pl.i[c], b = pl.j[c];
-      pl.k_n[c] = k::series_stiffness(ps.k_n[a], ps.k_n[b]);
-      pl.k_s[c] = k::series_stiffness(ps.k_s[a], ps.k_s[b]);
-      pl.mu[c] = std::min(ps.mu[a], ps.mu[b]);
-      if (visc) {
-        // Critical damping of the pair oscillator (§4.3): c = 2 beta sqrt(m_eff K).
+  auto ball = [&](Index a) {
+    return k::ContactBody{ps.k_n[a], ps.k_s[a], ps.mu[a], 1 / ps.radius[a], ps.inv_mass[a] * ps.free_t[a],
+                          ps.inv_inertia[a] * ps.free_r[a]};
+  };
+  visit_contact_law(params_.contact_law, params_.has_rolling(), [&]<class Law>() {
+    const typename Law::Params prm = law_params<Law>(params_);
+    PairList& pl = pairs_;
+    const k::MutableConstantColumns cols = pl.constant_columns();
+    k::for_each_block(pl.size(), params_.grain_pairs, [&](k::BlockRange r) {
+      for (std::size_t c = r.begin; c < r.end; ++c) {
+        const Index a = pl.i[c], b = pl.j[c];
+        // Effective mass of the pair (a fixed ball counts as infinitely heavy).
         const Real m_eff = 1.0 / (ps.inv_mass[a] * ps.free_t[a] + ps.inv_mass[b] * ps.free_t[b] + 1e-300);
-        pl.c_n[c] = 2 * params_.beta_n * std::sqrt(m_eff * pl.k_n[c]);
-        pl.c_s[c] = 2 * params_.beta_s * std::sqrt(m_eff * pl.k_s[c]);
+        Law::store(cols, c, Law::pair_constants(prm, k::ContactPair{ball(a), ball(b), m_eff}, visc));
       }
+    });
+    WallContactList& wl = wall_contacts_;
+    const k::MutableConstantColumns wcols = wl.constant_columns();
+    for (std::size_t c = 0; c < wl.size(); ++c) {
+      const Index a = wl.p[c];
+      const WallProps& wp = wall_props_[wl.w[c]];
+      const k::ContactBody wall{wp.k_n, wp.k_s, wp.mu, 0, 0, 0};
+      Law::store(wcols, c, Law::pair_constants(prm, k::ContactPair{wall, ball(a), ps.mass[a]}, visc));
     }
   });
-  WallContactList& wl = wall_contacts_;
-  for (std::size_t c = 0; c < wl.size(); ++c) {
-    const Index a = wl.p[c];
-    const WallProps& wp = wall_props_[wl.w[c]];
-    wl.k_n[c] = k::series_stiffness(ps.k_n[a], wp.k_n);
-    wl.k_s[c] = k::series_stiffness(ps.k_s[a], wp.k_s);
-    wl.mu[c] = std::min(ps.mu[a], wp.mu);
-    if (visc) {
-      const Real m = ps.mass[a];
-      wl.c_n[c] = 2 * params_.beta_n * std::sqrt(m * wl.k_n[c]);
-      wl.c_s[c] = 2 * params_.beta_s * std::sqrt(m * wl.k_s[c]);
-    }
-  }
 }
 
 // --- the step -------------------------------------------------------------------------------------------
-template <class Features> void step_phases(Simulation& s) {
+template <class Law, class Features> void step_phases(Simulation& s) {
   constexpr bool kRot = Features::has_rotation;
   constexpr bool kEnergy = Features::has_energy;
   ParticleStore& ps = s.particles_;
@@ -475,13 +546,13 @@ template <class Features> void step_phases(Simulation& s) {
   // compute_contacts
   const k::PairView pv = s.pairs_.view();
   k::for_each_block(pv.n_pairs, prm.grain_pairs, [&](k::BlockRange r) {
-    k::compute_contact_forces<Features>(r, body, pv, dt, prm.viscous_no_tension);
+    k::compute_contact_forces<Law, Features>(r, body, pv, dt, prm.viscous_no_tension);
   });
   // compute_wall_contacts
   k::WallContactView wv = s.wall_contacts_.view();
   wv.group = ps.group.data();
   k::for_each_block(wv.n_entries, prm.grain_particles, [&](k::BlockRange r) {
-    k::compute_wall_forces<Features>(r, body, s.walls_.data(), wv, dt, prm.viscous_no_tension);
+    k::compute_wall_forces<Law, Features>(r, body, s.walls_.data(), wv, dt, prm.viscous_no_tension);
   });
   if (s.hook_) s.hook_(s, s.hook_user_);
   // gather_forces
@@ -502,13 +573,14 @@ template <class Features> void step_phases(Simulation& s) {
   {
     for (auto& wp : s.wall_props_) wp.force = {0, 0, 0}, wp.sum_k_n = 0, wp.n_contacts = 0;
     const auto& wl = s.wall_contacts_;
+    const k::ConstantColumns wcols = wl.constant_columns();
     Real work = 0;
     for (std::size_t c = 0; c < wl.size(); ++c) {
       if (wl.overlap[c] < 0) continue;
       const Index w = wl.w[c];
       WallProps& wp = s.wall_props_[w];
       wp.force[0] -= wl.f_x[c], wp.force[1] -= wl.f_y[c], wp.force[2] -= wl.f_z[c];
-      wp.sum_k_n += wl.k_n[c];
+      wp.sum_k_n += Law::stiffness(Law::template load<Real>(wcols, c), wl.overlap[c]).k_n;
       ++wp.n_contacts;
       if constexpr (kEnergy) {
         const auto& g = s.walls_[w];
@@ -528,7 +600,7 @@ template <class Features> void step_phases(Simulation& s) {
             E e;
             for (std::size_t c = r.begin; c < r.end; ++c) {
               e.el += el[c], e.slip += sl[c];
-              if constexpr (Features::has_viscous) e.visc += vi[c];
+              if constexpr (Features::has_viscous || Law::has_rolling) e.visc += vi[c];
             }
             return e;
           },
@@ -586,16 +658,29 @@ template <class Features> void step_phases(Simulation& s) {
   s.time_ += dt;
 }
 
-template <class Features> void step_variant(Simulation& s) { step_phases<Features>(s); }
+template <class Law, class Features> void step_variant(Simulation& s) { step_phases<Law, Features>(s); }
+
+namespace {
+/// The compiled variants: contact models (contact_laws.hpp) x rolling x rotation x viscous x energy,
+/// entry ((model * 2 + rolling) * 8 + rotation * 4 + viscous * 2 + energy); rolling without rotation
+/// is refused by set_params and has no entry.
+using StepFn = void (*)(Simulation&);
+constexpr std::size_t kStepVariants = ContactModels::size * 2 * 8;
+template <std::size_t E> constexpr StepFn step_entry() {
+  constexpr std::size_t model = E / 16, feat = E % 8;
+  constexpr bool rolling = (E / 8) % 2 == 1, rot = (feat & 4) != 0, visc = (feat & 2) != 0, energy = (feat & 1) != 0;
+  if constexpr (rolling && !rot) return nullptr;
+  else return &step_variant<contact_law_t<model, rolling>, k::ContactFeatures<rot, visc, energy>>;
+}
+template <std::size_t... E> constexpr std::array<StepFn, sizeof...(E)> step_table(std::index_sequence<E...>) {
+  return {step_entry<E>()...};
+}
+}  // namespace
 
 void Simulation::select_variant() {
-  // The closed list of compiled variants: rotation x viscous x energy.
-  const int key = (params_.has_rotation ? 4 : 0) | (params_.has_viscous ? 2 : 0) | (params_.track_energy ? 1 : 0);
-  static constexpr StepFn table[8] = {
-      &step_variant<k::ContactFeatures<false, false, false>>, &step_variant<k::ContactFeatures<false, false, true>>,
-      &step_variant<k::ContactFeatures<false, true, false>>,  &step_variant<k::ContactFeatures<false, true, true>>,
-      &step_variant<k::ContactFeatures<true, false, false>>,  &step_variant<k::ContactFeatures<true, false, true>>,
-      &step_variant<k::ContactFeatures<true, true, false>>,   &step_variant<k::ContactFeatures<true, true, true>>};
+  static constexpr std::array<StepFn, kStepVariants> table = step_table(std::make_index_sequence<kStepVariants>{});
+  const std::size_t key = (static_cast<std::size_t>(params_.contact_law) * 2 + (params_.has_rolling() ? 1 : 0)) * 8 +
+                          (params_.has_rotation ? 4 : 0) + (params_.has_viscous ? 2 : 0) + (params_.track_energy ? 1 : 0);
   step_fn_ = table[key];
 }
 
@@ -624,23 +709,32 @@ Real Simulation::critical_timestep() const {
   const ParticleStore& ps = particles_;
   const std::size_t n = ps.size();
   std::vector<Real> k_tr(n, 0), k_rot(n, 0);
-  const PairList& pl = pairs_;
-  for (std::size_t c = 0; c < pl.size(); ++c) {
-    if (pl.overlap[c] < 0) continue;
-    const Index a = pl.i[c], b = pl.j[c];
-    const Real kk = pl.k_n[c] + pl.k_s[c];
-    k_tr[a] += kk, k_tr[b] += kk;
-    const Real la = ps.radius[a] - 0.5 * pl.overlap[c], lb = ps.radius[b] - 0.5 * pl.overlap[c];
-    k_rot[a] += pl.k_s[c] * la * la, k_rot[b] += pl.k_s[c] * lb * lb;
-  }
-  const WallContactList& wl = wall_contacts_;
-  for (std::size_t c = 0; c < wl.size(); ++c) {
-    if (wl.overlap[c] < 0) continue;
-    const Index a = wl.p[c];
-    k_tr[a] += wl.k_n[c] + wl.k_s[c];
-    const Real la = ps.radius[a] - 0.5 * wl.overlap[c];
-    k_rot[a] += wl.k_s[c] * la * la;
-  }
+  // The contacts' tangent stiffnesses at their overlaps (the law's; the linear law's are K_n, K_s).
+  visit_contact_law(params_.contact_law, params_.has_rolling(), [&]<class Law>() {
+    const PairList& pl = pairs_;
+    const k::ConstantColumns pcols = pl.constant_columns();
+    for (std::size_t c = 0; c < pl.size(); ++c) {
+      if (pl.overlap[c] < 0) continue;
+      const Index a = pl.i[c], b = pl.j[c];
+      const k::Stiffness st = Law::stiffness(Law::template load<Real>(pcols, c), pl.overlap[c]);
+      const Real kk = st.k_n + st.k_t;
+      k_tr[a] += kk, k_tr[b] += kk;
+      const Real la = ps.radius[a] - 0.5 * pl.overlap[c], lb = ps.radius[b] - 0.5 * pl.overlap[c];
+      k_rot[a] += st.k_t * la * la, k_rot[b] += st.k_t * lb * lb;
+      if constexpr (Law::has_rolling) k_rot[a] += st.k_r, k_rot[b] += st.k_r;
+    }
+    const WallContactList& wl = wall_contacts_;
+    const k::ConstantColumns wcols = wl.constant_columns();
+    for (std::size_t c = 0; c < wl.size(); ++c) {
+      if (wl.overlap[c] < 0) continue;
+      const Index a = wl.p[c];
+      const k::Stiffness st = Law::stiffness(Law::template load<Real>(wcols, c), wl.overlap[c]);
+      k_tr[a] += st.k_n + st.k_t;
+      const Real la = ps.radius[a] - 0.5 * wl.overlap[c];
+      k_rot[a] += st.k_t * la * la;
+      if constexpr (Law::has_rolling) k_rot[a] += st.k_r;
+    }
+  });
   if (stiffness_hook_) stiffness_hook_(*this, stiffness_hook_user_, k_tr, k_rot);
   Real dt = std::numeric_limits<Real>::infinity();
   for (std::size_t i = 0; i < n; ++i) {
@@ -657,12 +751,15 @@ Real Simulation::nominal_timestep(int coordination) const {
   for (std::size_t q = 0; q < walls_.size(); ++q)
     if (wall_enabled_[q]) k_wall = std::max(k_wall, wall_props_[q].k_n + wall_props_[q].k_s);
   Real dt = std::numeric_limits<Real>::infinity();
-  for (std::size_t i = 0; i < ps.size(); ++i) {
-    const Real kk = 0.5 * (ps.k_n[i] + ps.k_s[i]) * coordination + k::series_stiffness(ps.k_n[i] + ps.k_s[i], k_wall);
-    if (kk > 0) dt = std::min(dt, std::sqrt(ps.mass[i] / kk));
-    const Real kr = 0.5 * ps.k_s[i] * coordination * ps.radius[i] * ps.radius[i];
-    if (params_.has_rotation && kr > 0) dt = std::min(dt, std::sqrt(1.0 / (ps.inv_inertia[i] * kr)));
-  }
+  visit_contact_law(params_.contact_law, params_.has_rolling(), [&]<class Law>() {
+    const typename Law::Params prm = law_params<Law>(params_);
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      const k::ContactBody ball{ps.k_n[i], ps.k_s[i], ps.mu[i], 1 / ps.radius[i], ps.inv_mass[i], ps.inv_inertia[i]};
+      const k::NominalStiffness st = Law::nominal(prm, ball, ps.radius[i], k_wall, coordination);
+      if (st.k_tr > 0) dt = std::min(dt, std::sqrt(ps.mass[i] / st.k_tr));
+      if (params_.has_rotation && st.k_rot > 0) dt = std::min(dt, std::sqrt(1.0 / (ps.inv_inertia[i] * st.k_rot)));
+    }
+  });
   return dt;
 }
 

@@ -158,22 +158,23 @@ namespace {
 template <class Ar, class PL>
 void pair_arrays(Ar& ar, PL& p) {
   ar.io(p.i), ar.io(p.j), ar.io(p.row), ar.io(p.tr_row), ar.io(p.tr_idx);
-  for (auto* v : {&p.k_n, &p.k_s, &p.mu, &p.c_n, &p.c_s, &p.fs_x, &p.fs_y, &p.fs_z, &p.n_x, &p.n_y, &p.n_z, &p.f_x,
-                  &p.f_y, &p.f_z, &p.ti_x, &p.ti_y, &p.ti_z, &p.tj_x, &p.tj_y, &p.tj_z, &p.overlap, &p.e_elastic,
-                  &p.e_slip, &p.e_visc})
+  for (auto& v : p.constants) ar.io(v);
+  for (auto* v : {&p.fs_x, &p.fs_y, &p.fs_z, &p.n_x, &p.n_y, &p.n_z, &p.f_x, &p.f_y, &p.f_z, &p.ti_x, &p.ti_y, &p.ti_z,
+                  &p.tj_x, &p.tj_y, &p.tj_z, &p.overlap, &p.e_elastic, &p.e_slip, &p.e_visc, &p.mr_x, &p.mr_y, &p.mr_z})
     ar.io(*v);
 }
 template <class Ar, class WL>
 void wall_contact_arrays(Ar& ar, WL& w) {
   ar.io(w.p), ar.io(w.w), ar.io(w.row);
-  for (auto* v : {&w.k_n, &w.k_s, &w.mu, &w.c_n, &w.c_s, &w.fs_x, &w.fs_y, &w.fs_z, &w.n_x, &w.n_y, &w.n_z, &w.f_x,
-                  &w.f_y, &w.f_z, &w.t_x, &w.t_y, &w.t_z, &w.overlap, &w.e_elastic, &w.e_slip, &w.e_visc})
+  for (auto& v : w.constants) ar.io(v);
+  for (auto* v : {&w.fs_x, &w.fs_y, &w.fs_z, &w.n_x, &w.n_y, &w.n_z, &w.f_x, &w.f_y, &w.f_z, &w.t_x, &w.t_y, &w.t_z,
+                  &w.overlap, &w.e_elastic, &w.e_slip, &w.e_visc, &w.mr_x, &w.mr_y, &w.mr_z})
     ar.io(*v);
 }
 }  // namespace
 
 void Simulation::save_state(OutArchive& ar) const {
-  ar.tag("simulation");
+  ar.tag("simulation.2");  // .2: SimParams with the contact law (contact_law, hertz_mindlin, rolling)
   ar.io(params_);
   particles_.save_state(ar);
   ar.tag("walls.2");  // .2: WallGeom::plane_group
@@ -184,7 +185,7 @@ void Simulation::save_state(OutArchive& ar) const {
     ar.io(w.k_n), ar.io(w.k_s), ar.io(w.mu), ar.io(w.moved), ar.io(w.force), ar.io(w.n_contacts), ar.io(w.sum_k_n);
   }
   ar.io(wall_enabled_);
-  ar.tag("contacts");
+  ar.tag("contacts.2");  // .2: the law's constant columns, rolling history
   pair_arrays(ar, pairs_);
   wall_contact_arrays(ar, wall_contacts_);
   ar.io(pair_history_);
@@ -199,7 +200,7 @@ void Simulation::save_state(OutArchive& ar) const {
 }
 
 void Simulation::load_state(InArchive& ar) {
-  ar.tag("simulation");
+  ar.tag("simulation.2");
   SimParams p{};
   ar.io(p);
   particles_.load_state(ar);
@@ -214,7 +215,7 @@ void Simulation::load_state(InArchive& ar) {
     ar.io(w.k_n), ar.io(w.k_s), ar.io(w.mu), ar.io(w.moved), ar.io(w.force), ar.io(w.n_contacts), ar.io(w.sum_k_n);
   }
   ar.io(wall_enabled_);
-  ar.tag("contacts");
+  ar.tag("contacts.2");  // .2: the law's constant columns, rolling history
   pair_arrays(ar, pairs_);
   wall_contact_arrays(ar, wall_contacts_);
   ar.io(pair_history_);
@@ -237,10 +238,23 @@ void Simulation::load_state(InArchive& ar) {
   hook_ = nullptr, hook_user_ = nullptr, stiffness_hook_ = nullptr, stiffness_hook_user_ = nullptr;
   internal_applied_ = {};
   try {
+    params_ = p;    // the restored contact lists already have this law's constants and history
     set_params(p);  // validates and selects the compiled variant
   } catch (const InvalidInput& e) {
     throw ArchiveError(ar.origin() + ": invalid engine parameters: " + e.what());
   }
+  // The contact lists must have the columns of the restored law (the kernels read them unchecked).
+  visit_contact_law(p.contact_law, p.has_rolling(), [&]<class Law>() {
+    auto shaped = [](const auto& l, std::size_t m) {
+      bool good = true;
+      for (std::size_t q = 0; q < Law::n_constants; ++q) good = good && l.constants[q].size() == m;
+      if constexpr (Law::has_rolling) good = good && l.mr_x.size() == m && l.mr_y.size() == m && l.mr_z.size() == m;
+      return good;
+    };
+    if (!shaped(pairs_, pairs_.size()) || !shaped(wall_contacts_, wall_contacts_.size()))
+      throw ArchiveError(ar.origin() + ": contact lists without the constants of the " +
+                         contact_law_name(p.contact_law) + " law (corrupted state)");
+  });
 }
 
 // --- BondStore --------------------------------------------------------------------------------------

@@ -260,9 +260,10 @@ inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_
   const bool active = u_n >= 0;
   if constexpr (FirstOrder) rotate_shear_first_order<Rotation>(fs, n, phi);
   else k::rotate_shear(fs, n_old, n, phi);  // an open contact had F_s = 0: nothing to rotate
-  fs = V3{fs.x - c.k_s * c.dt * v_s.x, fs.y - c.k_s * c.dt * v_s.y, fs.z - c.k_s * c.dt * v_s.z};
-  Real fn = c.k_n * u_n;
-  Real slip = k::coulomb_limit(fs, c.mu * (fn > 0 ? fn : Real(0)), c.k_s);
+  // The linear contact law (kernels::LinearSpring, as in the pair kernel) with the bond's springs.
+  const k::LinearSpring::Constants<Real> law{c.k_n, c.k_s, c.mu, 0, 0};
+  const k::ContactForce<Real> cf = k::contact_force<k::LinearSpring, false>(law, u_n, v_n, v_s, fs, c.dt, false);
+  Real fn = cf.f_n, slip = cf.e_slip;
   if (!active) fs = V3{0, 0, 0}, fn = 0, slip = 0;
   s.fs_x[kk] = fs.x, s.fs_y[kk] = fs.y, s.fs_z[kk] = fs.z;
   if (s.on_x) s.on_x[kk] = n.x, s.on_y[kk] = n.y, s.on_z[kk] = n.z;
@@ -272,8 +273,7 @@ inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_
     o.m_x[lo] = nxf.x, o.m_y[lo] = nxf.y, o.m_z[lo] = nxf.z;
   }
   if constexpr (Energy) {
-    if (active)
-      e_el += k::detail::safe_half_sq_over(fn * fn, c.k_n) + k::detail::safe_half_sq_over(k::dot(fs, fs), c.k_s);
+    if (active) e_el += k::LinearSpring::elastic_energy(law, k::Springs<Real>{fn, c.k_s}, u_n, fs);
     e_slip += slip;
   }
 }

@@ -56,8 +56,9 @@ TEST_CASE("compute_contact_forces: scalar == SIMD lane by lane", "[unit][simd]")
   const k::BodyView body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
                          ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
   const k::BlockRange all{0, a.size()};
-  k::compute_contact_forces<F, k::ScalarTag>(all, body, a.view(), p.dt);
-  k::compute_contact_forces<F, k::SimdTag>(all, body, b.view(), p.dt);
+  using L = k::ContactLaw<k::LinearSpring>;
+  k::compute_contact_forces<L, F, k::ScalarTag>(all, body, a.view(), p.dt);
+  k::compute_contact_forces<L, F, k::SimdTag>(all, body, b.view(), p.dt);
   check_close(a.f_x, b.f_x, "f_x");
   check_close(a.f_y, b.f_y, "f_y");
   check_close(a.f_z, b.f_z, "f_z");

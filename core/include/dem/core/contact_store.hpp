@@ -1,6 +1,8 @@
 // SoA contact storage: the half pair list (CSR by particle) and the ball-wall contact list, each with
-// its shear history. History is carried across rebuilds by a merge keyed on stable particle ids.
+// the contact law's per-contact constants and its history (shear force; rolling torque with rolling
+// resistance). History is carried across rebuilds by a merge keyed on stable particle ids.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <vector>
 #include "dem/core/particle_store.hpp"
@@ -14,14 +16,20 @@ namespace dem::core {
 struct PairList {
   std::vector<Index> i, j;
   std::vector<Index> row, tr_row, tr_idx;  // CSR by first body; transposed CSR by second body
-  std::vector<Real> k_n, k_s, mu, c_n, c_s;
+  /// The contact law's per-pair constants, column q = constant q of ContactLaw::Constants (the
+  /// law's columns sized, the others empty); set at rebuild (Simulation::set_pair_constants).
+  std::array<std::vector<Real>, kernels::kMaxContactConstants> constants;
   std::vector<Real> fs_x, fs_y, fs_z, n_x, n_y, n_z;
   std::vector<Real> f_x, f_y, f_z, ti_x, ti_y, ti_z, tj_x, tj_y, tj_z;
   std::vector<Real> overlap, e_elastic, e_slip, e_visc;
+  std::vector<Real> mr_x, mr_y, mr_z;  // history: rolling spring torque on the second body (rolling only)
 
   std::size_t size() const noexcept { return i.size(); }
-  void resize(std::size_t n_pairs);
+  /// n_pairs zeroed entries with `n_constants` constant columns and, if has_rolling, rolling history.
+  void resize(std::size_t n_pairs, std::size_t n_constants, bool has_rolling);
   kernels::PairView view();
+  kernels::ConstantColumns constant_columns() const;
+  kernels::MutableConstantColumns constant_columns();
   kernels::PairAdjacency adjacency() const { return {row.data(), tr_row.data(), tr_idx.data()}; }
   kernels::PairForces forces() const {
     return {f_x.data(), f_y.data(), f_z.data(), ti_x.data(), ti_y.data(), ti_z.data(),
@@ -32,24 +40,28 @@ struct PairList {
 /// Ball-wall candidate contacts, sorted by (particle, wall), CSR by particle.
 struct WallContactList {
   std::vector<Index> p, w, row;
-  std::vector<Real> k_n, k_s, mu, c_n, c_s;
+  std::array<std::vector<Real>, kernels::kMaxContactConstants> constants;  // as PairList::constants
   std::vector<Real> fs_x, fs_y, fs_z, n_x, n_y, n_z;
   std::vector<Real> f_x, f_y, f_z, t_x, t_y, t_z;
   std::vector<Real> overlap, e_elastic, e_slip, e_visc;
+  std::vector<Real> mr_x, mr_y, mr_z;  // history: rolling spring torque on the ball (rolling only)
 
   std::size_t size() const noexcept { return p.size(); }
-  void resize(std::size_t n);
+  void resize(std::size_t n, std::size_t n_constants, bool has_rolling);
   kernels::WallContactView view();
+  kernels::ConstantColumns constant_columns() const;
+  kernels::MutableConstantColumns constant_columns();
   kernels::WallAdjacency adjacency() const {
     return {row.data(), f_x.data(), f_y.data(), f_z.data(), t_x.data(), t_y.data(), t_z.data()};
   }
 };
 
-/// Shear history of one contact, keyed by stable ids (for the merge across rebuilds).
+/// History of one contact, keyed by stable ids (for the merge across rebuilds).
 struct HistoryRecord {
   std::uint64_t key;  // (id_a << 32) | id_b with id_a < id_b (pairs) or (id << 32) | wall (walls)
   bool b_is_second;   // pairs: true if id_b was the pair's second body (force orientation)
   Real fs_x, fs_y, fs_z, n_x, n_y, n_z;
+  Real mr_x, mr_y, mr_z;  // rolling torque (0 without rolling resistance)
 };
 
 }  // namespace dem::core

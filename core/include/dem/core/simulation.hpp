@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 #include "dem/core/archive.hpp"
+#include "dem/core/contact_laws.hpp"
 #include "dem/core/contact_store.hpp"
 #include "dem/core/particle_store.hpp"
 
@@ -26,6 +27,14 @@ struct SimParams {
   bool has_viscous = false;         ///< linear dashpots in parallel with the springs (§4.3)
   Real beta_n = 0, beta_s = 0;      ///< dashpot fractions of critical damping, in [0, 1)
   bool viscous_no_tension = false;  ///< clip spring + dashpot normal force at 0
+  /// The contact law of ball-ball and ball-wall contacts (contact_laws.hpp; docs/model.md §4.1,
+  /// §4.14). linear: the balls' and walls' k_n, k_s with beta_n, beta_s; hertz_mindlin: the one
+  /// material below for every ball and wall, its dashpots (has_viscous) from the restitution.
+  ContactLawKind contact_law = ContactLawKind::linear;
+  kernels::HertzMindlin::Params hertz_mindlin{};  ///< E [Pa], nu, restitution e (hertz_mindlin)
+  /// Rolling resistance (§4.15) when rolling.mu_r > 0 (a compiled variant; needs has_rotation).
+  kernels::RollingResistance::Params rolling{};
+  bool has_rolling() const noexcept { return rolling.mu_r > 0; }
   bool has_applied_forces = false;  ///< add the store's applied force/moment arrays (ax.., atx..)
   bool track_energy = false;        ///< keep the energy ledger (costs a few reductions per step)
   int sort_every_rebuilds = 4;      ///< spatial re-sort of sortable blocks every k rebuilds (0 = never)
@@ -59,7 +68,7 @@ struct WallProps {
   Real moved = 0;                 ///< distance moved since the last neighbour rebuild [m]
   std::array<Real, 3> force{0, 0, 0};  ///< total force exerted on the wall by the balls [N]
   int n_contacts = 0;             ///< active contacts at the last step
-  Real sum_k_n = 0;               ///< sum of contact K_n of active contacts (servo gain, §4.9)
+  Real sum_k_n = 0;               ///< sum of the active contacts' normal tangent stiffness (servo gain, §4.9)
 };
 
 /// Numerical trouble detected by the engine (timestep above the stability limit, NaN, ...).
@@ -179,8 +188,8 @@ class Simulation {
 
  private:
   using StepFn = void (*)(Simulation&);
-  template <class Features> friend void step_variant(Simulation&);
-  template <class Features> friend void step_phases(Simulation&);
+  template <class Law, class Features> friend void step_variant(Simulation&);
+  template <class Law, class Features> friend void step_phases(Simulation&);
   void select_variant();
   void rebuild_neighbors();
   void sort_particles(std::vector<std::uint32_t>& cell_of);
@@ -188,6 +197,7 @@ class Simulation {
                        const std::vector<std::uint32_t>& cell_of, std::array<int, 3> dims);
   void build_wall_list();
   void set_pair_constants();
+  void reshape_contact_lists();
   void check_timestep();
 
   SimParams params_;

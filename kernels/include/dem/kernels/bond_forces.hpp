@@ -60,7 +60,8 @@ inline Real safe_half_sq_over(Real f2, Real k) noexcept { return k > 0 ? 0.5 * f
 /// Force update of bonds [r.begin, r.end) at time t from positions at t and velocities at t - dt/2.
 /// Contact bond, intact: F_n = K_n U_n (tension allowed), F_s incremental (rotate_shear, then
 /// -K_s V_s dt), no Coulomb limit, no moment beyond the lever arm of F at x_c. Broken: the linear
-/// contact of §4.1 (compression only, Coulomb slip at mu F_n, nothing when U_n < 0).
+/// contact of §4.1 (kernels::LinearSpring with the bond's K_n, K_s, mu: compression only, Coulomb
+/// slip at mu F_n, nothing when U_n < 0), whatever the scene's contact law.
 /// Parallel bond, intact: ΔF̄_n = -k̄_n A V_n dt (V_n on the mid-step normal, see below), ΔF̄_s = -k̄_s A V_s dt, ΔM̄_n = -k̄_s J Δθ_n,
 /// ΔM̄_s = -k̄_n I Δθ_s after rotating F̄_s and M̄_s into the new plane. Broken: carries nothing.
 /// Cost per bond: ~14 loads, ~250 flops, 2-3 sqrt, 1-2 sincos.
@@ -261,14 +262,20 @@ inline void compute_bond_forces(BlockRange r, const BodyView& b, const BondView&
     V3 m{0, 0, 0};  // bond moment on j (parallel bond)
     bool active = true;
     if (p.kind[c] == BondKind::contact) {
-      const Real k_n = p.k_n[c], k_s = p.k_s[c];
+      // Intact: the bond's springs, tension allowed, no slip. Broken: the linear contact law
+      // (LinearSpring, as in the pair kernel) with the bond's K_n, K_s and mu.
+      const LinearSpring::Constants<Real> law{p.k_n[c], p.k_s[c], p.mu[c], 0, 0};
       active = intact || u_n >= 0;
       rotate_shear(fs, n_old, n, phi);
-      fs = V3{fs.x - k_s * dt * v_s.x, fs.y - k_s * dt * v_s.y, fs.z - k_s * dt * v_s.z};
-      fn = k_n * u_n;
-      if (!intact) e_slip = coulomb_limit(fs, p.mu[c] * (fn > 0 ? fn : Real(0)), k_s);
+      if (intact) {
+        fs = V3{fs.x - law.k_s * dt * v_s.x, fs.y - law.k_s * dt * v_s.y, fs.z - law.k_s * dt * v_s.z};
+        fn = law.k_n * u_n;
+      } else {
+        const ContactForce<Real> cf = contact_force<LinearSpring, false>(law, u_n, v_n, v_s, fs, dt, false);
+        fn = cf.f_n, e_slip = cf.e_slip;
+      }
       if (!active) fs = V3{0, 0, 0}, fn = 0, e_slip = 0;
-      e_el = detail::safe_half_sq_over(fn * fn, k_n) + detail::safe_half_sq_over(dot(fs, fs), k_s);
+      e_el = LinearSpring::elastic_energy(law, Springs<Real>{fn, law.k_s}, u_n, fs);
     } else if (intact) {
       const BondSection sec = bond_section(p.r_bar[c]);
       const Real kn_a = p.k_n[c] * sec.area, ks_a = p.k_s[c] * sec.area;

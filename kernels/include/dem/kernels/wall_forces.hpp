@@ -1,5 +1,5 @@
-// Ball-wall linear contacts for rigid walls (physics.md §4.2): infinite planes, platen discs,
-// the inner surface of a rigid cylinder. Same law as ball-ball, with the wall as body A.
+// Ball-wall contacts for rigid walls (docs/model.md §4.2): infinite planes, platen discs, the inner
+// surface of a rigid cylinder. The same ContactLaw as ball-ball, with the wall as body A.
 #pragma once
 #include <cstdint>
 #include "dem/kernels/contact_models.hpp"
@@ -86,19 +86,22 @@ struct WallContactView {
   std::size_t n_entries = 0;
   const Index* p;        // particle index
   const Index* w;        // wall index
-  const Real *k_n, *k_s, *mu, *c_n, *c_s;
+  ConstantColumns constants;                   // the law's per-contact constants (set at rebuild)
   Real *fs_x, *fs_y, *fs_z, *n_x, *n_y, *n_z;  // history (force on the ball)
   Real *f_x, *f_y, *f_z;                       // output: force on the ball [N]
   Real *t_x, *t_y, *t_z;                       // output: moment on the ball [N m]
   Real* overlap;                               // output [m]
-  Real *e_elastic, *e_slip, *e_visc;           // energy outputs (only if Energy)
+  Real *e_elastic, *e_slip, *e_visc;           // energy outputs (only if Energy; e_visc if viscous or rolling)
   const std::uint8_t* group = nullptr;         // particle groups (for WallGeom::plane_group)
+  Real *mr_x = nullptr, *mr_y = nullptr, *mr_z = nullptr;  // history: rolling spring torque on the ball (rolling)
 };
 
-/// Computes entries [r.begin, r.end). Scalar: wall contacts are few and branchy.
-template <class Features>
+/// Computes entries [r.begin, r.end) with contact law `Law`, the wall as body A (no spin, zero
+/// curvature). Scalar: wall contacts are few and branchy.
+template <class Law, class Features>
 inline void compute_wall_forces(BlockRange r, const BodyView& b, const WallGeom* walls,
                                 const WallContactView& q, Real dt, bool no_tension = false) noexcept {
+  static_assert(Features::has_rotation || !Law::has_rolling, "rolling resistance needs rotation");
   for (std::size_t c = r.begin; c < r.end; ++c) {
     const Index i = q.p[c];
     const WallGeom& w = walls[q.w[c]];
@@ -113,53 +116,69 @@ inline void compute_wall_forces(BlockRange r, const BodyView& b, const WallGeom*
       q.n_x[c] = q.n_y[c] = q.n_z[c] = 0;
       q.f_x[c] = q.f_y[c] = q.f_z[c] = 0;
       if constexpr (Features::has_rotation) q.t_x[c] = q.t_y[c] = q.t_z[c] = 0;
+      if constexpr (Law::has_rolling) q.mr_x[c] = q.mr_y[c] = q.mr_z[c] = 0;
       if constexpr (Features::has_energy) {
         q.e_elastic[c] = q.e_slip[c] = 0;
-        if constexpr (Features::has_viscous) q.e_visc[c] = 0;
+        if constexpr (Features::has_viscous || Law::has_rolling) q.e_visc[c] = 0;
       }
       continue;
     }
+    const auto k = Law::template load<Real>(q.constants, c);
     const Real l = b.r[i] - 0.5 * u_n;  // x_c - x_ball = -l n
     Vec3<Real> v{b.vx[i] - w.vx, b.vy[i] - w.vy, b.vz[i] - w.vz};
     Real phi = 0;
+    Vec3<Real> w_r{0, 0, 0};  // rolling part of the ball's spin (the wall does not spin)
     if constexpr (Features::has_rotation) {
       const Vec3<Real> om{b.wx[i], b.wy[i], b.wz[i]};
       v = v - l * cross(om, n);  // omega x (-l n)
       phi = 0.5 * dot(om, n) * dt;
+      if constexpr (Law::has_rolling) {
+        const Real w_n = dot(om, n);
+        w_r = Vec3<Real>{om.x - w_n * n.x, om.y - w_n * n.y, om.z - w_n * n.z};
+      }
     }
     const Real v_n = dot(v, n);
     const Vec3<Real> v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
     Vec3<Real> fs{q.fs_x[c], q.fs_y[c], q.fs_z[c]};
-    rotate_shear(fs, Vec3<Real>{q.n_x[c], q.n_y[c], q.n_z[c]}, n, phi);
-    const Real kdt = q.k_s[c] * dt;
-    fs = Vec3<Real>{fs.x - kdt * v_s.x, fs.y - kdt * v_s.y, fs.z - kdt * v_s.z};
-    const Real fn_spring = q.k_n[c] * u_n;
-    const Real e_slip = coulomb_limit(fs, q.mu[c] * fn_spring, q.k_s[c]);
-    Real fn = fn_spring;
-    Vec3<Real> f_visc{0, 0, 0};
-    Real e_visc = 0;
-    if constexpr (Features::has_viscous) {
-      Real fn_d = -q.c_n[c] * v_n;
-      if (no_tension) fn_d = vmax(fn_d, -fn_spring);
-      fn += fn_d;
-      f_visc = Vec3<Real>{-q.c_s[c] * v_s.x, -q.c_s[c] * v_s.y, -q.c_s[c] * v_s.z};
-      e_visc = -(fn_d * v_n + dot(f_visc, v_s)) * dt;
+    const Vec3<Real> n_old{q.n_x[c], q.n_y[c], q.n_z[c]};
+    Vec3<Real> m_k{0, 0, 0};
+    if constexpr (Law::has_rolling) {
+      Real s_phi = 0, c_phi = 1;
+      vsincos(phi, s_phi, c_phi);
+      rotate_shear(fs, n_old, n, s_phi, c_phi);
+      m_k = Vec3<Real>{q.mr_x[c], q.mr_y[c], q.mr_z[c]};
+      rotate_shear(m_k, n_old, n, s_phi, c_phi);
+    } else {
+      rotate_shear(fs, n_old, n, phi);
     }
+    const ContactForce<Real> cf =
+        contact_force<typename Law::model_type, Features::has_viscous>(k.model, u_n, v_n, v_s, fs, dt, no_tension);
     q.fs_x[c] = fs.x, q.fs_y[c] = fs.y, q.fs_z[c] = fs.z;
     q.n_x[c] = n.x, q.n_y[c] = n.y, q.n_z[c] = n.z;
-    const Vec3<Real> ft = fs + f_visc;
-    q.f_x[c] = fn * n.x + ft.x;
-    q.f_y[c] = fn * n.y + ft.y;
-    q.f_z[c] = fn * n.z + ft.z;
+    const Vec3<Real> ft = fs + cf.f_visc;
+    q.f_x[c] = cf.f_n * n.x + ft.x;
+    q.f_y[c] = cf.f_n * n.y + ft.y;
+    q.f_z[c] = cf.f_n * n.z + ft.z;
+    [[maybe_unused]] Real e_roll_el = 0, e_roll_slip = 0, e_roll_visc = 0;
     if constexpr (Features::has_rotation) {
       const Vec3<Real> nxf = cross(n, ft);
-      q.t_x[c] = -l * nxf.x, q.t_y[c] = -l * nxf.y, q.t_z[c] = -l * nxf.z;
+      if constexpr (Law::has_rolling) {
+        const auto rt = Law::rolling_type::torque(k.rolling, cf.spring.k_t, cf.spring.f_n, w_r, m_k, dt);
+        q.mr_x[c] = m_k.x, q.mr_y[c] = m_k.y, q.mr_z[c] = m_k.z;
+        q.t_x[c] = -l * nxf.x + rt.m.x, q.t_y[c] = -l * nxf.y + rt.m.y, q.t_z[c] = -l * nxf.z + rt.m.z;
+        e_roll_el = rt.e_elastic, e_roll_slip = rt.e_slip, e_roll_visc = rt.e_visc;
+      } else {
+        q.t_x[c] = -l * nxf.x, q.t_y[c] = -l * nxf.y, q.t_z[c] = -l * nxf.z;
+      }
     }
     if constexpr (Features::has_energy) {
-      const Real kn = q.k_n[c], ks = q.k_s[c];
-      q.e_elastic[c] = (kn > 0 ? 0.5 * fn_spring * fn_spring / kn : 0.0) + (ks > 0 ? 0.5 * dot(fs, fs) / ks : 0.0);
-      q.e_slip[c] = e_slip;
-      if constexpr (Features::has_viscous) q.e_visc[c] = e_visc;
+      q.e_elastic[c] = Law::model_type::elastic_energy(k.model, cf.spring, u_n, fs);
+      q.e_slip[c] = cf.e_slip;
+      if constexpr (Features::has_viscous) q.e_visc[c] = cf.e_visc;
+      if constexpr (Law::has_rolling) {
+        q.e_elastic[c] += e_roll_el, q.e_slip[c] += e_roll_slip;
+        q.e_visc[c] = (Features::has_viscous ? q.e_visc[c] : Real(0)) + e_roll_visc;
+      }
     }
   }
 }
