@@ -345,3 +345,216 @@ TEST_CASE("set_wall_material: a wall's friction and stiffness take effect at the
   CHECK_THROWS_WITH(sim.set_wall_material(w, kn, ks, -1), Catch::Contains("mu"));
   CHECK_THROWS_WITH(sim.set_wall_material(7, kn, ks, 0), Catch::Contains("no wall"));
 }
+
+// --- Hertz-Mindlin (docs/model.md §4.14) and rolling resistance (§4.15) ----------------------------
+namespace {
+constexpr Real kE = 70e9, kNu = 0.3;  // glass-like
+Real e_star() { return kE / (2 * (1 - kNu * kNu)); }  // two bodies of the scene's material
+SimParams hertz_params(Real dt, Real restitution = 1) {
+  SimParams p = exact_params(dt);
+  p.contact_law = ContactLawKind::hertz_mindlin;
+  p.hertz_mindlin = {kE, kNu, restitution};
+  p.has_viscous = restitution < 1;
+  return p;
+}
+/// The Hertz impact of m* and R* at speed v: k = 4/3 E* sqrt(R*), delta_max = (5 m* v^2 / (4 k))^(2/5),
+/// t_c = 2 (delta_max / v) int_0^1 dx / sqrt(1 - x^(5/2)) = 2 (delta_max / v) (2/5) B(2/5, 1/2).
+struct HertzTheory {
+  Real t_c, f_max;
+};
+HertzTheory hertz_theory(Real m_eff, Real r_eff, Real v) {
+  const Real k = 4.0 / 3.0 * e_star() * std::sqrt(r_eff);
+  const Real d_max = std::pow(5 * m_eff * v * v / (4 * k), 0.4);
+  const Real integral = 0.4 * std::tgamma(0.4) * std::tgamma(0.5) / std::tgamma(0.9);
+  return {2 * d_max / v * integral, k * std::pow(d_max, 1.5)};
+}
+struct HertzImpact {
+  Real duration = 0, peak_force = 0, restitution = 0, energy_error = 0;
+};
+/// Head-on impact at relative speed v of spheres r_a, r_b (zero total momentum), or of sphere r_a on
+/// a plane (r_b = 0). The contact duration counts the steps with U_n >= 0.
+HertzImpact hertz_impact(Real r_a, Real r_b, Real v, Real dt, Real restitution = 1) {
+  SimParams p = hertz_params(dt, restitution);
+  p.has_rotation = false;
+  p.track_energy = true;
+  Simulation sim(p);
+  std::vector<ParticleSpec> s{sphere(0, 0, r_b > 0 ? 0 : r_a + 1e-7, r_a)};
+  if (r_b > 0) s.push_back(sphere(r_a + r_b + 1e-7, 0, 0, r_b));
+  sim.add_particles(s);
+  if (r_b == 0) sim.add_plane({0, 0, 0}, {0, 0, 1}, 1e8, 1e8, 0.5);
+  auto& ps = sim.particles();
+  const Real m_a = sphere_mass(r_a), m_b = r_b > 0 ? sphere_mass(r_b) : 0;
+  if (r_b > 0) {
+    ps.vx[ps.index_of(0)] = v * m_b / (m_a + m_b);
+    ps.vx[ps.index_of(1)] = -v * m_a / (m_a + m_b);
+  } else {
+    ps.vz[0] = -v;
+  }
+  const Real e0 = 0.5 * m_a * (r_b > 0 ? std::pow(v * m_b / (m_a + m_b), 2) : v * v) +
+                  (r_b > 0 ? 0.5 * m_b * std::pow(v * m_a / (m_a + m_b), 2) : 0.0);
+  HertzImpact out;
+  int in_contact = 0;
+  bool was_in = false;
+  for (int step = 0; step < 1000000; ++step) {
+    sim.step();
+    const Real u = r_b > 0 ? (sim.pairs().size() ? sim.pairs().overlap[0] : -1)
+                           : (sim.wall_contacts().size() ? sim.wall_contacts().overlap[0] : -1);
+    if (u >= 0) {
+      ++in_contact, was_in = true;
+      const Real f = r_b > 0 ? std::fabs(sim.pairs().f_x[0]) : std::fabs(sim.wall_contacts().f_z[0]);
+      out.peak_force = std::max(out.peak_force, f);
+      if (restitution == 1) out.energy_error = std::max(out.energy_error, std::fabs(sim.energy().total() - e0) / e0);
+    } else if (was_in) {
+      break;
+    }
+  }
+  out.duration = in_contact * dt;
+  out.restitution = r_b > 0 ? (ps.vx[ps.index_of(1)] - ps.vx[ps.index_of(0)]) / v : ps.vz[0] / v;
+  return out;
+}
+}  // namespace
+
+TEST_CASE("case 8: Hertz impact: duration t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5) and peak force within 1 %",
+          "[validation][contact][hertz]") {
+  // 2.87 is 2 (2/5) B(2/5, 1/2) (15/16)^(2/5) = 2.868 (checked here); the test uses the exact value.
+  const Real coeff = 2 * 0.4 * std::tgamma(0.4) * std::tgamma(0.5) / std::tgamma(0.9) * std::pow(15.0 / 16.0, 0.4);
+  CHECK(coeff == Approx(2.87).epsilon(1e-3));
+  struct Case {
+    const char* what;
+    Real r_a, r_b, v;
+  };
+  for (const Case& c : {Case{"equal spheres", 1.5e-3, 1.5e-3, 0.1}, Case{"unequal spheres (R*, m*)", 1e-3, 2e-3, 0.5},
+                        Case{"sphere on a plane (R* = R, m* = m)", 1.5e-3, 0, 0.2}}) {
+    const Real m_a = sphere_mass(c.r_a), m_b = c.r_b > 0 ? sphere_mass(c.r_b) : 0;
+    const Real m_eff = c.r_b > 0 ? m_a * m_b / (m_a + m_b) : m_a, r_eff = c.r_b > 0 ? c.r_a * c.r_b / (c.r_a + c.r_b) : c.r_a;
+    const HertzTheory th = hertz_theory(m_eff, r_eff, c.v);
+    CHECK(th.t_c == Approx(coeff * std::pow(m_eff * m_eff / (r_eff * e_star() * e_star() * c.v), 0.2)).epsilon(1e-12));
+    const HertzImpact res = hertz_impact(c.r_a, c.r_b, c.v, th.t_c / 2000);
+    const Real err_t = res.duration / th.t_c - 1, err_f = res.peak_force / th.f_max - 1;
+    INFO(c.what << ": t_c = " << th.t_c << " s, duration error " << 100 * err_t << " %; F_max = " << th.f_max
+                << " N, peak force error " << 100 * err_f << " %; restitution " << res.restitution
+                << ", max energy error " << res.energy_error);
+    // 1 %: the brief's bound; contact start and end are resolved to one step (t_c / 2000).
+    CHECK(std::fabs(err_t) < 0.01);
+    CHECK(std::fabs(err_f) < 0.01);
+    CHECK(res.restitution == Approx(1.0).epsilon(1e-3));  // undamped: elastic
+    CHECK(res.energy_error < 1e-4);  // the elastic energy 2/5 F_n U_n closes the ledger (leap-frog O(dt^2))
+  }
+}
+
+TEST_CASE("case 9: Hertz-Mindlin with Tsuji damping: restitution e at every impact speed",
+          "[validation][contact][hertz]") {
+  // Tsuji's gamma ~ sqrt(m* S_n) ~ U_n^{1/4} makes the Hertzian restitution independent of the speed,
+  // and with the factor 2 sqrt(5/6) of beta(e) = ln e / sqrt(ln^2 e + pi^2) it is e itself to within
+  // 3e-4 (measured: 0.29992, 0.49997, 0.79999 for e = 0.3, 0.5, 0.8 at 0.02 m/s).
+  for (Real e : {0.3, 0.5, 0.8}) {
+    const Real r = 1.5e-3, m_eff = 0.5 * sphere_mass(r), r_eff = 0.5 * r;
+    const auto slow = hertz_impact(r, r, 0.02, hertz_theory(m_eff, r_eff, 0.02).t_c / 2000, e);
+    const auto fast = hertz_impact(r, r, 2.0, hertz_theory(m_eff, r_eff, 2.0).t_c / 2000, e);
+    INFO("e = " << e << ": measured " << slow.restitution << " at 0.02 m/s, " << fast.restitution << " at 2 m/s");
+    CHECK(fast.restitution == Approx(slow.restitution).epsilon(2e-3));  // 2e-3: one step of t_c / 2000
+    CHECK(slow.restitution == Approx(e).epsilon(1e-3));
+  }
+}
+
+namespace {
+struct Roll {
+  Real decel = 0, decel_theory = 0, t_stop = -1, t_stop_theory = 0, v_end = 0, w_end = 0, energy_error = 0;
+};
+/// A sphere rolling without slip on a plane under gravity g, with rolling resistance mu_r (type C):
+/// in the plastic regime the torque mu_r R F_n opposes the spin, so a = mu_r R m g l / (I + m l^2)
+/// (= 5/7 mu_r g for l = R, l = R - U_n/2 the lever arm), and the sphere stops at v0 / a; then the
+/// elastic rolling spring and its dashpot hold it.
+Roll roll_on_plane(ContactLawKind law, Real mu_r, Real v0) {
+  const Real r = 2e-3, g = 100.0, m = sphere_mass(r), inertia = 0.4 * m * r * r, kn = 1e7;
+  Real u_static = 0, k_tan = 0;
+  if (law == ContactLawKind::linear) {
+    u_static = m * g / (0.5 * kn), k_tan = 0.5 * kn;
+  } else {
+    const Real k = 4.0 / 3.0 * e_star() * std::sqrt(r);
+    u_static = std::pow(m * g / k, 2.0 / 3.0), k_tan = 1.5 * k * std::sqrt(u_static);
+  }
+  const Real dt = 0.02 * std::sqrt(m / k_tan);
+  SimParams p = law == ContactLawKind::linear ? exact_params(dt) : hertz_params(dt);
+  p.gravity = {0, 0, -g};
+  p.track_energy = true;
+  p.rolling = {mu_r, 0.3};
+  Simulation sim(p);
+  std::vector<ParticleSpec> v{sphere(0, 0, r - u_static, r, kn, kn, 0.5)};
+  sim.add_particles(v);
+  sim.add_plane({0, 0, 0}, {0, 0, 1}, kn, kn, 0.5);
+  auto& ps = sim.particles();
+  const Real l = r - 0.5 * u_static;
+  ps.vx[0] = v0, ps.wy[0] = v0 / l;  // rolling without slip: v - w l = 0
+  Roll out;
+  out.decel_theory = mu_r * r * m * g * l / (inertia + m * l * l);
+  out.t_stop_theory = mu_r > 0 ? v0 / out.decel_theory : 1e-3;
+  const Real e0 = 0.5 * m * v0 * v0 + 0.5 * inertia * ps.wy[0] * ps.wy[0];
+  const auto n = static_cast<int>(2 * out.t_stop_theory / dt);
+  Real v1 = 0;
+  const int k1 = n / 8, k2 = 3 * n / 8;  // the plastic phase: 0.25 and 0.75 of t_stop
+  for (int k = 1; k <= n; ++k) {
+    sim.step();
+    if (k == k1) v1 = ps.vx[0];
+    if (k == k2) out.decel = (v1 - ps.vx[0]) / ((k2 - k1) * dt);
+    if (out.t_stop < 0 && ps.vx[0] <= 0) out.t_stop = sim.time();
+  }
+  out.v_end = std::fabs(ps.vx[0]), out.w_end = std::fabs(ps.wy[0]) * r;
+  out.energy_error = std::fabs(sim.energy().total() - e0) / e0;
+  return out;
+}
+}  // namespace
+
+TEST_CASE("case 10: rolling resistance (Ai et al. type C): a rolling sphere decelerates at 5/7 mu_r g and stops",
+          "[validation][contact][rolling]") {
+  const Real v0 = 0.1;
+  for (ContactLawKind law : {ContactLawKind::linear, ContactLawKind::hertz_mindlin}) {
+    const Roll res = roll_on_plane(law, 0.05, v0);
+    const Real err_a = res.decel / res.decel_theory - 1, err_t = res.t_stop / res.t_stop_theory - 1;
+    INFO(contact_law_name(law) << ": deceleration " << res.decel << " m/s^2 (theory " << res.decel_theory
+                               << ", 5/7 mu_r g = " << 5.0 / 7.0 * 0.05 * 100 << "), error " << 100 * err_a
+                               << " %; stop at " << res.t_stop << " s (theory " << res.t_stop_theory << "), error "
+                               << 100 * err_t << " %; at 2 t_stop |v| = " << res.v_end << " m/s, |w| R = "
+                               << res.w_end << " m/s; energy ledger error " << res.energy_error);
+    // 1 %: the plastic torque is exactly mu_r R F_n; what moves the deceleration is the normal force's
+    // oscillation about m g and the shear spring's (both undamped here), and the one-step resolution.
+    CHECK(std::fabs(err_a) < 0.01);
+    CHECK(std::fabs(err_t) < 0.01);
+    CHECK(res.v_end < 1e-3 * v0);  // stopped: the elastic spring and dashpot hold it
+    CHECK(res.w_end < 1e-3 * v0);
+    CHECK(res.energy_error < 1e-3);  // the plastic work is booked as friction, the dashpot as viscous loss
+    const Roll free_roll = roll_on_plane(law, 0, v0);  // no rolling resistance: rolls on (the NoRolling variant)
+    CHECK(free_roll.v_end == Approx(v0).epsilon(1e-4));
+  }
+}
+
+TEST_CASE("rolling resistance between two balls: torque limit mu_r R* F_n on both, opposite; none when rolling stops",
+          "[validation][contact][rolling]") {
+  // Two held balls of radii 1 and 2 mm pressed together (U_n = 1 um), frictionless (no shear force);
+  // B spins at a prescribed rate: the rolling torque saturates at mu_r R* F_n, on B against its spin
+  // and the opposite on A. Both laws: R* and F_n are the law's.
+  for (ContactLawKind law : {ContactLawKind::linear, ContactLawKind::hertz_mindlin}) {
+    const Real ra = 1e-3, rb = 2e-3, u_n = 1e-6, r_eff = ra * rb / (ra + rb), mu_r = 0.2;
+    SimParams p = law == ContactLawKind::linear ? exact_params(1e-7) : hertz_params(1e-7);
+    p.rolling = {mu_r, 0.3};
+    Simulation sim(p);
+    auto a = sphere(0, 0, 0, ra, 1e7, 1e7, 0), b = sphere(ra + rb - u_n, 0, 0, rb, 1e7, 1e7, 0);
+    a.flags = b.flags = kFixedTranslation | kFixedRotation;
+    std::vector<ParticleSpec> v{a, b};
+    sim.add_particles(v, false);
+    auto& ps = sim.particles();
+    ps.wz[1] = 50;  // B rolls about z over A
+    sim.run(2000);
+    const Real f_n = law == ContactLawKind::linear ? 0.5e7 * u_n : 4.0 / 3.0 * e_star() * std::sqrt(r_eff) * std::pow(u_n, 1.5);
+    INFO(contact_law_name(law));
+    CHECK(ps.fx[1] == Approx(f_n).epsilon(1e-9));
+    CHECK(ps.tz[1] == Approx(-mu_r * r_eff * f_n).epsilon(1e-12));
+    CHECK(ps.tz[0] == Approx(mu_r * r_eff * f_n).epsilon(1e-12));
+    CHECK(ps.tx[1] == 0.0);  // a spin about n (twist) is not rolling
+    ps.wz[1] = 0, ps.wx[1] = 30;
+    sim.run(10);
+    CHECK(ps.tx[1] == 0.0);
+    // The spring holds its torque when rolling stops (1e-9: the twist turns it about n by 1.5e-5 rad).
+    CHECK(ps.tz[1] == Approx(-mu_r * r_eff * f_n).epsilon(1e-9));
+  }
+}

@@ -75,8 +75,9 @@ TEST_CASE("group exclusion and non-sortable block order", "[unit][neighbor]") {
 
 namespace {
 // Runs a frictional sheared packing; returns resultant forces indexed by id.
-std::vector<Real> run_sheared(bool rebuild_every_step, std::uint64_t& rebuilds) {
+std::vector<Real> run_sheared(bool rebuild_every_step, std::uint64_t& rebuilds, bool rolling = false) {
   SimParams p;
+  if (rolling) p.rolling = {0.2, 0.3};  // rolling resistance: its torque history must follow too
   p.dt = 2e-6;
   p.skin = 2e-4;
   p.gravity = {0, 0, -1000};
@@ -102,6 +103,12 @@ std::vector<Real> run_sheared(bool rebuild_every_step, std::uint64_t& rebuilds) 
   for (std::size_t i = 0; i < ps.size(); ++i) {
     f[3 * ps.id[i]] = ps.fx[i], f[3 * ps.id[i] + 1] = ps.fy[i], f[3 * ps.id[i] + 2] = ps.fz[i];
   }
+  if (rolling) {  // the moments (by id) carry the rolling torques
+    const std::size_t n = 3 * ps.size();
+    f.resize(2 * n);
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      f[n + 3 * ps.id[i]] = 1e3 * ps.tx[i], f[n + 3 * ps.id[i] + 1] = 1e3 * ps.ty[i], f[n + 3 * ps.id[i] + 2] = 1e3 * ps.tz[i];
+  }
   return f;
 }
 }  // namespace
@@ -121,4 +128,52 @@ TEST_CASE("shear history survives neighbour rebuilds and spatial re-sorts", "[un
   for (std::size_t q = 0; q < fa.size(); ++q) max_diff = std::max(max_diff, std::fabs(fa[q] - fb[q]));
   INFO("mean |f| = " << mean << ", max diff = " << max_diff);
   CHECK(max_diff < 1e-6 * mean);
+}
+
+TEST_CASE("rolling torque history survives neighbour rebuilds and spatial re-sorts", "[unit][neighbor][rolling]") {
+  // As above with rolling resistance: a lost or mis-oriented rolling spring changes the moments at O(1).
+  std::uint64_t r_a = 0, r_b = 0;
+  const auto fa = run_sheared(false, r_a, true);
+  const auto fb = run_sheared(true, r_b, true);
+  CHECK(r_b > r_a + 250);
+  Real mean = 0, max_diff = 0;
+  for (std::size_t q = 0; q < fa.size(); ++q) mean += std::fabs(fa[q]) / static_cast<Real>(fa.size());
+  for (std::size_t q = 0; q < fa.size(); ++q) max_diff = std::max(max_diff, std::fabs(fa[q] - fb[q]));
+  INFO("mean |f|, |1e3 t| = " << mean << ", max diff = " << max_diff);
+  CHECK(max_diff < 1e-6 * mean);
+}
+
+TEST_CASE("a checkpoint of a Hertz-Mindlin scene with rolling resistance resumes bit-identically",
+          "[unit][neighbor][hertz][rolling]") {
+  // The law's constants and the rolling history are state: a run saved, loaded into a default
+  // (linear) Simulation and continued equals the uninterrupted run bit for bit.
+  SimParams p;
+  p.dt = 2e-6, p.skin = 2e-4, p.gravity = {0, 0, -1000}, p.check_timestep = false, p.track_energy = true;
+  p.contact_law = ContactLawKind::hertz_mindlin;
+  p.hertz_mindlin = {1e9, 0.3, 0.5};
+  p.has_viscous = true;
+  p.rolling = {0.2, 0.3};
+  auto state = [](const Simulation& s) {
+    const auto& ps = s.particles();
+    std::vector<Real> out;
+    for (std::size_t i = 0; i < ps.size(); ++i) out.insert(out.end(), {ps.x[i], ps.vz[i], ps.wx[i], ps.ty[i]});
+    out.insert(out.end(), s.pairs().mr_y.begin(), s.pairs().mr_y.end());
+    out.push_back(s.energy().total());
+    return out;
+  };
+  Simulation a(p);
+  add_random_packing(a, 300, 0.002, 0.003, 3);
+  a.run(1500);
+  a.set_wall_velocity(0, {0.05, 0, 0});
+  a.run(100);
+  OutArchive ar;
+  a.save_state(ar);
+  a.run(400);
+  Simulation b;  // the default law: the checkpoint brings its own
+  InArchive in(ar.bytes(), "test");
+  b.load_state(in);
+  CHECK(b.params().contact_law == ContactLawKind::hertz_mindlin);
+  b.run(400);
+  CHECK(state(a) == state(b));
+  CHECK(b.n_rebuilds() == a.n_rebuilds());
 }

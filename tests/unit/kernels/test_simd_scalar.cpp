@@ -35,9 +35,11 @@ void check_close_vec(const std::vector<Real>& ax, const std::vector<Real>& ay, c
 }
 }  // namespace
 
-TEST_CASE("compute_contact_forces: scalar == SIMD lane by lane", "[unit][simd]") {
-  INFO("batch width " << k::kBatch);
-  SimParams p;
+namespace {
+/// Settles a viscous frictional packing with contact law `Law` (its SimParams from `p`), then runs the
+/// pair kernel once on the scalar and once on the SIMD path from the same state.
+template <class Law> void check_contact_kernel(SimParams p) {
+  INFO("batch width " << k::kBatch << ", law " << Law::model_type::name << (Law::has_rolling ? " + rolling" : ""));
   p.dt = 2e-6;
   p.skin = 5e-4;
   p.gravity = {0, 0, -1000};
@@ -56,9 +58,8 @@ TEST_CASE("compute_contact_forces: scalar == SIMD lane by lane", "[unit][simd]")
   const k::BodyView body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
                          ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
   const k::BlockRange all{0, a.size()};
-  using L = k::ContactLaw<k::LinearSpring>;
-  k::compute_contact_forces<L, F, k::ScalarTag>(all, body, a.view(), p.dt);
-  k::compute_contact_forces<L, F, k::SimdTag>(all, body, b.view(), p.dt);
+  k::compute_contact_forces<Law, F, k::ScalarTag>(all, body, a.view(), p.dt);
+  k::compute_contact_forces<Law, F, k::SimdTag>(all, body, b.view(), p.dt);
   check_close(a.f_x, b.f_x, "f_x");
   check_close(a.f_y, b.f_y, "f_y");
   check_close(a.f_z, b.f_z, "f_z");
@@ -70,6 +71,30 @@ TEST_CASE("compute_contact_forces: scalar == SIMD lane by lane", "[unit][simd]")
   check_close(a.e_elastic, b.e_elastic, "e_elastic");
   check_close(a.e_slip, b.e_slip, "e_slip");
   check_close(a.e_visc, b.e_visc, "e_visc");
+  if constexpr (Law::has_rolling) check_close_vec(a.mr_x, a.mr_y, a.mr_z, b.mr_x, b.mr_y, b.mr_z, "rolling torque");
+}
+/// Hertz-Mindlin soft enough for the packing's timestep (E = 1 GPa), with Tsuji damping.
+SimParams hertz_mindlin(Real restitution = 0.5) {
+  SimParams p;
+  p.contact_law = ContactLawKind::hertz_mindlin;
+  p.hertz_mindlin = {1e9, 0.3, restitution};
+  return p;
+}
+}  // namespace
+
+TEST_CASE("compute_contact_forces: scalar == SIMD lane by lane", "[unit][simd]") {
+  check_contact_kernel<k::ContactLaw<k::LinearSpring>>(SimParams{});
+}
+
+TEST_CASE("compute_contact_forces with Hertz-Mindlin and rolling resistance: scalar == SIMD lane by lane",
+          "[unit][simd][hertz][rolling]") {
+  SimParams rolling;
+  rolling.rolling = {0.1, 0.3};
+  check_contact_kernel<k::ContactLaw<k::LinearSpring, k::RollingResistance>>(rolling);
+  check_contact_kernel<k::ContactLaw<k::HertzMindlin>>(hertz_mindlin());
+  SimParams hr = hertz_mindlin();
+  hr.rolling = {0.1, 0.3};
+  check_contact_kernel<k::ContactLaw<k::HertzMindlin, k::RollingResistance>>(hr);
 }
 
 TEST_CASE("integrate: scalar == SIMD bitwise", "[unit][simd]") {

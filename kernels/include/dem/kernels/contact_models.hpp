@@ -214,11 +214,13 @@ template <class Model, bool Viscous, class T>
   out.e_visc = T(0);
   if constexpr (Viscous) {
     const Dashpots<T> d = Model::dashpots(k, u_n);
-    T fn_d = -d.c_n * v_n;
-    if (no_tension) fn_d = vmax(fn_d, -out.spring.f_n);
+    // (vneg, not the batch's unary minus: the same bits as the scalar path for c = 0 too.)
+    const T neg_c_n = vneg(d.c_n), neg_c_t = vneg(d.c_t);
+    T fn_d = neg_c_n * v_n;
+    if (no_tension) fn_d = vmax(fn_d, vneg(out.spring.f_n));
     out.f_n = out.spring.f_n + fn_d;
-    out.f_visc = Vec3<T>{-d.c_t * v_s.x, -d.c_t * v_s.y, -d.c_t * v_s.z};
-    out.e_visc = -(fn_d * v_n + dot(out.f_visc, v_s)) * T(dt);
+    out.f_visc = Vec3<T>{neg_c_t * v_s.x, neg_c_t * v_s.y, neg_c_t * v_s.z};
+    out.e_visc = vneg(fn_d * v_n + dot(out.f_visc, v_s)) * T(dt);
   }
   return out;
 }
@@ -414,9 +416,9 @@ struct RollingResistance {
     Torque<T> out;
     out.e_slip = coulomb_limit(m_k, m_max, k_r);
     const T c_r = select(full, T(0), k.c_r * vsqrt(k_r));
-    const Vec3<T> m_d{-c_r * w_r.x, -c_r * w_r.y, -c_r * w_r.z};
-    out.m = Vec3<T>{m_k.x + m_d.x, m_k.y + m_d.y, m_k.z + m_d.z};
-    out.e_visc = -dot(m_d, w_r) * T(dt);
+    const Vec3<T> d{c_r * w_r.x, c_r * w_r.y, c_r * w_r.z};  // -M_d
+    out.m = Vec3<T>{m_k.x - d.x, m_k.y - d.y, m_k.z - d.z};
+    out.e_visc = dot(d, w_r) * T(dt);
     out.e_elastic = detail::half_sq_over(dot(m_k, m_k), k_r);
     return out;
   }

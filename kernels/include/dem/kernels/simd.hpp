@@ -111,6 +111,12 @@ inline void vsincos(const xsimd::batch<Real, A>& a, xsimd::batch<Real, A>& s, xs
     s = B::load_aligned(sl), c = B::load_aligned(cl);
   }
 }
+/// -a by flipping the sign bit, zeros included: xsimd's AVX-512 negation is 0 - a, which gives +0
+/// for +0 where the scalar -a (and xsimd's SSE/AVX negation) gives -0.
+inline Real vneg(Real a) noexcept { return -a; }
+template <class A> inline xsimd::batch<Real, A> vneg(const xsimd::batch<Real, A>& a) noexcept {
+  return xsimd::bitwise_xor(a, xsimd::batch<Real, A>(Real(-0.0)));
+}
 /// True if the condition holds in every lane (T = Real: the condition itself).
 inline bool all_lanes(bool m) noexcept { return m; }
 template <class A> inline bool all_lanes(const xsimd::batch_bool<Real, A>& m) noexcept { return xsimd::all(m); }
