@@ -77,6 +77,9 @@ static_assert(std::is_same_v<std::underlying_type_t<AreaConvention>, std::uint8_
 constexpr const char* kShearRotationNames[] = {"first_order", "exact"};
 static_assert(std::is_same_v<std::underlying_type_t<ShearRotation>, std::uint8_t> &&
               static_cast<int>(ShearRotation::first_order) == 0 && static_cast<int>(ShearRotation::exact) == 1);
+constexpr const char* kContactLawNames[] = {"linear", "hertz_mindlin"};
+static_assert(std::is_same_v<std::underlying_type_t<ContactLawChoice>, std::uint8_t> &&
+              static_cast<int>(ContactLawChoice::linear) == 0 && static_cast<int>(ContactLawChoice::hertz_mindlin) == 1);
 
 const std::vector<Field>& fields() {
   static const std::vector<Field> f = {
@@ -96,6 +99,12 @@ const std::vector<Field>& fields() {
       real("sample", "consolidation_stress", DEM_PTR(sample.consolidation_stress), 0, false).sane(-kInf, 1e9),
       integer("sample", "max_consolidation_steps", Kind::count, DEM_PTR(sample.max_consolidation_steps), 0),
       other("sample", "file", Kind::path, DEM_PTR(sample.file)),
+      choice("sample", "contact_law", DEM_PTR(sample.contact_law), kContactLawNames),
+      real("sample", "youngs_modulus", DEM_PTR(sample.youngs_modulus), 0, false).sane(1e3, 1e13),
+      real("sample", "poisson_ratio", DEM_PTR(sample.poisson_ratio), 0, true, 0.5, false),
+      real("sample", "restitution", DEM_PTR(sample.restitution), 0, false, 1, true).sane(1e-3, kInf),
+      real("sample", "rolling_friction", DEM_PTR(sample.rolling_friction), 0, true).sane(-kInf, 10),
+      real("sample", "rolling_damping", DEM_PTR(sample.rolling_damping), 0, true, 1, true),
       other("bonds", "enabled", Kind::boolean, DEM_PTR(bonds.enabled)),
       real("bonds", "radius", DEM_PTR(bonds.radius), 1e-7, true).sane(-kInf, 1),
       real("bonds", "kn", DEM_PTR(bonds.kn), 0, false).sane(-kInf, 1e18),

@@ -36,6 +36,8 @@ class ConfigError : public std::runtime_error {
 enum class AreaConvention : std::uint8_t { centre, inner };  ///< membrane area convention (physics.md D2)
 /// The membrane bonds' shear-force rotation (membrane::RingBonds::ShearRotation).
 enum class ShearRotation : std::uint8_t { first_order, exact };
+/// The contact law of the sample's contacts (core::ContactLawKind; docs/model.md §4.1, §4.14).
+enum class ContactLawChoice : std::uint8_t { linear, hertz_mindlin };
 
 struct Scenario {
   std::string name = "paper2012_bonded_p1";  ///< [A-Za-z0-9_.-]+ (used in output names)
@@ -54,6 +56,14 @@ struct Scenario {
     double consolidation_stress = 5e4;  ///< isotropic servo stress at the end of generation [Pa]
     std::uint64_t max_consolidation_steps = 100000;  ///< cap on the generation's servo stage
     std::string file;            ///< saved sample: "" = generate; else load it, or generate and save it there
+    /// The contact law of every ball-ball and ball-wall contact (linear: kn, ks above and the platens';
+    /// hertz_mindlin: one material for the whole scene, balls and walls).
+    ContactLawChoice contact_law = ContactLawChoice::linear;
+    double youngs_modulus = 70e9;   ///< E [Pa] (hertz_mindlin)
+    double poisson_ratio = 0.3;     ///< nu (hertz_mindlin)
+    double restitution = 1;         ///< e; < 1: Tsuji dashpots (hertz_mindlin)
+    double rolling_friction = 0;    ///< mu_r of the type C rolling resistance (docs/model.md §4.15); 0 = off
+    double rolling_damping = 0.3;   ///< eta_r, the rolling dashpot's fraction of critical damping
     bool operator==(const Sample&) const = default;
   } sample;
 

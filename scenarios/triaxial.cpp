@@ -107,7 +107,22 @@ std::string sample_fingerprint(const Scenario& s) {
      << " porosity=" << m.porosity << " d=" << m.d_min << "," << m.d_max << " density=" << m.density << " kn=" << m.kn
      << " ks=" << m.ks << " friction=" << m.friction << " damping=" << m.damping
      << " consolidation_stress=" << m.consolidation_stress << " max_consolidation_steps=" << m.max_consolidation_steps << " platens=" << s.platens.kn << "," << s.platens.ks;
+  // The contact law shapes the generated sample (listed when not the linear default, so that the
+  // fingerprints of linear samples stay what they were).
+  if (m.contact_law != ContactLawChoice::linear || m.rolling_friction != 0)
+    os << " contact_law=" << static_cast<int>(m.contact_law) << " E=" << m.youngs_modulus << " nu=" << m.poisson_ratio
+       << " e=" << m.restitution << " mu_r=" << m.rolling_friction << " eta_r=" << m.rolling_damping;
   return os.str();
+}
+
+/// The [sample] contact-law keys onto the engine (docs/model.md §4.14, §4.15): Tsuji dashpots when
+/// restitution < 1, rolling resistance when rolling_friction > 0.
+void apply_contact_law(const Scenario::Sample& m, core::SimParams& p) {
+  const bool hertz = m.contact_law == ContactLawChoice::hertz_mindlin;
+  p.contact_law = hertz ? core::ContactLawKind::hertz_mindlin : core::ContactLawKind::linear;
+  p.hertz_mindlin = {m.youngs_modulus, m.poisson_ratio, m.restitution};
+  p.has_viscous = hertz && m.restitution < 1;
+  p.rolling = {m.rolling_friction, m.rolling_damping};
 }
 
 constexpr const char* kHistoryHeader =
@@ -267,6 +282,7 @@ void TriaxialRun::begin_generation() {
   {
     core::SimParams p = sim_->params();
     p.local_damping = m.damping;
+    apply_contact_law(m, p);
     sim_->set_params(p);
   }
   st_.gen = core::begin_cylinder_sample(*sim_, spec);

@@ -82,7 +82,7 @@ TEST_CASE("scenarios/reference.toml gives exactly the built-in defaults and list
   }
   const auto keys = scenario_keys();
   CHECK(found == std::set<std::string>(keys.begin(), keys.end()));
-  CHECK(keys.size() == 60);
+  CHECK(keys.size() == 66);
 }
 
 TEST_CASE("empty file means all defaults", "[config]") {
@@ -360,4 +360,27 @@ TEST_CASE("issue 16: derived sizes are computed and checked before anything is a
   CHECK_THROWS_WITH(check_feasible(s, 64e9), Contains("membrane.diameter_ratio") && Contains("1e8"));
   s.membrane.diameter_ratio = 1e-7;
   CHECK_THROWS_WITH(check_feasible(s, 64e9), Contains("balls per ring"));
+}
+
+TEST_CASE("sample.contact_law and the Hertz-Mindlin and rolling-resistance keys", "[config]") {
+  const Scenario s = parse_scenario(
+      "[sample]\ncontact_law = \"hertz_mindlin\"\nyoungs_modulus = 5e9\npoisson_ratio = 0.25\nrestitution = 0.5\n"
+      "rolling_friction = 0.1\nrolling_damping = 0\n",
+      "h.toml");
+  CHECK(s.sample.contact_law == ContactLawChoice::hertz_mindlin);
+  CHECK(s.sample.youngs_modulus == 5e9);
+  CHECK(s.sample.poisson_ratio == 0.25);
+  CHECK(s.sample.restitution == 0.5);
+  CHECK(s.sample.rolling_friction == 0.1);
+  CHECK(s.sample.rolling_damping == 0);
+  CHECK(parse_scenario(to_toml(s), "rt.toml") == s);
+  CHECK_THAT(to_toml(s), Contains("contact_law = \"hertz_mindlin\""));
+  Scenario o;
+  apply_override(o, "sample.contact_law=hertz_mindlin");
+  CHECK(o.sample.contact_law == ContactLawChoice::hertz_mindlin);
+  CHECK_THAT(parse_fail("[sample]\ncontact_law = \"hertz\"\n").message,
+             Contains("sample.contact_law = \"hertz\"") && Contains("\"linear\", \"hertz_mindlin\""));
+  CHECK_THAT(parse_fail("[sample]\npoisson_ratio = 0.5\n").message, Contains("sample.poisson_ratio = 0.5"));
+  CHECK_THAT(parse_fail("[sample]\nrestitution = 0\n").message, Contains("sample.restitution = 0"));
+  CHECK_THAT(parse_fail("[sample]\nrolling_friction = -0.1\n").message, Contains("sample.rolling_friction = -0.1"));
 }
