@@ -1,5 +1,6 @@
-// physics.md §6 cases 1-7: impact, restitution (viscous, local damping), free flight, sliding to
-// rolling, shear spring and slip plateau, objectivity. Each against its closed form.
+// docs/model.md §6 cases 1-7 and 20-22: impact, restitution (viscous, local damping), free flight, sliding to
+// rolling, shear spring and slip plateau, objectivity; Hertz impact, Tsuji restitution, rolling
+// resistance. Each against its closed form.
 #include <catch2/catch.hpp>
 #include <cmath>
 #include "support/scenes.hpp"
@@ -414,7 +415,7 @@ HertzImpact hertz_impact(Real r_a, Real r_b, Real v, Real dt, Real restitution =
 }
 }  // namespace
 
-TEST_CASE("case 8: Hertz impact: duration t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5) and peak force within 1 %",
+TEST_CASE("case 20: Hertz impact: duration t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5) and peak force within 1 %",
           "[validation][contact][hertz]") {
   // 2.87 is 2 (2/5) B(2/5, 1/2) (15/16)^(2/5) = 2.868 (checked here); the test uses the exact value.
   const Real coeff = 2 * 0.4 * std::tgamma(0.4) * std::tgamma(0.5) / std::tgamma(0.9) * std::pow(15.0 / 16.0, 0.4);
@@ -442,7 +443,7 @@ TEST_CASE("case 8: Hertz impact: duration t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5) 
   }
 }
 
-TEST_CASE("case 9: Hertz-Mindlin with Tsuji damping: restitution e at every impact speed",
+TEST_CASE("case 21: Hertz-Mindlin with Tsuji damping: restitution e at every impact speed",
           "[validation][contact][hertz]") {
   // Tsuji's gamma ~ sqrt(m* S_n) ~ U_n^{1/4} makes the Hertzian restitution independent of the speed,
   // and with the factor 2 sqrt(5/6) of beta(e) = ln e / sqrt(ln^2 e + pi^2) it is e itself to within
@@ -505,7 +506,7 @@ Roll roll_on_plane(ContactLawKind law, Real mu_r, Real v0) {
 }
 }  // namespace
 
-TEST_CASE("case 10: rolling resistance (Ai et al. type C): a rolling sphere decelerates at 5/7 mu_r g and stops",
+TEST_CASE("case 22: rolling resistance (Ai et al. type C): a rolling sphere decelerates at 5/7 mu_r g and stops",
           "[validation][contact][rolling]") {
   const Real v0 = 0.1;
   for (ContactLawKind law : {ContactLawKind::linear, ContactLawKind::hertz_mindlin}) {
