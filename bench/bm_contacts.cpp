@@ -10,6 +10,7 @@
 //  BM_compute_contact_forces  the ball-ball contact kernel over the whole half pair list, blocked as
 //                             in the engine (for_each_block, grain_pairs), scalar and SIMD paths.
 //                             Items = pairs (neighbour-list entries, touching or not).
+//  BM_compute_contact_forces_law  the same kernel (peer scene, SIMD, 1 thread) with each contact law.
 //  BM_gather_forces           per-particle sum of pair and wall-contact forces + gravity. Items = particles.
 //  BM_integrate               leap-frog + local damping, reduced as in the engine. Items = particles.
 #include <benchmark/benchmark.h>
@@ -78,7 +79,7 @@ void BM_rebuild_neighbors(benchmark::State& state) {
 }
 
 // --- contact kernel ----------------------------------------------------------------------------------
-template <class Features, class Path>
+template <class Features, class Path, class Law = k::ContactLaw<k::LinearSpring>>
 void contact_loop(benchmark::State& state, const core::Simulation& sim) {
   core::PairList pl = sim.pairs();  // private copy: the kernel writes shear history and outputs
   const k::PairView pv = pl.view();
@@ -88,7 +89,7 @@ void contact_loop(benchmark::State& state, const core::Simulation& sim) {
   const bool no_tension = sim.params().viscous_no_tension;
   for (auto _ : state) {
     k::for_each_block(pv.n_pairs, grain, [&](k::BlockRange r) {
-      k::compute_contact_forces<k::ContactLaw<k::LinearSpring>, Features, Path>(r, body, pv, dt, no_tension);
+      k::compute_contact_forces<Law, Features, Path>(r, body, pv, dt, no_tension);
     });
     benchmark::ClobberMemory();
   }
@@ -110,6 +111,28 @@ template <class Path> void BM_compute_contact_forces(benchmark::State& state) {
 }
 using Scalar = k::ScalarTag;
 using Simd = k::SimdTag;
+
+/// The contact kernel of the peer scene (viscous variant, SIMD) with each contact law: 0 linear,
+/// 1 linear + rolling resistance, 2 Hertz-Mindlin, 3 Hertz-Mindlin + rolling (the scene's pair list
+/// and state, the law's constants built for it by set_params).
+void BM_compute_contact_forces_law(benchmark::State& state) {
+  const Scene& sc = dem::bench::peer_scene(Damping::viscous);
+  const auto gc = tbb::global_control(tbb::global_control::max_allowed_parallelism, 1);
+  core::Simulation sim = *sc.sim;
+  core::SimParams p = sim.params();
+  const auto law = state.range(0);
+  if (law >= 2) p.contact_law = core::ContactLawKind::hertz_mindlin, p.hertz_mindlin = {70e9, 0.3, 0.5};
+  if (law % 2 == 1) p.rolling = {0.1, 0.3};
+  sim.set_params(p);
+  using F = k::ContactFeatures<true, true, false>;
+  using RR = k::RollingResistance;
+  if (law == 0) contact_loop<F, Simd, k::ContactLaw<k::LinearSpring>>(state, sim);
+  else if (law == 1) contact_loop<F, Simd, k::ContactLaw<k::LinearSpring, RR>>(state, sim);
+  else if (law == 2) contact_loop<F, Simd, k::ContactLaw<k::HertzMindlin>>(state, sim);
+  else contact_loop<F, Simd, k::ContactLaw<k::HertzMindlin, RR>>(state, sim);
+  common_counters(state, sim);
+  state.SetLabel(std::string(core::contact_law_name(p.contact_law)) + (p.has_rolling() ? " + rolling" : ""));
+}
 
 // --- gather -------------------------------------------------------------------------------------------
 void BM_gather_forces(benchmark::State& state) {
@@ -187,6 +210,7 @@ void args(benchmark::internal::Benchmark* b) {
 BENCHMARK(BM_rebuild_neighbors)->Apply(args);
 BENCHMARK_TEMPLATE(BM_compute_contact_forces, Scalar)->Apply(args);
 BENCHMARK_TEMPLATE(BM_compute_contact_forces, Simd)->Apply(args);
+BENCHMARK(BM_compute_contact_forces_law)->ArgName("law")->DenseRange(0, 3)->UseRealTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_gather_forces)->Apply(args);
 BENCHMARK(BM_integrate)->Apply(args);
 

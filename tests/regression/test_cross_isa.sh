@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # The same answer on every machine (issue 14): the small end-to-end scene of test_triax_e2e, run with
 # triax built for several instruction sets, must give byte-identical history.csv and summary.json
-# (apart from its timing and machine fields). Builds: the suite's own (DEM_SIMD=native), scalar (no
+# (apart from its timing and machine fields); so must its Hertz-Mindlin + rolling-resistance variant
+# (issue 17: sample.contact_law = hertz_mindlin, Tsuji dashpots, mu_r = 0.1). Builds: the suite's own (DEM_SIMD=native), scalar (no
 # SIMD at all: every kernel on its T = Real path) and, where this CPU runs it and native is not
 # already it, AVX2. The extra builds use the test-scalar / test-avx2 presets (only the triax target;
 # `make build-test` makes them first, so this test normally only runs the scene).
 #
 # Usage: test_cross_isa.sh TRIAX_NATIVE SOURCE_DIR [WORK_DIR]
-# Exit 0 pass, 1 fail. ~1 min when the builds are up to date (the scalar run is ~3x slower).
+# Exit 0 pass, 1 fail. ~2 min when the builds are up to date (the scalar runs are ~3x slower).
 set -euo pipefail
 NATIVE=${1:?usage: test_cross_isa.sh TRIAX_NATIVE SOURCE_DIR [WORK_DIR]}
 SRC=${2:?usage: test_cross_isa.sh TRIAX_NATIVE SOURCE_DIR [WORK_DIR]}
@@ -28,16 +29,24 @@ text = open(sys.argv[1]).read()
 open(sys.argv[2], "w").write(re.search(r'kScenario = R"\((.*?)\)";', text, re.S).group(1))
 EOF
 
-run_scene() {  # binary, out dir, threads
+# The scenes: the e2e scene, and the same with the Hertz-Mindlin law and rolling resistance.
+scenes=(linear hertz)
+scene_args() {
+  if [ "$1" = hertz ]; then
+    echo "--set sample.contact_law=hertz_mindlin --set sample.restitution=0.5 --set sample.rolling_friction=0.1 --set sample.porosity=0.48"
+  fi
+}
+run_scene() {  # binary, out dir, threads, scene
   rm -rf "$2"
-  "$1" run "$WORK/ci.toml" --out "$2" --threads "$3" --quiet --no-plots
+  # shellcheck disable=SC2046
+  "$1" run "$WORK/ci.toml" --out "$2" --threads "$3" --quiet --no-plots $(scene_args "$4")
 }
 summary_core() {  # summary.json without timing and machine fields
   grep -v -e wall_seconds -e particle_steps_per_second -e '"threads"' -e '"version"' -e '"timing_' -e '"simd"' "$1"
 }
 
 echo "test_cross_isa: native: $native_arch"
-run_scene "$NATIVE" "$WORK/native" 2
+for sc in "${scenes[@]}"; do run_scene "$NATIVE" "$WORK/native_$sc" 2 "$sc"; done
 fail=0
 for isa in "${isas[@]}"; do
   preset="test-$isa"
@@ -50,21 +59,24 @@ for isa in "${isas[@]}"; do
   }
   bin="$SRC/build/$preset/triax"
   echo "test_cross_isa: $isa: $("$bin" --version)"
-  run_scene "$bin" "$WORK/$isa" 1
-  if cmp -s "$WORK/native/history.csv" "$WORK/$isa/history.csv"; then
-    echo "  [ok] history.csv byte-identical to native ($(wc -l < "$WORK/$isa/history.csv") lines)"
-  else
-    echo "  [FAIL] history.csv differs from native:"
-    diff "$WORK/native/history.csv" "$WORK/$isa/history.csv" | head -6
-    fail=1
-  fi
-  if diff <(summary_core "$WORK/native/summary.json") <(summary_core "$WORK/$isa/summary.json") > "$WORK/summary_$isa.diff"; then
-    echo "  [ok] summary.json identical to native (timing and machine fields aside)"
-  else
-    echo "  [FAIL] summary.json differs from native:"
-    head -10 "$WORK/summary_$isa.diff"
-    fail=1
-  fi
+  for sc in "${scenes[@]}"; do
+    nat="$WORK/native_$sc" out="$WORK/${isa}_$sc"
+    run_scene "$bin" "$out" 1 "$sc"
+    if cmp -s "$nat/history.csv" "$out/history.csv"; then
+      echo "  [ok] $sc: history.csv byte-identical to native ($(wc -l < "$out/history.csv") lines)"
+    else
+      echo "  [FAIL] $sc: history.csv differs from native:"
+      diff "$nat/history.csv" "$out/history.csv" | head -6
+      fail=1
+    fi
+    if diff <(summary_core "$nat/summary.json") <(summary_core "$out/summary.json") > "$WORK/summary_${isa}_$sc.diff"; then
+      echo "  [ok] $sc: summary.json identical to native (timing and machine fields aside)"
+    else
+      echo "  [FAIL] $sc: summary.json differs from native:"
+      head -10 "$WORK/summary_${isa}_$sc.diff"
+      fail=1
+    fi
+  done
 done
 if [ $fail -eq 0 ] && [ $# -lt 3 ]; then
   rm -rf "$WORK"

@@ -24,8 +24,8 @@ struct SimParams {
   std::array<Real, 3> gravity{0, 0, 0};  ///< [m/s^2]
   Real local_damping = 0.7;         ///< PFC local damping alpha in [0, 1)
   bool has_rotation = true;         ///< integrate spins and contact moments
-  bool has_viscous = false;         ///< linear dashpots in parallel with the springs (§4.3)
-  Real beta_n = 0, beta_s = 0;      ///< dashpot fractions of critical damping, in [0, 1)
+  bool has_viscous = false;         ///< the contact law's dashpots (§4.3; Hertz-Mindlin: §4.14, from its restitution)
+  Real beta_n = 0, beta_s = 0;      ///< linear law: dashpot fractions of critical damping, in [0, 1)
   bool viscous_no_tension = false;  ///< clip spring + dashpot normal force at 0
   /// The contact law of ball-ball and ball-wall contacts (contact_laws.hpp; docs/model.md §4.1,
   /// §4.14). linear: the balls' and walls' k_n, k_s with beta_n, beta_s; hertz_mindlin: the one
