@@ -1,6 +1,6 @@
 // Scenario files for `triax run` / `triax check` (issue 5): TOML, SI units, compression positive.
 //
-// The defaults below are the project's reference scenario (physics.md §2 and §5.1: the paper's bonded
+// The defaults below are the project's reference scenario (docs/model.md §2 and §5.1: the paper's bonded
 // 1 MPa test). scenarios/reference.toml lists every key with its default, unit and allowed range; it is
 // the one place the keys are documented, and a test checks that parsing it gives exactly these values.
 //
@@ -33,11 +33,24 @@ class ConfigError : public std::runtime_error {
   std::string key_;
 };
 
-enum class AreaConvention : std::uint8_t { centre, inner };  ///< membrane area convention (physics.md D2)
+enum class AreaConvention : std::uint8_t { centre, inner };  ///< membrane area convention (docs/model.md D2)
 /// The membrane bonds' shear-force rotation (membrane::RingBonds::ShearRotation).
 enum class ShearRotation : std::uint8_t { first_order, exact };
 /// The contact law of the sample's contacts (core::ContactLawKind; docs/model.md §4.1, §4.14).
 enum class ContactLawChoice : std::uint8_t { linear, hertz_mindlin };
+/// What hoop relief changes (docs/model.md D14): the in-row rest lengths (bond radii) or the radii.
+enum class ReliefMode : std::uint8_t { rest_length, radius };
+/// When hoop relief acts: the hoop force against the balls' pressure force, or the paper's gap.
+enum class HoopTrigger : std::uint8_t { force, gap };
+/// The velocity local damping acts against (docs/model.md D13): the platens' axial affine field, or absolute.
+enum class DampingFrame : std::uint8_t { affine, absolute };
+/// The bonds between membrane rows (docs/model.md D14): latex (at rest at the row pitch, slack in
+/// compression) or the paper's linear contact bonds.
+enum class InterrowBonds : std::uint8_t { latex, linear };
+/// Which platens the confinement servo moves (docs/model.md D15).
+enum class ServoPlatens : std::uint8_t { both, top };
+/// How the generation lattice is filled (docs/model.md D15).
+enum class SampleLayers : std::uint8_t { complete, bottom_up };
 
 struct Scenario {
   std::string name = "paper2012_bonded_p1";  ///< [A-Za-z0-9_.-]+ (used in output names)
@@ -55,6 +68,7 @@ struct Scenario {
     double damping = 0.7;        ///< local damping coefficient
     double consolidation_stress = 5e4;  ///< isotropic servo stress at the end of generation [Pa]
     std::uint64_t max_consolidation_steps = 100000;  ///< cap on the generation's servo stage
+    SampleLayers layers = SampleLayers::complete;  ///< D15: complete lattice layers, equal platen clearance
     std::string file;            ///< saved sample: "" = generate; else load it, or generate and save it there
     /// The contact law of every ball-ball and ball-wall contact (linear: kn, ks above and the platens';
     /// hertz_mindlin: one material for the whole scene, balls and walls).
@@ -79,7 +93,7 @@ struct Scenario {
   struct Membrane {
     bool enabled = true;
     double diameter_ratio = 2.0 / 3.0;  ///< membrane ball diameter / sample d_min
-    double kn = 1e6, ks = 1e6;          ///< [N/m]
+    double kn = 0, ks = 0;              ///< [N/m]; 0 = the stiffness rule kn = 400 p d_m (ks = 0: = kn)
     double tension_ratio = 1;           ///< stretched-bond normal stiffness / kn, in (0, 1] (Fig. 4b model)
     double density = 1000;              ///< [kg/m^3]
     double friction = 0;
@@ -90,8 +104,14 @@ struct Scenario {
     bool hoop_shrink = true;            ///< D7: also shrink a row whose mean gap is below -hoop_shrink_threshold
     double hoop_shrink_threshold = 0.001;  ///< fraction of the row's mean ball radius
     double hoop_shrink_step = 0.001;       ///< relative radius decrement per shrink event
+    ReliefMode hoop_relief_mode = ReliefMode::rest_length;  ///< D14
+    HoopTrigger hoop_trigger = HoopTrigger::force;
+    double hoop_force_fraction = 0.005;  ///< force trigger: hoop pull / pressure force of a ball
+    InterrowBonds interrow_bonds = InterrowBonds::linear;  ///< D14 variant: latex (measured: see README)
+    double interrow_compression_ratio = 0;  ///< D14: latex bonds between rows in compression, fraction of kn (0 = slack)
+    bool meridional_relief = true;          ///< D14: latex bonds' rest spacing takes up the meridian's stretch
     bool vertical_pressure = true;
-    AreaConvention area_convention = AreaConvention::centre;
+    AreaConvention area_convention = AreaConvention::inner;
     ShearRotation shear_rotation = ShearRotation::first_order;
     bool load_overhang = false;         ///< D3 alternative: press the rows beyond the platens onto the skirts
     bool top_ring_follows_platen = true;  ///< D10: the top O-ring moves with the top platen (false: fixed in space)
@@ -116,12 +136,15 @@ struct Scenario {
     std::uint64_t confine_ramp_steps = 50000;  ///< steps of the linear membrane-pressure ramp
     std::uint64_t max_hold_steps = 200000;     ///< cap on the equilibrium hold after the ramp
     double equilibrium_ratio = 1e-3;           ///< hold ends when unbalanced/contact force < this (and sigma_zz within 1 %)
+    ServoPlatens servo_platens = ServoPlatens::both;  ///< D15: both platens servoed in confinement
     bool operator==(const Loading&) const = default;
   } loading;
 
   struct Numerics {
     double timestep_safety = 0.8;  ///< dt = this x the critical estimate
     double density_scaling = 1.0;  ///< mass scaling factor (1 = none)
+    DampingFrame damping_frame = DampingFrame::affine;  ///< D13
+    std::uint64_t check_every = 1000;  ///< steps between health checks, timestep control and the hold's end test
     int threads = 0;               ///< 0 = all cores
     bool operator==(const Numerics&) const = default;
   } numerics;
@@ -130,7 +153,7 @@ struct Scenario {
     std::uint64_t history_every = 1000;     ///< steps between history.csv rows
     double snapshot_every_strain = 0.005;   ///< axial strain between snapshots (0 = none)
     double checkpoint_every_seconds = 600;  ///< wall seconds between checkpoints (0 = stage ends only)
-    std::uint64_t measurement_spheres = 3;  ///< number of measurement spheres (physics.md §4.10)
+    std::uint64_t measurement_spheres = 3;  ///< number of measurement spheres (docs/model.md §4.10)
     double measurement_radius_ratio = 0.8;  ///< sphere radius / sample radius
     bool operator==(const Output&) const = default;
   } output;

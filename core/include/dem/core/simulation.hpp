@@ -1,4 +1,4 @@
-// The DEM engine: particles, walls, contacts and the time loop (physics.md §4.1-4.7).
+// The DEM engine: particles, walls, contacts and the time loop (docs/model.md §4.1-4.7).
 // step() runs named phases in a fixed order: rebuild_neighbors (when the skin is used up),
 // compute_contacts, compute_wall_contacts, gather_forces, integrate, move_walls, account_energy.
 #pragma once
@@ -23,6 +23,9 @@ struct SimParams {
   Real skin = 1e-4;                 ///< Verlet skin [m], >= 0; rebuild when max displacement > skin/2
   std::array<Real, 3> gravity{0, 0, 0};  ///< [m/s^2]
   Real local_damping = 0.7;         ///< PFC local damping alpha in [0, 1)
+  /// Damping frame (docs/model.md D13): local damping acts against v_z - (damping_vz0 + damping_dvz_dz z),
+  /// the axial velocity field imposed by moving platens; 0, 0 (default) = absolute velocity (PFC).
+  Real damping_vz0 = 0, damping_dvz_dz = 0;
   bool has_rotation = true;         ///< integrate spins and contact moments
   bool has_viscous = false;         ///< the contact law's dashpots (§4.3; Hertz-Mindlin: §4.14, from its restitution)
   Real beta_n = 0, beta_s = 0;      ///< linear law: dashpot fractions of critical damping, in [0, 1)
@@ -87,6 +90,9 @@ class Simulation {
   /// Validates and applies new parameters, re-selecting the compiled kernel variant (InvalidInput).
   void set_params(const SimParams& p);
   void set_timestep(Real dt);
+  /// Sets the damping frame v_ref,z = vz0 + dvz_dz z (SimParams::damping_vz0, damping_dvz_dz); both
+  /// finite. Cheap: call it every step from a stage that moves the platens.
+  void set_damping_frame(Real vz0, Real dvz_dz);
 
   /// Adds particles as one block (see ParticleStore::add_block); returns its index range.
   Block add_particles(std::span<const ParticleSpec> specs, bool is_sortable = true);
@@ -148,7 +154,7 @@ class Simulation {
   /// Largest overlap / min radius over all contacts at the last step (health monitor).
   Real max_relative_overlap() const;
 
-  /// Limits of the numerical health check (physics.md §7; issue 5 "numerical health checks").
+  /// Limits of the numerical health check (docs/model.md §7; issue 5 "numerical health checks").
   struct HealthLimits {
     Real max_overlap_ratio = 0.5;  ///< overlap / min radius of a contact
     Real max_speed = 10.0;         ///< [m/s] (a blow-up, not a physical speed in a triaxial test)

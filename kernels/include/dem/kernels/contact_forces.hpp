@@ -108,7 +108,7 @@ template <class Law, class Features, class T>
       contact_force<typename Law::model_type, Features::has_viscous>(k.model, u_n, v_n, v_s, fs, dt, no_tension);
 
   const T zero(0);
-  // Inactive pairs carry nothing and forget their history (physics.md §4.1: history deleted).
+  // Inactive pairs carry nothing and forget their history (docs/model.md §4.1: history deleted).
   fs = Vec3<T>{select(active, fs.x, zero), select(active, fs.y, zero), select(active, fs.z, zero)};
   store<T>(p.fs_x + c, fs.x);
   store<T>(p.fs_y + c, fs.y);
