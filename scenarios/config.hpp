@@ -36,6 +36,8 @@ class ConfigError : public std::runtime_error {
 enum class AreaConvention : std::uint8_t { centre, inner };  ///< membrane area convention (docs/model.md D2)
 /// The membrane bonds' shear-force rotation (membrane::RingBonds::ShearRotation).
 enum class ShearRotation : std::uint8_t { first_order, exact };
+/// The contact law of the sample's contacts (core::ContactLawKind; docs/model.md §4.1, §4.14).
+enum class ContactLawChoice : std::uint8_t { linear, hertz_mindlin };
 /// What hoop relief changes (docs/model.md D14): the in-row rest lengths (bond radii) or the radii.
 enum class ReliefMode : std::uint8_t { rest_length, radius };
 /// When hoop relief acts: the hoop force against the balls' pressure force, or the paper's gap.
@@ -68,6 +70,14 @@ struct Scenario {
     std::uint64_t max_consolidation_steps = 100000;  ///< cap on the generation's servo stage
     SampleLayers layers = SampleLayers::complete;  ///< D15: complete lattice layers, equal platen clearance
     std::string file;            ///< saved sample: "" = generate; else load it, or generate and save it there
+    /// The contact law of every ball-ball and ball-wall contact (linear: kn, ks above and the platens';
+    /// hertz_mindlin: one material for the whole scene, balls and walls).
+    ContactLawChoice contact_law = ContactLawChoice::linear;
+    double youngs_modulus = 70e9;   ///< E [Pa] (hertz_mindlin)
+    double poisson_ratio = 0.3;     ///< nu (hertz_mindlin)
+    double restitution = 1;         ///< e; < 1: Tsuji dashpots (hertz_mindlin)
+    double rolling_friction = 0;    ///< mu_r of the type C rolling resistance (docs/model.md §4.15); 0 = off
+    double rolling_damping = 0.3;   ///< eta_r, the rolling dashpot's fraction of critical damping
     bool operator==(const Sample&) const = default;
   } sample;
 
