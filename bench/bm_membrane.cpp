@@ -106,7 +106,7 @@ void BM_membrane_own(benchmark::State& state) {
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
   auto& rb = s.mem->ring_bonds();
   for (auto _ : state) {
-    s.mem->update(/*ball_forces=*/false);  // as the force hook: the ring kernel assigns pressure + bonds
+    s.mem->update(/*ball_forces=*/false);  // as Membrane::compute: the ring kernel assigns pressure + bonds
     rb.compute(*s.sim, s.mem->fused_ring_apply());
     benchmark::DoNotOptimize(s.sim->particles().ax.data());
   }
@@ -151,50 +151,41 @@ void BM_triax_step(benchmark::State& state) {
   state.counters["particles"] = n;
 }
 
-// In-step timing: the membrane's force hook replicated (membrane/src/membrane.cpp, membrane_hook)
-// with a clock around the membrane's own work, so that it runs exactly where and as cold as in a
-// real step (after the contact phase has streamed through the pair lists).
-struct HookTiming {
+// In-step timing: the membrane's force module replicated (Membrane::compute) with a clock between
+// its two parts, put in the membrane's place, so that it runs exactly where and as cold as in a real
+// step (after the contact phase has streamed through the pair lists).
+struct TimedMembrane final : core::ForceModule {
   TriaxScene* s = nullptr;
   double own = 0, update = 0;
-};
-void timed_membrane_hook(core::Simulation& sim, void* user) {
-  auto* t = static_cast<HookTiming*>(user);
-  auto& ps = sim.particles();
-  const std::size_t m0 = t->s->mem->begin(), m1 = m0 + t->s->mem->n_balls();
-  auto zero = [&](std::size_t a, std::size_t b) {
-    kernels::for_each_block(b - a, 4096, [&](kernels::BlockRange r) {
-      for (std::size_t i = a + r.begin; i < a + r.end; ++i)
-        ps.ax[i] = ps.ay[i] = ps.az[i] = ps.atx[i] = ps.aty[i] = ps.atz[i] = 0;
-    });
-  };
-  zero(0, m0);
-  zero(m1, ps.size());
-  const auto t0 = std::chrono::steady_clock::now();
-  t->s->mem->update(/*ball_forces=*/false);
-  const auto t1 = std::chrono::steady_clock::now();
-  t->s->mem->ring_bonds().compute(sim, t->s->mem->fused_ring_apply());  // + the balls' pressure forces
-  t->own += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  t->update += std::chrono::duration<double>(t1 - t0).count();
-  core::BondStore& bonds = *t->s->bonds;
-  const bool store = bonds.size() > 0;
-  if (store) {
-    bonds.accumulate_applied = true;
-    bonds.compute();
+  explicit TimedMembrane(TriaxScene* sc) : s(sc) {}
+  core::ForceOrder order() const noexcept override { return s->mem->order(); }
+  const char* name() const noexcept override { return "membrane (timed)"; }
+  core::IndexRange assigned_range() const noexcept override { return s->mem->assigned_range(); }
+  void compute(core::Simulation& sim) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    s->mem->update(/*ball_forces=*/false);
+    const auto t1 = std::chrono::steady_clock::now();
+    s->mem->ring_bonds().compute(sim, s->mem->fused_ring_apply());  // + the balls' pressure forces
+    own += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    update += std::chrono::duration<double>(t1 - t0).count();
   }
-  if (sim.params().track_energy) t->s->mem->ring_bonds().book_energy(sim, store ? &bonds : nullptr);
-}
+  void book_energy(core::Simulation& sim, const core::InternalForces& in) override { s->mem->book_energy(sim, in); }
+  void add_stiffness(const core::Simulation& sim, std::span<Real> k_tr, std::span<Real> k_rot) const override {
+    s->mem->add_stiffness(sim, k_tr, k_rot);
+  }
+};
 
 // The membrane's share of full steps, timed inside the steps (BM_membrane_own runs with warm caches).
 void BM_membrane_share(benchmark::State& state) {
   auto& s = scene();
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
-  HookTiming timing{&s, 0, 0};
+  TimedMembrane timing(&s);
   auto& ring = s.mem->ring_bonds();
   const auto rotation = ring.shear_rotation;
   ring.shear_rotation = state.range(1) ? membrane::RingBonds::ShearRotation::first_order
                                        : membrane::RingBonds::ShearRotation::exact;
-  s.sim->set_force_hook(&timed_membrane_hook, &timing);  // same work as the membrane's own hook
+  s.sim->remove_force_module(*s.mem);  // the same work, timed, in its place
+  s.sim->add_force_module(timing);
   double step = 0;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -208,6 +199,8 @@ void BM_membrane_share(benchmark::State& state) {
   state.counters["step_us"] = 1e6 * step / n;
   state.counters["share_percent"] = 100 * timing.own / step;
   ring.shear_rotation = rotation;
+  s.sim->remove_force_module(timing);
+  s.sim->add_force_module(*s.mem);
 }
 
 BENCHMARK(BM_membrane_update)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);

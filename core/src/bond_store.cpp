@@ -14,10 +14,6 @@ namespace {
 void require(bool ok, const std::string& msg) {
   if (!ok) throw InvalidInput(msg);
 }
-void bonds_hook(Simulation&, void* user) { static_cast<BondStore*>(user)->compute(); }
-void stiffness_hook(const Simulation&, const void* user, std::span<Real> k_tr, std::span<Real> k_rot) {
-  static_cast<const BondStore*>(user)->add_stiffness(k_tr, k_rot);
-}
 }  // namespace
 
 const char* to_string(BreakMode m) noexcept {
@@ -31,21 +27,12 @@ const char* to_string(BreakMode m) noexcept {
 }
 
 BondStore::~BondStore() {
-  if (!attached_) return;
-  sim_->set_force_hook(nullptr, nullptr);
-  sim_->set_stiffness_hook(nullptr, nullptr);
-  sim_->set_internal_applied(nullptr, nullptr, nullptr, nullptr, nullptr, nullptr);
+  sim_->remove_force_module(*this);
 }
 
 void BondStore::attach() {
   if (attached_) return;
-  sim_->set_force_hook(&bonds_hook, this);
-  sim_->set_stiffness_hook(&stiffness_hook, this);
-  if (!sim_->params().has_applied_forces) {
-    SimParams p = sim_->params();
-    p.has_applied_forces = true;
-    sim_->set_params(p);
-  }
+  sim_->add_force_module(*this);  // switches has_applied_forces on
   attached_ = true;
 }
 
@@ -175,7 +162,6 @@ void BondStore::reindex() {
     adj_entry_[fill[j[c]]++] = static_cast<Index>(2 * c + 1);
   }
   for (auto* v : {&bfx, &bfy, &bfz, &btx, &bty, &btz}) v->assign(n, Real(0));
-  sim_->set_internal_applied(bfx.data(), bfy.data(), bfz.data(), btx.data(), bty.data(), btz.data());
   indexed_rebuilds_ = sim_->n_rebuilds();
   indexed_n_ = n;
   dirty_ = false;
@@ -239,18 +225,12 @@ void BondStore::compute() {
   // 4. per-particle gather in a fixed order, then into the store's applied arrays.
   const k::BondAdjacency adj{adj_row_.data(), adj_entry_.data()};
   const k::BondResultantView out{bfx.data(), bfy.data(), bfz.data(), btx.data(), bty.data(), btz.data()};
-  const bool acc = accumulate_applied;
   k::for_each_block(ps.size(), prm.grain_particles, [&](k::BlockRange r) {
     if (rot) k::gather_bond_forces<true>(r, adj, bv, out);
     else k::gather_bond_forces<false>(r, adj, bv, out);
     for (std::size_t q = r.begin; q < r.end; ++q) {
-      if (acc) {
-        ps.ax[q] += bfx[q], ps.ay[q] += bfy[q], ps.az[q] += bfz[q];
-        ps.atx[q] += btx[q], ps.aty[q] += bty[q], ps.atz[q] += btz[q];
-      } else {
-        ps.ax[q] = bfx[q], ps.ay[q] = bfy[q], ps.az[q] = bfz[q];
-        ps.atx[q] = btx[q], ps.aty[q] = bty[q], ps.atz[q] = btz[q];
-      }
+      ps.ax[q] += bfx[q], ps.ay[q] += bfy[q], ps.az[q] += bfz[q];
+      ps.atx[q] += btx[q], ps.aty[q] += bty[q], ps.atz[q] += btz[q];
     }
   });
   // 5. energy terms (fixed-block reduction, serial combine), only with track_energy.
@@ -266,11 +246,19 @@ void BondStore::compute() {
           return part;
         },
         [](E a, const E& b) { return E{a.el + b.el, a.slip + b.slip}; });
-    elastic_ = e.el;
-    EnergyLedger& led = sim_->energy_ledger();
-    led.elastic_bonds = e.el;
-    led.released_bonds += released;
-    led.dissipated_friction += e.slip;
+    elastic_ = e.el, released_step_ = released, slip_step_ = e.slip;
+  }
+}
+
+void BondStore::book_energy(Simulation& sim, const InternalForces& in) {
+  EnergyLedger& led = sim.energy_ledger();
+  led.elastic_bonds += elastic_;
+  led.released_bonds += released_step_;
+  led.dissipated_friction += slip_step_;
+  const std::size_t n = std::min(in.fx.size(), bfx.size());
+  for (std::size_t q = 0; q < n; ++q) {
+    in.fx[q] += bfx[q], in.fy[q] += bfy[q], in.fz[q] += bfz[q];
+    in.tx[q] += btx[q], in.ty[q] += bty[q], in.tz[q] += btz[q];
   }
 }
 

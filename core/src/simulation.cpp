@@ -559,7 +559,7 @@ template <class Law, class Features> void step_phases(Simulation& s) {
   k::for_each_block(wv.n_entries, prm.grain_particles, [&](k::BlockRange r) {
     k::compute_wall_forces<Law, Features>(r, body, s.walls_.data(), wv, dt, prm.viscous_no_tension);
   });
-  if (s.hook_) s.hook_(s, s.hook_user_);
+  if (!s.modules_.empty()) s.run_force_modules();
   // gather_forces
   const k::ResultantView out{ps.fx.data(), ps.fy.data(), ps.fz.data(), ps.tx.data(), ps.ty.data(), ps.tz.data(),
                              ps.mass.data(),
@@ -630,8 +630,10 @@ template <class Law, class Features> void step_phases(Simulation& s) {
   if (prm.has_applied_forces) {
     iv.ax = ps.ax.data(), iv.ay = ps.ay.data(), iv.az = ps.az.data();
     iv.atx = ps.atx.data(), iv.aty = ps.aty.data(), iv.atz = ps.atz.data();
-    const auto& ia = s.internal_applied_;
-    iv.ix = ia[0], iv.iy = ia[1], iv.iz = ia[2], iv.itx = ia[3], iv.ity = ia[4], iv.itz = ia[5];
+    auto& ia = s.internal_;
+    if (prm.track_energy && !s.modules_.empty() && ia[0].size() == ps.size())
+      iv.ix = ia[0].data(), iv.iy = ia[1].data(), iv.iz = ia[2].data(), iv.itx = ia[3].data(),
+      iv.ity = ia[4].data(), iv.itz = ia[5].data();
   }
   iv.gx = prm.gravity[0], iv.gy = prm.gravity[1], iv.gz = prm.gravity[2];
   iv.frame_vz0 = prm.damping_vz0, iv.frame_dvz_dz = prm.damping_dvz_dz;
@@ -741,7 +743,7 @@ Real Simulation::critical_timestep() const {
       if constexpr (Law::has_rolling) k_rot[a] += st.k_r;
     }
   });
-  if (stiffness_hook_) stiffness_hook_(*this, stiffness_hook_user_, k_tr, k_rot);
+  for (const ForceModule* m : modules_) m->add_stiffness(*this, k_tr, k_rot);
   Real dt = std::numeric_limits<Real>::infinity();
   for (std::size_t i = 0; i < n; ++i) {
     if (k_tr[i] > 0 && ps.free_t[i] > 0) dt = std::min(dt, std::sqrt(ps.mass[i] / k_tr[i]));
@@ -773,6 +775,79 @@ std::size_t Simulation::count_contacts() const {
   std::size_t n = 0;
   for (Real u : pairs_.overlap) n += u >= 0;
   return n;
+}
+
+void Simulation::add_force_module(ForceModule& m) {
+  if (std::find(modules_.begin(), modules_.end(), &m) != modules_.end()) return;
+  std::vector<ForceModule*> next = modules_;
+  const auto pos = std::upper_bound(next.begin(), next.end(), m.order(),
+                                    [](ForceOrder o, const ForceModule* x) { return o < x->order(); });
+  next.insert(pos, &m);
+  bool seen_adder = false;
+  std::size_t n_assigning = 0;
+  for (std::size_t a = 0; a < next.size(); ++a) {
+    const IndexRange ra = next[a]->assigned_range();
+    if (ra.empty()) {
+      seen_adder = true;
+      continue;
+    }
+    if (seen_adder)
+      throw InvalidInput(std::string("force module ") + next[a]->name() +
+                         ": it assigns its particles' applied forces, so it must run before every module that adds "
+                         "(ForceOrder)");
+    if (++n_assigning > kMaxAssigningModules)
+      throw InvalidInput("force modules: at most " + std::to_string(kMaxAssigningModules) + " may assign a range");
+    for (std::size_t b = 0; b < a; ++b) {
+      const IndexRange rb = next[b]->assigned_range();
+      if (ra.begin < rb.end && rb.begin < ra.end)
+        throw InvalidInput(std::string("force modules ") + next[b]->name() + " and " + next[a]->name() +
+                           " assign overlapping particle ranges");
+    }
+  }
+  modules_ = std::move(next);
+  if (!params_.has_applied_forces) {
+    SimParams p = params_;
+    p.has_applied_forces = true;
+    set_params(p);
+  }
+}
+
+void Simulation::remove_force_module(const ForceModule& m) noexcept {
+  const auto it = std::find(modules_.begin(), modules_.end(), &m);
+  if (it != modules_.end()) modules_.erase(it);
+}
+
+void Simulation::run_force_modules() {
+  ParticleStore& ps = particles_;
+  const std::size_t n = ps.size();
+  // 1. the applied arrays of every particle that no module assigns start at zero
+  std::array<IndexRange, kMaxAssigningModules> own{};
+  std::size_t n_own = 0;
+  for (const ForceModule* m : modules_) {
+    const IndexRange r = m->assigned_range();
+    if (!r.empty() && n_own < own.size()) own[n_own++] = {std::min(r.begin, n), std::min(r.end, n)};
+  }
+  for (std::size_t q = 1; q < n_own; ++q)  // insertion sort by begin (a handful of ranges)
+    for (std::size_t p = q; p > 0 && own[p].begin < own[p - 1].begin; --p) std::swap(own[p], own[p - 1]);
+  auto zero = [&](std::size_t a, std::size_t b) {
+    if (b <= a) return;
+    k::for_each_block(b - a, 4096, [&](k::BlockRange r) {
+      for (std::size_t i = a + r.begin; i < a + r.end; ++i)
+        ps.ax[i] = ps.ay[i] = ps.az[i] = ps.atx[i] = ps.aty[i] = ps.atz[i] = 0;
+    });
+  };
+  std::size_t at = 0;
+  for (std::size_t q = 0; q < n_own; ++q) zero(at, own[q].begin), at = std::max(at, own[q].end);
+  zero(at, n);
+  // 2. the modules' forces, in ForceOrder
+  for (ForceModule* m : modules_) m->compute(*this);
+  // 3. their energy terms and internal forces
+  if (params_.track_energy) {
+    for (auto& v : internal_) v.assign(n, Real(0));
+    ledger_.elastic_bonds = 0;
+    const InternalForces in{internal_[0], internal_[1], internal_[2], internal_[3], internal_[4], internal_[5]};
+    for (ForceModule* m : modules_) m->book_energy(*this, in);
+  }
 }
 
 void Simulation::check_health(const HealthLimits& lim) const {

@@ -235,8 +235,7 @@ void Simulation::load_state(InArchive& ar) {
   for (std::size_t c = 0; ok && c < wall_contacts_.p.size(); ++c)
     ok = wall_contacts_.p[c] < n && wall_contacts_.w[c] < walls_.size();
   if (!ok) throw ArchiveError(ar.origin() + ": inconsistent contact lists (corrupted state)");
-  hook_ = nullptr, hook_user_ = nullptr, stiffness_hook_ = nullptr, stiffness_hook_user_ = nullptr;
-  internal_applied_ = {};
+  modules_.clear();  // not state: their owners re-register on their own restore
   try {
     params_ = p;    // the restored contact lists already have this law's constants and history
     set_params(p);  // validates and selects the compiled variant
@@ -274,7 +273,7 @@ void bond_arrays(Ar& ar, BS& b) {
 void BondStore::save_state(OutArchive& ar) const {
   ar.tag("bonds");
   bond_arrays(ar, *this);
-  ar.io(accumulate_applied), ar.io(static_cast<std::uint64_t>(grain_bonds));
+  ar.io(std::uint8_t{1}), ar.io(static_cast<std::uint64_t>(grain_bonds));  // 1: the former accumulate flag (the store always adds)
   ar.io(dirty_), ar.io(indexed_rebuilds_), ar.io(static_cast<std::uint64_t>(indexed_n_));
   ar.io(adj_row_), ar.io(adj_entry_), ar.io(keys_sorted_), ar.io(log_);
   ar.io(static_cast<std::uint64_t>(n_intact_));
@@ -286,7 +285,8 @@ void BondStore::load_state(InArchive& ar) {
   ar.tag("bonds");
   bond_arrays(ar, *this);
   std::uint64_t g = 0, in = 0, n0 = 0, n1 = 0, nt = 0;
-  ar.io(accumulate_applied), ar.io(g);
+  std::uint8_t former_accumulate = 0;  // kept for the format; the store always adds now
+  ar.io(former_accumulate), ar.io(g);
   grain_bonds = static_cast<std::size_t>(g);
   ar.io(dirty_), ar.io(indexed_rebuilds_), ar.io(in);
   indexed_n_ = static_cast<std::size_t>(in);
@@ -301,10 +301,6 @@ void BondStore::load_state(InArchive& ar) {
   if (!ok) throw ArchiveError(ar.origin() + ": inconsistent bond arrays (corrupted state)");
   attached_ = false;
   if (nb > 0) attach();
-  if (nb > 0) {
-    // attach() points the simulation at this store's internal-force arrays (they were reallocated).
-    sim_->set_internal_applied(bfx.data(), bfy.data(), bfz.data(), btx.data(), bty.data(), btz.data());
-  }
 }
 
 }  // namespace dem::core

@@ -35,50 +35,24 @@ std::string MonitorEvent::describe() const {
   return os.str();
 }
 
-namespace {
-void membrane_hook(Simulation& sim, void* user) {
-  auto* st = static_cast<std::pair<Membrane*, core::BondStore*>*>(user);
-  Membrane& m = *st->first;
-  core::BondStore& bonds = *st->second;
-  // The applied arrays are rebuilt every step. Membrane balls: update() assigns the pressure forces,
-  // the ring bonds add theirs and assign the moments. All other particles are zeroed here. Then the
-  // bond store (if it has bonds) adds its resultants.
-  auto& ps = sim.particles();
-  const std::size_t m0 = m.begin(), m1 = m0 + m.n_balls();
-  auto zero = [&](std::size_t a, std::size_t b) {
-    k::for_each_block(b - a, 4096, [&](k::BlockRange r) {
-      for (std::size_t i = a + r.begin; i < a + r.end; ++i)
-        ps.ax[i] = ps.ay[i] = ps.az[i] = ps.atx[i] = ps.aty[i] = ps.atz[i] = 0;
-    });
-  };
-  zero(0, m0);
-  zero(m1, ps.size());
+void Membrane::compute(Simulation& sim) {
+  // The simulation zeroed every other particle's applied arrays; the ring kernel assigns the
+  // membrane balls' pressure + bond resultant row by row (fused), and their moments.
   const auto t0 = std::chrono::steady_clock::now();
-  m.update(/*ball_forces=*/false);  // the ring kernel assigns pressure + bond resultant per row
-  m.ring_bonds().compute(sim, m.fused_ring_apply());
-  m.add_own_seconds(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-  const bool store = bonds.size() > 0;
-  if (store) {
-    bonds.accumulate_applied = true;
-    bonds.compute();
-  }
-  if (sim.params().track_energy) m.ring_bonds().book_energy(sim, store ? &bonds : nullptr);
+  update(/*ball_forces=*/false);
+  ring_.compute(sim, fused_ring_apply());
+  add_own_seconds(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
 }
-void membrane_stiffness(const Simulation& sim, const void* user, std::span<Real> k_tr, std::span<Real> k_rot) {
-  const auto* st = static_cast<const std::pair<Membrane*, core::BondStore*>*>(user);
-  st->second->add_stiffness(k_tr, k_rot);
-  st->first->ring_bonds().add_stiffness(sim, k_tr, k_rot);
-}
-}  // namespace
 
-void Membrane::attach_hooks() {
-  // The store is attached now, bonds or not, so that bonds added to it later do not displace these
-  // combined hooks (its own force and stiffness hooks are replaced here; the membrane hook runs it).
-  bonds_->attach();
-  hook_state_ = {this, bonds_};
-  sim_->set_force_hook(&membrane_hook, &hook_state_);
-  sim_->set_stiffness_hook(&membrane_stiffness, &hook_state_);
+void Membrane::book_energy(Simulation& sim, const core::InternalForces& internal) { ring_.book_energy(sim, internal); }
+
+void Membrane::add_stiffness(const Simulation& sim, std::span<Real> k_tr, std::span<Real> k_rot) const {
+  ring_.add_stiffness(sim, k_tr, k_rot);
 }
+
+void Membrane::attach() { sim_->add_force_module(*this); }
+
+Membrane::~Membrane() { sim_->remove_force_module(*this); }
 
 Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeometry& geom, const MembraneParams& prm,
                    std::uint8_t group)
@@ -162,7 +136,7 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   core::SimParams sp = sim.params();
   sp.has_applied_forces = true;
   sim.set_params(sp);
-  attach_hooks();
+  attach();
   update_geometry();
 }
 

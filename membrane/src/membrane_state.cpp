@@ -40,7 +40,7 @@ std::unique_ptr<Membrane> Membrane::restore(Simulation& sim, core::BondStore& bo
                   (m->prm_.shear_rotation == RingBonds::ShearRotation::exact ||
                    m->prm_.shear_rotation == RingBonds::ShearRotation::first_order);
   if (!ok) throw core::ArchiveError(ar.origin() + ": inconsistent membrane state (corrupted)");
-  m->attach_hooks();
+  m->attach();
   return m;
 }
 

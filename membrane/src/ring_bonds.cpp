@@ -767,28 +767,19 @@ void RingBonds::add_stiffness(const core::Simulation& sim, std::span<Real> k_tr,
     }
 }
 
-void RingBonds::book_energy(core::Simulation& sim, const core::BondStore* store) {
+void RingBonds::book_energy(core::Simulation& sim, const core::InternalForces& in) {
   if (nb_ == 0 || !sim.params().track_energy) return;
   core::EnergyLedger& led = sim.energy_ledger();
-  led.elastic_bonds = (store ? store->elastic_energy() : Real(0)) + elastic_;
+  led.elastic_bonds += elastic_;
   led.released_bonds += released_;
   led.dissipated_friction += slip_;
-  const auto& ps = sim.particles();
-  const std::size_t n = ps.size();
+  const std::span<Real> out[6] = {in.fx, in.fy, in.fz, in.tx, in.ty, in.tz};
   const std::vector<Real>* ring[6] = {&res_.fx, &res_.fy, &res_.fz, &res_.tx, &res_.ty, &res_.tz};
-  const std::vector<Real>* from_store[6] = {nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
-  if (store && store->bfx.size() == n)
-    from_store[0] = &store->bfx, from_store[1] = &store->bfy, from_store[2] = &store->bfz, from_store[3] = &store->btx,
-    from_store[4] = &store->bty, from_store[5] = &store->btz;
   for (std::size_t a = 0; a < 6; ++a) {
-    std::vector<Real>& out = internal_[a];
-    if (from_store[a]) out.assign(from_store[a]->begin(), from_store[a]->end());
-    else out.assign(n, Real(0));
+    if (out[a].size() < begin_ + nb_) continue;
     const std::vector<Real>& rb = *ring[a];
-    for (std::size_t b = 0; b < nb_; ++b) out[begin_ + b] += rb[b];
+    for (std::size_t b = 0; b < nb_; ++b) out[a][begin_ + b] += rb[b];
   }
-  sim.set_internal_applied(internal_[0].data(), internal_[1].data(), internal_[2].data(), internal_[3].data(),
-                           internal_[4].data(), internal_[5].data());
 }
 
 namespace {

@@ -385,18 +385,18 @@ TEST_CASE("bonds case 9: tension + bending interaction line T/A + M R/I = sigma_
 }
 
 namespace {
-struct TipLoad {
-  BondStore* bonds;
+/// The tip load as an external force module (it runs after the bond store and adds to its forces).
+struct TipLoad final : dem::core::ForceModule {
   Index tip;
   Real P;
+  TipLoad(Index t, Real p) : tip(t), P(p) {}
+  dem::core::ForceOrder order() const noexcept override { return dem::core::ForceOrder::external; }
+  const char* name() const noexcept override { return "tip load"; }
+  void compute(Simulation& sim) override {
+    auto& ps = sim.particles();
+    ps.ay[ps.index_of(tip)] += -P;
+  }
 };
-void tip_load_hook(Simulation& sim, void* user) {
-  auto* t = static_cast<TipLoad*>(user);
-  auto& ps = sim.particles();
-  for (std::size_t i = 0; i < ps.size(); ++i) ps.ax[i] = ps.ay[i] = ps.az[i] = ps.atx[i] = ps.aty[i] = ps.atz[i] = 0;
-  ps.ay[ps.index_of(t->tip)] = -t->P;
-  t->bonds->compute();  // accumulate_applied: bond forces are added to the load
-}
 }  // namespace
 
 TEST_CASE("bonds case 9: cantilever chain tip deflection (discrete 1 %, Euler-Bernoulli 5 %)", "[validation][bonds]") {
@@ -413,9 +413,8 @@ TEST_CASE("bonds case 9: cantilever chain tip deflection (discrete 1 %, Euler-Be
   sim.add_particles(v);
   const auto bp = case9_bond();
   REQUIRE(bonds.install_parallel_bonds(0, 0, 1e-9, bp) == static_cast<std::size_t>(m));
-  bonds.accumulate_applied = true;
-  TipLoad tl{&bonds, static_cast<Index>(n_balls - 1), P};
-  sim.set_force_hook(&tip_load_hook, &tl);
+  TipLoad tl(static_cast<Index>(n_balls - 1), P);
+  sim.add_force_module(tl);
   const Real dt_crit = sim.critical_timestep();
   INFO("critical dt with bonds " << dt_crit);
   REQUIRE(std::isfinite(dt_crit));  // the bond stiffness enters the estimate (no contacts here)

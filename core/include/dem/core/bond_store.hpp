@@ -41,24 +41,23 @@ struct BreakRecord {
   Real energy = 0;           ///< strain energy released at breakage [J]
 };
 
-/// SoA bond list + per-particle bond resultants. The first added bond attaches the store to the
-/// simulation (force hook, timestep stiffness hook, internal-work arrays, has_applied_forces); a
+/// SoA bond list + per-particle bond resultants; a force module (ForceOrder::bonds). The first added
+/// bond registers the store with the simulation (which switches has_applied_forces on); a
 /// simulation with no bonds is untouched. Per step, compute() runs: re-index ids -> store indices
 /// (after rebuilds/re-sorts), all bond forces (parallel, fixed blocks), all breakage checks
 /// (parallel), all removals (serial, bond order), then a per-particle gather (CSR, fixed order) into
-/// ps.ax/ay/az and ps.atx/aty/atz.
-/// Ownership of the applied arrays: by default the store ASSIGNS them (it owns them). With
-/// `accumulate_applied = true` it ADDS to them instead; the caller must then reset/write them every
-/// step before compute() (e.g. a combined hook: membrane pressure first, then bonds).
-/// Lifetime: the store must outlive the stepping of its simulation; its destructor detaches it (clears
-/// the simulation's force hook, stiffness hook and internal-work arrays, whoever set the force hook).
+/// ps.ax/ay/az and ps.atx/aty/atz, which it ADDS to (the simulation zeroes them before its modules run;
+/// force_module.hpp). With track_energy, book_energy() adds its strain energy, releases and slip to
+/// the ledger and its resultants to the internal forces.
+/// Lifetime: the store must outlive the stepping of its simulation; its destructor removes it (only
+/// itself) from the simulation's modules.
 /// Not thread-safe for mutation; compute() is called from the stepping thread.
-class BondStore {
+class BondStore final : public ForceModule {
  public:
   explicit BondStore(Simulation& sim) : sim_(&sim) {}
   BondStore(const BondStore&) = delete;
   BondStore& operator=(const BondStore&) = delete;
-  ~BondStore();
+  ~BondStore() override;
 
   /// Adds a contact bond between particles id_a (A) and id_b (B); the pair is removed from the
   /// neighbour list for good (the bond list owns it, also after breakage). Returns the bond index.
@@ -72,16 +71,21 @@ class BondStore {
   std::size_t install_parallel_bonds(std::uint8_t group_a, std::uint8_t group_b, Real gap_tolerance,
                                      const ParallelBondParams& params);
 
-  /// The compute_bonds phase (the attached hook calls it; a combined hook may call it directly).
+  /// The compute_bonds phase (the simulation calls it as a module; it adds to the applied arrays).
   void compute();
-  /// Adds bond stiffness to per-particle k_tr/k_rot (§4.7); used by the timestep hook.
+  /// Adds bond stiffness to per-particle k_tr/k_rot (§4.7); used by the timestep estimate.
   void add_stiffness(std::span<Real> k_tr, std::span<Real> k_rot) const;
-  /// Attaches the store now (idempotent; push_bond calls it): force hook, stiffness hook,
-  /// has_applied_forces. A module driving the store from its own combined hooks (the membrane) calls
-  /// it before installing them, so that bonds added later do not displace those hooks.
+  /// Registers the store with its simulation now (idempotent; push_bond calls it).
   void attach();
 
-  bool accumulate_applied = false;  ///< see the class comment
+  // ForceModule
+  ForceOrder order() const noexcept override { return ForceOrder::bonds; }
+  const char* name() const noexcept override { return "bonds"; }
+  void compute(Simulation&) override { compute(); }
+  void book_energy(Simulation& sim, const InternalForces& internal) override;
+  void add_stiffness(const Simulation&, std::span<Real> k_tr, std::span<Real> k_rot) const override {
+    add_stiffness(k_tr, k_rot);
+  }
   std::size_t grain_bonds = 512;    ///< fixed block size of the bond loops (results never depend on threads)
 
   std::size_t size() const noexcept { return id_a.size(); }
@@ -123,7 +127,7 @@ class BondStore {
   std::vector<BreakRecord> log_;
   std::size_t n_intact_ = 0;
   std::size_t n_intact_kind_[2] = {0, 0};
-  Real elastic_ = 0;
+  Real elastic_ = 0, released_step_ = 0, slip_step_ = 0;  // energy terms of the last compute()
 };
 
 /// Free-function form of BondStore::install_parallel_bonds (docs/model.md §4.13 cementation step).

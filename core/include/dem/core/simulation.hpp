@@ -12,6 +12,7 @@
 #include "dem/core/archive.hpp"
 #include "dem/core/contact_laws.hpp"
 #include "dem/core/contact_store.hpp"
+#include "dem/core/force_module.hpp"
 #include "dem/core/particle_store.hpp"
 
 namespace dem::core {
@@ -165,30 +166,22 @@ class Simulation {
   /// and the quantity for the first violation found (in store order); returns normally otherwise.
   void check_health(const HealthLimits& lim) const;
 
-  /// Hook for extra forces (membrane, bonds): called after contacts, before gather; it may write the
-  /// store's applied force and moment arrays (enable has_applied_forces). Called once per step from
-  /// the stepping thread, in the step's fixed phase order; it may use kernels::for_each_block inside.
-  using ForceHook = void (*)(Simulation&, void* user);
-  void set_force_hook(ForceHook fn, void* user) { hook_ = fn, hook_user_ = user; }
+  /// Force modules (force_module.hpp): the membrane, the bond store, external loads. Each runs every
+  /// step after the contacts and before the gather, in ForceOrder (ties: in the order added); adding
+  /// one switches has_applied_forces on. add: idempotent; throws InvalidInput if its assigned range
+  /// overlaps another module's, or if a module that assigns would run after one that adds.
+  void add_force_module(ForceModule& m);
+  /// Removes the module if present (no-op otherwise).
+  void remove_force_module(const ForceModule& m) noexcept;
+  std::span<ForceModule* const> force_modules() const noexcept { return modules_; }
 
-  /// Hook adding the stiffness of force modules (bonds) to the critical-timestep estimate (§4.7):
-  /// it adds per-particle (store index) translational [N/m] and rotational [N m/rad] stiffness.
-  using StiffnessHook = void (*)(const Simulation&, const void* user, std::span<Real> k_tr, std::span<Real> k_rot);
-  void set_stiffness_hook(StiffnessHook fn, const void* user) { stiffness_hook_ = fn, stiffness_hook_user_ = user; }
-
-  /// Declares arrays (store-indexed, may be null) holding the part of the applied force/moment arrays
-  /// that are internal forces (bonds). With track_energy, their work is kept out of work_body, since
-  /// the module books it as strain energy (EnergyLedger::elastic_bonds, released_bonds).
-  void set_internal_applied(const Real* fx, const Real* fy, const Real* fz, const Real* tx, const Real* ty,
-                            const Real* tz) {
-    internal_applied_ = {fx, fy, fz, tx, ty, tz};
-  }
   /// Mutable ledger for force modules that own energy terms (called from a force hook).
   EnergyLedger& energy_ledger() noexcept { return ledger_; }
 
   /// Checkpoint state: parameters, particles, walls, contact lists and histories, counters, ledger,
-  /// bit-exact, so stepping a restored simulation reproduces the original bit for bit. Hooks are not
-  /// state: the modules that own them (BondStore, Membrane) re-attach on their own restore.
+  /// bit-exact, so stepping a restored simulation reproduces the original bit for bit. Force modules
+  /// are not state: load_state removes them all, and their owners (BondStore, Membrane) re-register
+  /// on their own restore.
   void save_state(OutArchive& ar) const;
   void load_state(InArchive& ar);
 
@@ -219,11 +212,10 @@ class Simulation {
   std::vector<std::uint8_t> has_pair_exclusion_;  // by particle id: 1 if it appears in excluded_pairs_
   EnergyLedger ledger_;
   StepFn step_fn_ = nullptr;
-  ForceHook hook_ = nullptr;
-  void* hook_user_ = nullptr;
-  StiffnessHook stiffness_hook_ = nullptr;
-  const void* stiffness_hook_user_ = nullptr;
-  std::array<const Real*, 6> internal_applied_{};
+  std::vector<ForceModule*> modules_;  // in ForceOrder
+  std::array<std::vector<Real>, 6> internal_;  // the modules' internal forces (track_energy only)
+  void run_force_modules();
+  static constexpr std::size_t kMaxAssigningModules = 8;
   bool needs_rebuild_ = true;
   std::uint64_t step_ = 0, n_rebuilds_ = 0;
   Real time_ = 0;

@@ -3,6 +3,8 @@
 // store (index = begin + row * cols + col), with row-wise confining pressure, its vertical
 // component, hoop-tension relief, sample volume, platen skirts and health monitors.
 #pragma once
+#include "dem/core/force_module.hpp"
+#include <span>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -111,26 +113,38 @@ struct MonitorEvent {
   std::string describe() const;
 };
 
-class Membrane {
+class Membrane final : public core::ForceModule {
  public:
   /// Generates the membrane around the sample (tangent to r_sample), adds its balls to the store
   /// as a non-sortable block of group `group`, bonds the ring-array neighbours with contact bonds
   /// (its own RingBonds kernel, not `bonds`), excludes membrane-membrane pairs from the neighbour
-  /// search, fixes the end rings, adds the platen skirts and installs the combined force hook
-  /// (pressure, ring bonds, then the bond store's bonds) and timestep stiffness hook (both).
+  /// search, fixes the end rings, adds the platen skirts and registers itself as the simulation's
+  /// first force module (ForceOrder::membrane: pressure and ring bonds; the bond store, a module of
+  /// its own, runs after it). `bonds` is the simulation's bond store (kept for the call sites and
+  /// restore(); the membrane does not drive it).
   Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeometry& geom, const MembraneParams& params,
            std::uint8_t group = 1);
   Membrane(const Membrane&) = delete;
   Membrane& operator=(const Membrane&) = delete;
+  ~Membrane() override;
+
+  // ForceModule: it assigns its balls' applied forces and moments (pressure + ring-bond resultant,
+  // row by row), adds the ring bonds' stiffness and books their energy.
+  core::ForceOrder order() const noexcept override { return core::ForceOrder::membrane; }
+  const char* name() const noexcept override { return "membrane"; }
+  core::IndexRange assigned_range() const noexcept override { return {begin_, begin_ + grid_.size()}; }
+  void compute(Simulation& sim) override;
+  void book_energy(Simulation& sim, const core::InternalForces& internal) override;
+  void add_stiffness(const Simulation& sim, std::span<Real> k_tr, std::span<Real> k_rot) const override;
 
   void set_pressure(Real p);  ///< confining pressure [Pa], >= 0
   Real pressure() const noexcept { return p_; }
 
-  /// The per-step phase (called by the force hook): row reductions, bands, pressure forces,
+  /// The per-step phase (called by compute()): row reductions, bands, pressure forces,
   /// end-ring and skirt kinematics, hoop relief. Public for tests and benchmarks. It ASSIGNS the
   /// membrane balls' applied forces ax/ay/az (pressure; the ring bonds then add theirs). With
   /// ball_forces = false it leaves them to ring_bonds().compute(sim, fused_ring_apply()), which
-  /// assigns pressure + bond resultant row by row (what the force hook does: bitwise the same sums).
+  /// assigns pressure + bond resultant row by row (what compute() does: bitwise the same sums).
   void update(bool ball_forces = true);
   /// The RingApply of the fused path: row_force = this membrane's per-row pressure forces.
   RingApply fused_ring_apply() noexcept;
@@ -155,7 +169,7 @@ class Membrane {
   Real z_bottom() const;  ///< current bottom platen face [m]
   Real z_top() const;     ///< current top platen face [m]
   std::size_t n_growth_events() const noexcept { return n_growth_total_; }
-  /// Wall time of the membrane's own work (update + ring bonds) in the force hook, summed over this
+  /// Wall time of the membrane's own work (update + ring bonds) in compute(), summed over this
   /// process's steps [s] (timing only: not state, not checkpointed).
   double own_seconds() const noexcept { return own_seconds_; }
   void add_own_seconds(double s) noexcept { own_seconds_ += s; }
@@ -168,12 +182,12 @@ class Membrane {
   /// (membrane/src/membrane_state.cpp).
   void save_state(core::OutArchive& ar) const;
   /// Re-creates a membrane from a checkpoint inside a simulation and bond store already restored from
-  /// the same checkpoint: adds no particles, bonds or walls; re-attaches the force hook.
+  /// the same checkpoint: adds no particles, bonds or walls; registers the module again.
   static std::unique_ptr<Membrane> restore(Simulation& sim, core::BondStore& bonds, core::InArchive& ar);
 
  private:
   Membrane(Simulation& sim, core::BondStore& bonds) : sim_(&sim), bonds_(&bonds) {}  // restore()
-  void attach_hooks();
+  void attach();
   void apply_forces();
   /// Pressure forces of one row's balls into ax, ay, az[0, cols) (also sets the row's f_h, f_z).
   void row_ball_forces(std::size_t row, Real* ax, Real* ay, Real* az);
@@ -195,7 +209,6 @@ class Membrane {
   std::size_t n_growth_total_ = 0;
   double own_seconds_ = 0;
   RingBonds ring_;
-  std::pair<Membrane*, core::BondStore*> hook_state_{nullptr, nullptr};
 };
 
 }  // namespace dem::membrane

@@ -24,6 +24,7 @@
 // lever-arm moments of the shear force; after breakage a frictional contact (compression only,
 // Coulomb slip at mu F_n, nothing while open), with the same breakage test and energy terms.
 #pragma once
+#include "dem/core/force_module.hpp"
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -75,12 +76,10 @@ class RingBonds {
   void compute(core::Simulation& sim, Apply apply = {});
   /// Adds the intact (and closed broken) bonds' stiffness to per-particle k_tr/k_rot (§4.7).
   void add_stiffness(const core::Simulation& sim, std::span<Real> k_tr, std::span<Real> k_rot) const;
-  /// With track_energy, after compute() and after `store`'s compute() (null: the store has no bonds
-  /// and was not run): books the ring bonds' energy terms into the ledger (elastic_bonds = the
-  /// store's + the ring's; released_bonds and dissipated_friction += the ring's of this step) and
-  /// declares the internal applied loads (store-indexed: the store's resultants + the ring's) via
-  /// Simulation::set_internal_applied, so their work stays out of work_body.
-  void book_energy(core::Simulation& sim, const core::BondStore* store);
+  /// With track_energy, after compute() (the membrane module's book_energy): adds the ring bonds'
+  /// energy terms of this step to the ledger (elastic_bonds, released_bonds, dissipated_friction)
+  /// and their resultants to the internal forces (store-indexed), so their work stays out of work_body.
+  void book_energy(core::Simulation& sim, const core::InternalForces& internal);
 
   /// How the incremental shear force follows the pair's turn each step (a compiled kernel variant).
   /// exact: BondStore's rotate_shear (n_old -> n by Rodrigues, twist by sincos, magnitude kept);
@@ -198,7 +197,6 @@ class RingBonds {
   std::vector<Real> row_el_, row_slip_, row_released_;     // per row energy partials, summed in row order
   std::vector<Real> edge_;  // per block: F and n x F_s of its first row (3 slots) and top row (3 slots)
   Resultants res_;
-  std::vector<Real> internal_[6];  // store-indexed internal applied loads (book_energy)
 };
 
 }  // namespace dem::membrane
