@@ -483,21 +483,16 @@ void TriaxialRun::control() {
     sp.gain_factor = both ? 0.25 : 0.5, sp.v_max = both ? 0.05 : 0.1;
     const double d_mean = 0.5 * (sc_.sample.d_min + sc_.sample.d_max);
     sp.fallback_k = 0.5 * sc_.sample.kn * std::max(1.0, a / (d_mean * d_mean));
-    const double dt = sim_->params().dt;
     // One servo per platen, each on its own stress (D15: both; the paper: the top only). The wall
-    // force is one platen move old (forces are evaluated before the walls move): add the stress of
-    // that move, so the servo converges monotonically at alpha_s = 0.5 (core/servo.hpp).
-    auto servo = [&](std::size_t w, double sig, double& v_in) {
-      const double k_sum = sim_->wall_props(w).sum_k_n;
-      const double sig_now = core::servo_stress_at_wall(sig, v_in, k_sum, dt, a);
-      v_in = core::servo_velocity(st_.p_applied, sig_now, a, k_sum, dt, sp);
+    // force is one platen move old (forces are evaluated before the walls move): the servo adds the
+    // stress of that move, so it converges monotonically at alpha_s = 0.5 (core/servo.hpp).
+    auto servo = [&](std::size_t w, double& v_in) {
+      core::ServoPlaten platen(w, sp, /*compensate_lag=*/true, v_in);
+      platen.update(*sim_, st_.p_applied, a);
+      v_in = platen.velocity();
     };
-    servo(st_.w_top, sim_->wall_props(st_.w_top).force[2] / a, st_.servo_v);
-    sim_->set_wall_velocity(st_.w_top, {0, 0, -st_.servo_v});
-    if (both) {
-      servo(st_.w_bot, -sim_->wall_props(st_.w_bot).force[2] / a, st_.servo_v_bot);
-      sim_->set_wall_velocity(st_.w_bot, {0, 0, st_.servo_v_bot});
-    }
+    servo(st_.w_top, st_.servo_v);
+    if (both) servo(st_.w_bot, st_.servo_v_bot);
   } else if (st_.stage == kShear) {
     const double f = std::min(1.0, static_cast<double>(st_.stage_steps + 1) / static_cast<double>(sc_.loading.ramp_steps));
     sim_->set_wall_velocity(st_.w_top, {0, 0, -sc_.loading.platen_velocity * f});

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 #include "dem/core/rng.hpp"
+#include "dem/core/servo.hpp"
 #include "dem/kernels/detmath.hpp"
 
 namespace dem::core {
@@ -146,8 +147,8 @@ bool continue_cylinder_sample(Simulation& sim, const CylinderSampleSpec& sp, Cyl
   SimParams prm = sim.params();
   const std::uint64_t step0 = st.step0;
   const auto stop = [&] { return monitor && !monitor(st); };
-  // The top platen is a velocity servo toward the target stress (docs/model.md §4.9, gain 0.5 from the
-  // platen's contact stiffness) from the first growth step on, so the packing never floats free of the
+  // The platens are velocity servos toward the target stress (docs/model.md §4.9; ServoPlaten, gain
+  // alpha_s = 0.9 on the platen's contact stiffness, floored at one contact's k_n) from the first growth step on, so the packing never floats free of the
   // platens (a free-floating pack would be pushed across its gaps at the servo's speed limit). The
   // wall force is one move old (forces are evaluated before walls move): the stress of that move is
   // added, so the servo converges monotonically (servo.hpp).
@@ -155,23 +156,20 @@ bool continue_cylinder_sample(Simulation& sim, const CylinderSampleSpec& sp, Cyl
   Real(&v_prev)[2] = st.v_prev;
   Real &sig_top = st.sig_top, &sig_bot = st.sig_bot;
   const Real v_max = 2.0;  // [m/s]: the affine field below strains the whole pack, so the platens may move fast
-  auto servo = [&](std::size_t w, Real sig, Real& vp, Real dir) {
-    const Real k_sum = std::max(sim.wall_props(w).sum_k_n, sp.k_n);
-    const Real sig_now = sig + sim.wall_props(w).sum_k_n * vp * prm.dt / area;
-    Real v = 0.9 * area * (sp.target_stress - sig_now) / (k_sum * prm.dt);
-    v = std::clamp(v, -v_max, v_max);
-    vp = v;
-    sim.set_wall_velocity(w, {0, 0, dir * v});
+  ServoParams servo_prm;
+  servo_prm.gain_factor = 0.9, servo_prm.v_max = v_max, servo_prm.fallback_k = sp.k_n, servo_prm.min_k = sp.k_n;
+  auto servo = [&](std::size_t w, Real& sig, Real& vp) {
+    ServoPlaten platen(w, servo_prm, /*compensate_lag=*/true, vp);
+    sig = platen.update(sim, sp.target_stress, area);
+    vp = platen.velocity();
   };
   // Affine compaction: the packing is strained with the platens (every free sample ball moved by the
   // platens' linear displacement field), so the stress builds through the whole height at once instead
   // of a compaction front crawling through a loose pack at the servo's pace (static stage only).
   const bool affine = true;
   auto servo_step = [&] {
-    sig_top = sim.wall_props(out.top).force[2] / area;
-    sig_bot = -sim.wall_props(out.bottom).force[2] / area;
-    servo(out.top, sig_top, v_prev[0], -1);
-    servo(out.bottom, sig_bot, v_prev[1], +1);
+    servo(out.top, sig_top, v_prev[0]);
+    servo(out.bottom, sig_bot, v_prev[1]);
     if (affine) {
       ParticleStore& ps = sim.particles();
       const Real zb = sim.wall(out.bottom).pz, h = sim.wall(out.top).pz - zb;

@@ -22,21 +22,25 @@ struct ServoParams {
   Real v_max = 0.1;        ///< velocity clamp [m/s], > 0
   /// Sum of K_n [N/m] used when the wall has no contacts (expected contacts x ball kn); must be > 0.
   Real fallback_k = 0;
+  /// Floor of the stiffness in the gain [N/m] (0: none): G uses max(sum K_n, min_k), which keeps the
+  /// gain bounded while a loose packing has only a few contacts on the platen (sample generation).
+  Real min_k = 0;
 };
 
 /// Returns the wall velocity along the wall's inward normal (positive = toward the sample, i.e.
 /// compressing) [m/s]: v = G (sigma_target - sigma_meas), G = alpha_s a_ref / (sum_kn dt), clamped to
 /// [-v_max, v_max]. sum_kn <= 0 (no contacts) uses p.fallback_k. Stresses [Pa], compression positive;
 /// a_ref [m^2]; sum_kn [N/m]; dt [s]. Throws InvalidInput on a non-positive a_ref, dt, v_max, or on
-/// sum_kn <= 0 with fallback_k <= 0.
+/// sum_kn <= 0 with fallback_k <= 0; NumericalError on a non-finite result.
 inline Real servo_velocity(Real sigma_target, Real sigma_meas, Real a_ref, Real sum_kn, Real dt,
                            const ServoParams& p) {
   if (!(a_ref > 0) || !(dt > 0) || !(p.v_max > 0) || !(p.gain_factor > 0))
     throw InvalidInput("servo_velocity: a_ref, dt, v_max and gain_factor must be > 0");
-  const Real k = sum_kn > 0 ? sum_kn : p.fallback_k;
-  if (!(k > 0)) throw InvalidInput("servo_velocity: the wall has no contacts and ServoParams::fallback_k <= 0");
+  const Real k = std::max(sum_kn > 0 ? sum_kn : p.fallback_k, p.min_k);
+  if (!(k > 0)) throw InvalidInput("servo_velocity: the wall has no contacts and ServoParams::fallback_k, min_k <= 0");
   const Real v = p.gain_factor * a_ref * (sigma_target - sigma_meas) / (k * dt);
-  if (!std::isfinite(v)) throw InvalidInput("servo_velocity: non-finite velocity (NaN stress?)");
+  // A non-finite stress or stiffness is numerical trouble, not bad input (exit code 3, not 2).
+  if (!std::isfinite(v)) throw NumericalError("servo_velocity: non-finite platen velocity (a NaN or infinite wall stress)");
   return std::clamp(v, -p.v_max, p.v_max);
 }
 
@@ -56,13 +60,15 @@ inline Real wall_normal_stress(const Simulation& sim, std::size_t w, Real a_ref)
   return -(f[0] * g.nx + f[1] * g.ny + f[2] * g.nz) / a_ref;
 }
 
-/// A servo-controlled plane/disc wall: call update() once after every Simulation::step() (and once
-/// before the first). It reads the wall stress, compensates the one-step lag (optional), and sets the
-/// wall velocity along its inward normal for the next step.
+/// A servo-controlled plane/disc wall, the one servo of the code (sample generation, confinement
+/// and hold): call update() once after every Simulation::step() (and once before the first). It reads
+/// the wall stress, compensates the one-step lag (optional), and sets the wall velocity along its
+/// inward normal for the next step. `v_inward` is the velocity of the move already made (a resumed
+/// run passes the one it saved; velocity() gives it back).
 class ServoPlaten {
  public:
-  ServoPlaten(std::size_t wall, ServoParams p, bool compensate_lag = true)
-      : wall_(wall), p_(p), compensate_(compensate_lag) {}
+  ServoPlaten(std::size_t wall, ServoParams p, bool compensate_lag = true, Real v_inward = 0)
+      : wall_(wall), p_(p), compensate_(compensate_lag), v_(v_inward) {}
   /// Returns the measured stress (before lag compensation) [Pa].
   Real update(Simulation& sim, Real sigma_target, Real a_ref) {
     const WallProps& wp = sim.wall_props(wall_);
