@@ -1,6 +1,7 @@
 # Google Benchmark programs (DEM_BUILD_BENCH=ON, preset `bench`).
 #   bm_contacts: micro benchmarks (neighbour rebuild, contact kernel scalar/SIMD, integrator)
 #   bm_step:     macro benchmarks (full Simulation::step on the peer scene and a bidisperse scene)
+#   peer_run:    the peer scene on a LAMMPS data file, one JSON line (bench/peers/run.sh)
 # Settled packings are cached in the build tree (DEM_BENCH_CACHE_DIR) so repeated runs skip settling.
 find_package(benchmark REQUIRED)
 
@@ -21,3 +22,7 @@ target_link_libraries(bm_bonds PRIVATE dem::core benchmark::benchmark dem_warnin
 
 add_executable(bm_membrane bm_membrane.cpp)
 target_link_libraries(bm_membrane PRIVATE dem::membrane dem::core benchmark::benchmark dem_warnings)
+
+# bench/peers: TriaxDEM on the peers' LAMMPS packing, timed the way bench/peers/run.sh times LAMMPS.
+add_executable(peer_run peers/peer_run.cpp)
+target_link_libraries(peer_run PRIVATE dem_bench_scenes dem::core TBB::tbb dem_warnings)

@@ -387,6 +387,24 @@ void warm_up(Scene& sc) {
 
 }  // namespace
 
+std::unique_ptr<core::Simulation> make_peer_simulation(const Packing& pk, Damping d) {
+  core::SimParams prm;
+  prm.dt = kPeerDt;
+  prm.skin = kSkin;
+  prm.gravity = {0, 0, -kGravity};
+  prm.check_timestep = false;  // checked once after the warm-up (warm_up prints the estimate)
+  apply_damping(prm, d);
+  auto sim = std::make_unique<core::Simulation>(prm);
+  sim->add_particles(specs_from(pk, kMu));
+  add_peer_walls(*sim, kMu);
+  return sim;
+}
+
+PeerSceneFacts peer_scene_facts() noexcept {
+  return PeerSceneFacts{kDensity, kBallK / 2, kMu,      kGravity, kPeerDt, kSkin, kPeerL, kBetaN,
+                        kPeerDmin, kPeerDmax, kWarmupSteps};
+}
+
 Scene& peer_scene(Damping d) {
   static std::unique_ptr<Scene> scenes[3];
   auto& slot = scenes[static_cast<int>(d)];
@@ -395,15 +413,7 @@ Scene& peer_scene(Damping d) {
   auto sc = std::make_unique<Scene>();
   sc->name = std::string("peer/") + to_string(d);
   sc->packing = pk;
-  core::SimParams prm;
-  prm.dt = kPeerDt;
-  prm.skin = kSkin;
-  prm.gravity = {0, 0, -kGravity};
-  prm.check_timestep = false;  // checked once after the warm-up (warm_up prints the estimate)
-  apply_damping(prm, d);
-  sc->sim = std::make_unique<core::Simulation>(prm);
-  sc->sim->add_particles(specs_from(pk, kMu));
-  add_peer_walls(*sc->sim, kMu);
+  sc->sim = make_peer_simulation(pk, d);
   warm_up(*sc);
   slot = std::move(sc);
   return *slot;

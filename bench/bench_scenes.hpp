@@ -60,6 +60,19 @@ struct Scene {
 
 /// Peer scene with the given timed-phase damping (viscous or local). Built on first use.
 Scene& peer_scene(Damping d);
+
+/// The peer scene's timed-phase Simulation on a given packing (not warmed up): the peer materials
+/// (density 2650, kn = ks = 1e6 N/m per contact, mu = 0.5 on balls and walls), the 60 x 60 mm box
+/// (floor + 4 side planes), gravity, dt = 1e-6 s, skin 0.3 mm, the given damping, zero velocities.
+/// peer_scene() uses it on the cached settled packing; bench/peers/peer_run on the LAMMPS packing.
+std::unique_ptr<core::Simulation> make_peer_simulation(const Packing& pk, Damping d);
+
+/// The peer scene's constants that outside drivers (bench/peers/peer_run) check their input against.
+struct PeerSceneFacts {
+  Real density, k_contact, mu, gravity, dt, skin, box, beta_n, d_min, d_max;
+  std::uint64_t warmup_steps;
+};
+PeerSceneFacts peer_scene_facts() noexcept;
 /// Bidisperse scene (PFC-like local damping 0.7). Built on first use.
 Scene& mixed_scene();
 
