@@ -9,7 +9,7 @@
 // of a 60 x 60 mm box, gravity 1000 m/s^2 down, dt = 1e-6 s, skin 0.3 mm, normal dashpots at 0.47 of
 // critical and no local damping), then with `threads` TBB threads (tbb::global_control) runs an
 // untimed warm-up and the timed steps. Prints one JSON line on stdout (progress on stderr):
-// particle-steps/s = N * steps / timed wall seconds; the coordination at the end (contacts with
+// particle-steps/s = N * steps / timed wall seconds; the neighbour-list sizes; the coordination at the end (contacts with
 // overlap > 0 at the last force evaluation: Z pp = 2 * ball-ball / N, Z incl. walls also counts
 // ball-wall contacts); kinetic energy (translational and rotational, from the leap-frog mid-step
 // velocities) after the warm-up and at the end; and, for the record, the LAMMPS-equivalent dashpot of
@@ -203,6 +203,7 @@ struct BetaStats {
   std::size_t n = 0;
   void add(Real b) { mean += b, min = std::min(min, b), max = std::max(max, b), ++n; }
   void finish() { mean = n ? mean / static_cast<Real>(n) : 0; }
+  std::string json(Real v) const;  // null without contacts
 };
 
 void lammps_beta(const core::Simulation& sim, BetaStats& pp, BetaStats& pw) {
@@ -242,6 +243,16 @@ std::string json_escape(const std::string& s) {
   }
   return o;
 }
+
+/// A JSON number, or null when not finite (the critical timestep of a scene without contacts is +inf).
+std::string json_number(double v) {
+  if (!std::isfinite(v)) return "null";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4e", v);
+  return buf;
+}
+
+std::string BetaStats::json(Real v) const { return n ? json_number(v) : "null"; }
 
 double seconds(std::chrono::steady_clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
@@ -291,18 +302,20 @@ int main(int argc, char** argv) {
         "{\"code\": \"TriaxDEM\", \"version\": \"%s\", \"threads\": %d, \"n\": %zu, \"warmup_steps\": %llu, "
         "\"steps\": %llu, \"warmup_seconds\": %.4f, \"timed_seconds\": %.4f, \"process_seconds\": %.4f, "
         "\"particle_steps_per_second\": %.6e, \"steps_per_second\": %.4f, \"rebuilds_timed\": %llu, "
+        "\"pair_list_entries\": %zu, \"wall_list_entries\": %zu, "
         "\"contacts_ball_ball\": %zu, \"contacts_ball_wall\": %zu, \"z_pp\": %.6f, \"z_incl_walls\": %.6f, "
         "\"ke_trans_after_warmup\": %.6e, \"ke_rot_after_warmup\": %.6e, \"ke_trans\": %.6e, \"ke_rot\": %.6e, "
-        "\"critical_dt_after_warmup\": %.4e, \"dt\": %.3e, \"beta_n\": %.3f, "
-        "\"lammps_beta_pp_mean\": %.4f, \"lammps_beta_pp_min\": %.4f, \"lammps_beta_pp_max\": %.4f, "
-        "\"lammps_beta_wall_mean\": %.4f, \"lammps_beta_wall_min\": %.4f, \"lammps_beta_wall_max\": %.4f, "
+        "\"critical_dt_after_warmup\": %s, \"dt\": %.3e, \"beta_n\": %.3f, "
+        "\"lammps_beta_pp_mean\": %s, \"lammps_beta_pp_min\": %s, \"lammps_beta_pp_max\": %s, "
+        "\"lammps_beta_wall_mean\": %s, \"lammps_beta_wall_min\": %s, \"lammps_beta_wall_max\": %s, "
         "\"positions\": \"%s\"}\n",
         json_escape(version_line()).c_str(), o.threads, ps.size(), static_cast<unsigned long long>(o.warmup),
         static_cast<unsigned long long>(o.steps), warm_s, timed_s, total_s, psps,
-        static_cast<double>(o.steps) / timed_s, static_cast<unsigned long long>(rebuilds), c.ball_ball, c.ball_wall,
+        static_cast<double>(o.steps) / timed_s, static_cast<unsigned long long>(rebuilds), c.pairs, c.wall_entries, c.ball_ball, c.ball_wall,
         2 * static_cast<double>(c.ball_ball) / n, (2 * static_cast<double>(c.ball_ball) + static_cast<double>(c.ball_wall)) / n,
-        ke_warm.trans, ke_warm.rot, ke.trans, ke.rot, crit, sim->params().dt, sim->params().beta_n, beta_pp.mean,
-        beta_pp.min, beta_pp.max, beta_pw.mean, beta_pw.min, beta_pw.max, json_escape(o.positions).c_str());
+        ke_warm.trans, ke_warm.rot, ke.trans, ke.rot, json_number(crit).c_str(), sim->params().dt, sim->params().beta_n, beta_pp.json(beta_pp.mean).c_str(),
+        beta_pp.json(beta_pp.min).c_str(), beta_pp.json(beta_pp.max).c_str(), beta_pw.json(beta_pw.mean).c_str(),
+        beta_pw.json(beta_pw.min).c_str(), beta_pw.json(beta_pw.max).c_str(), json_escape(o.positions).c_str());
     return 0;
   } catch (const core::NumericalError& e) {
     fail(std::string("numerical failure: ") + e.what(), 3);
