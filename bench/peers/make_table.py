@@ -302,8 +302,8 @@ def make(out):
                           "and round, Z pp or Z incl. walls, %.2f %% (tolerance %.0f %%): **%s**."
                           % (100 * worst_z, 100 * Z_TOL, "PASS" if worst_z <= Z_TOL else "FAIL"))
             checks.append("Kinetic energy: largest |log10(KE / KE_LAMMPS)| %.2f decades (tolerance %.0f decade, a "
-                          "factor %g: the residual rattling of a settled packing is ~1e-7 of M g d and chaotic, so "
-                          "only its magnitude is comparable): **%s**."
+                          "factor %g: the residual rattling of a settled packing is below 1e-6 of M g d and chaotic, "
+                          "so only its magnitude is comparable): **%s**."
                           % (worst_ke, KE_TOL_DECADES, 10 ** KE_TOL_DECADES,
                              "PASS" if worst_ke <= KE_TOL_DECADES else "FAIL"))
         # the peers' own spread: the same code at another process count, a different summation order
@@ -331,7 +331,8 @@ def make(out):
         lm = [by[k] for k in sorted(by) if k[0] == "lammps" and by[k]["ok"] and by[k].get("neighbours")]
         if c.get("neighbours") and lm:
             checks.append("Neighbour lists at the end (skin 0.3 mm in both): TriaxDEM %d sphere-sphere entries, "
-                          "LAMMPS %s (%s)." % (c["neighbours"], ", ".join(str(x["neighbours"]) for x in lm),
+                          "LAMMPS %s (%s; with newton off, 2 processes list the pairs across their cut on both "
+                          "sides)." % (c["neighbours"], ", ".join(str(x["neighbours"]) for x in lm),
                                                ", ".join(unit("lammps", x["threads"]) for x in lm)))
         j = c["json"]
         if j.get("lammps_beta_pp_mean") is not None and j.get("lammps_beta_wall_mean") is not None:
