@@ -731,6 +731,15 @@ void apply_override(Scenario& s, std::string_view assignment) {
   }
 }
 
+std::vector<std::string> scenario_differences(const Scenario& a, const Scenario& b) {
+  std::vector<std::string> out;
+  for (const Field& f : fields()) {
+    const std::string va = value_text(a, f), vb = value_text(b, f);
+    if (va != vb) out.push_back(std::string(f.section) + (f.section[0] ? "." : "") + f.key + ": " + va + " vs " + vb);
+  }
+  return out;
+}
+
 std::string to_toml(const Scenario& s) {
   std::string out =
       "# TriaxDEM scenario, fully resolved (every key; units, meaning and ranges: scenarios/reference.toml)\n";

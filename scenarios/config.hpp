@@ -170,6 +170,10 @@ Scenario parse_scenario(std::string_view toml_text, std::string_view origin = "<
 void apply_override(Scenario& s, std::string_view assignment);
 /// The fully resolved scenario as TOML (every key); parse_scenario(to_toml(s)) == s.
 std::string to_toml(const Scenario& s);
+/// The keys whose values differ, as "section.key: <a> vs <b>" in file order (empty: the same
+/// configuration). Semantic: a key missing from a file has its default, so a scenario written before
+/// a key existed equals one that has the key at its default.
+std::vector<std::string> scenario_differences(const Scenario& a, const Scenario& b);
 /// Checks every key's range and the cross-key constraints; throws ConfigError on the first failure.
 void validate(const Scenario& s);
 /// Every valid key, "name", "seed", "sample.diameter", ... in file order.

@@ -983,9 +983,20 @@ void TriaxialRun::load_checkpoint(const std::string& payload) {
   ar.tag("run");
   std::string cfg;
   ar.io(cfg);
-  if (cfg != to_toml(sc_))
-    throw ArchiveError(origin + ": the checkpoint was written for another configuration than " +
-                       path("config.toml") + " (was the file edited?)");
+  // Compared by value, key by key: a checkpoint written before a key existed has it at its default.
+  Scenario saved;
+  try {
+    saved = parse_scenario(cfg, origin + " (the configuration it was written for)");
+  } catch (const ConfigError& e) {
+    throw ArchiveError(origin + ": this version cannot read the configuration the checkpoint was written for: " + e.what());
+  }
+  if (const auto diff = scenario_differences(saved, sc_); !diff.empty()) {
+    std::string list;
+    for (std::size_t k = 0; k < diff.size() && k < 5; ++k) list += "\n  " + diff[k] + " (checkpoint vs config.toml)";
+    if (diff.size() > 5) list += "\n  ... and " + std::to_string(diff.size() - 5) + " more";
+    throw ArchiveError(origin + ": the checkpoint was written for another configuration than " + path("config.toml") +
+                       " (was the file edited?):" + list);
+  }
   ar.io(st_);
   ar.io(rows_);
   ar.io(pvd_times_);

@@ -387,3 +387,24 @@ TEST_CASE("sample.contact_law and the Hertz-Mindlin and rolling-resistance keys"
   CHECK_THAT(parse_fail("[sample]\nrestitution = 0\n").message, Contains("sample.restitution = 0"));
   CHECK_THAT(parse_fail("[sample]\nrolling_friction = -0.1\n").message, Contains("sample.rolling_friction = -0.1"));
 }
+
+TEST_CASE("scenario_differences: compared by value; a key missing from an older file is at its default",
+          "[unit][config]") {
+  const Scenario s = parse_scenario("", "defaults.toml");
+  std::string text = to_toml(s);
+  CHECK(scenario_differences(parse_scenario(text), s).empty());
+  // The configuration stored in a checkpoint written before [sample] rolling_damping existed.
+  const auto pos = text.find("\nrolling_damping = ");
+  REQUIRE(pos != std::string::npos);
+  std::string older = text;
+  older.erase(pos, older.find('\n', pos + 1) - pos);
+  REQUIRE(older.find("rolling_damping") == std::string::npos);
+  CHECK(scenario_differences(parse_scenario(older, "older.toml"), s).empty());
+  // A changed value is a different configuration, named by its key and both values.
+  Scenario t = s;
+  t.loading.confining_pressure = 2e6;
+  const auto d = scenario_differences(s, t);
+  REQUIRE(d.size() == 1);
+  CHECK_THAT(d[0], Catch::StartsWith("loading.confining_pressure: "));
+  CHECK_THAT(d[0], Catch::Contains(" vs "));
+}
