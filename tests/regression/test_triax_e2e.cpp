@@ -7,7 +7,9 @@
 #include <unistd.h>
 #include <chrono>
 #include <csignal>
+#include <algorithm>
 #include <cstdlib>
+#include <utility>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -195,6 +197,41 @@ const fs::path& reference_run() {
   return dir;
 }
 
+/// Wall seconds of a finished run (its summary.json).
+double run_wall_seconds(const fs::path& dir) {
+  const std::string s = slurp(dir / "summary.json");
+  const std::string key = "\"wall_seconds\": ";
+  const auto p = s.find(key);
+  REQUIRE(p != std::string::npos);
+  return std::strtod(s.c_str() + p + key.size(), nullptr);
+}
+
+/// Runs `triax run ... --out <dir>` and sends `sig` at `fraction` of the reference run's wall time, so
+/// that the signal lands mid-run on a machine of any speed. If the run had already finished (exit 0),
+/// or, with `need_checkpoint`, had not written its first checkpoint yet, it tries again in a fresh
+/// directory, earlier or later (the VM's speed drifts between runs). Returns the exit status (or
+/// -signal) of the last attempt and its directory.
+std::pair<int, fs::path> triax_signalled_mid_run(const std::string& name, const std::string& args_before_out,
+                                                 const std::string& args_after_out, double fraction, int sig,
+                                                 bool need_checkpoint) {
+  double t = std::max(0.3, fraction * run_wall_seconds(reference_run()));
+  int rc = 0;
+  fs::path d;
+  for (int attempt = 0; attempt < 6; ++attempt) {
+    d = work_dir() / (name + "_" + std::to_string(attempt));
+    fs::remove_all(d);
+    rc = triax_signalled(args_before_out + " --out '" + d.string() + "' " + args_after_out, t, sig);
+    if (rc == 0) {
+      t *= 0.6;  // finished before the signal
+    } else if (need_checkpoint && !fs::exists(d / "checkpoint/state.bin")) {
+      t *= 1.5;  // killed before the first checkpoint
+    } else {
+      break;
+    }
+  }
+  return {rc, d};
+}
+
 }  // namespace
 
 TEST_CASE("triax run: stages in order, compression-positive signs, every output written and parseable", "[e2e]") {
@@ -369,11 +406,10 @@ TEST_CASE("triax run: sample.contact_law = hertz_mindlin with rolling resistance
 
 TEST_CASE("triax run: killed with SIGKILL and resumed, the run ends byte-identical", "[e2e][resume]") {
   const fs::path& ref = reference_run();
-  for (double t : {2.5, 5.5}) {
-    const fs::path d = work_dir() / ("kill_" + std::to_string(static_cast<int>(t * 10)));
-    const int rc = triax_signalled("run '" + scenario_file() + "' --out '" + d.string() + "' --threads 2 --quiet --no-plots " +
-                                       sample_set(),
-                                   t, SIGKILL);
+  for (double frac : {0.3, 0.7}) {  // of the reference run's wall time
+    const auto [rc, d] = triax_signalled_mid_run("kill_" + std::to_string(static_cast<int>(frac * 10)),
+                                                 "run '" + scenario_file() + "'", "--threads 2 --quiet --no-plots " + sample_set(),
+                                                 frac, SIGKILL, /*need_checkpoint=*/true);
     CHECK(rc == -SIGKILL);
     REQUIRE(fs::exists(d / "checkpoint/state.bin"));
     const auto r = triax("run --resume '" + d.string() + "' --quiet --no-plots");
@@ -432,10 +468,9 @@ TEST_CASE("triax run: interrupted during generation (SIGINT honoured within a se
 
 TEST_CASE("triax run: SIGINT writes a checkpoint and exits 130; the resumed run ends byte-identical", "[e2e][resume]") {
   const fs::path& ref = reference_run();
-  const fs::path d = work_dir() / "sigint";
-  const int rc = triax_signalled("run '" + scenario_file() + "' --out '" + d.string() + "' --threads 2 --quiet --no-plots " +
-                                     sample_set(),
-                                 4.0, SIGINT);
+  const auto [rc, d] = triax_signalled_mid_run("sigint", "run '" + scenario_file() + "'",
+                                               "--threads 2 --quiet --no-plots " + sample_set(), 0.5, SIGINT,
+                                               /*need_checkpoint=*/false);
   CHECK(rc == 130);
   CHECK_THAT(slurp(d / "summary.json"), Contains("\"status\": \"interrupted\""));
   const auto r = triax("run --resume '" + d.string() + "' --quiet --no-plots");
