@@ -25,9 +25,12 @@ namespace core = dem::core;
 
 const char* to_string(Damping d) noexcept {
   switch (d) {
-    case Damping::viscous: return "viscous";
-    case Damping::local: return "local";
-    case Damping::pfc: return "pfc";
+    case Damping::viscous:
+      return "viscous";
+    case Damping::local:
+      return "local";
+    case Damping::pfc:
+      return "pfc";
   }
   return "?";
 }
@@ -35,15 +38,13 @@ const char* to_string(Damping d) noexcept {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // --- common material and settings ---------------------------------------------------------------
 constexpr Real kDensity = 2650;
-constexpr Real kBallK = 2e6;   // per ball; series rule gives 1e6 N/m per ball-ball contact
-constexpr Real kWallK = 2e6;   // per wall; series rule gives 1e6 N/m per ball-wall contact
-constexpr Real kMu = 0.5;      // timed phase (settling is frictionless, as the peers' preparation)
+constexpr Real kBallK = 2e6;  // per ball; series rule gives 1e6 N/m per ball-ball contact
+constexpr Real kWallK = 2e6;  // per wall; series rule gives 1e6 N/m per ball-wall contact
+constexpr Real kMu = 0.5;     // timed phase (settling is frictionless, as the peers' preparation)
 constexpr Real kGravity = 1000;
 constexpr Real kSkin = 3e-4;
 constexpr Real kBetaN = 0.47;  // LAMMPS gamma_n = 2e5 1/s x m_eff is ~0.47 of critical for a mean pair
@@ -254,8 +255,8 @@ std::string describe(const char* scene, Real dt, std::initializer_list<double> v
   os.precision(17);
   os << scene << "|v2|kd=" << kSettleDamping << "|ketol=" << kKeTol << "|fall=" << steps(kFallTime)
      << "|qmin=" << steps(kQuenchMinTime) << "|qmax=" << steps(kQuenchMaxTime) << "|beta=" << kBetaN
-     << "|chunk=" << kSettleChunk << "|rho=" << kDensity << "|kb=" << kBallK << "|kw=" << kWallK
-     << "|g=" << kGravity << "|skin=" << kSkin << "|shake=" << kShake << "|shakeseed=" << kShakeSeed;
+     << "|chunk=" << kSettleChunk << "|rho=" << kDensity << "|kb=" << kBallK << "|kw=" << kWallK << "|g=" << kGravity
+     << "|skin=" << kSkin << "|shake=" << kShake << "|shakeseed=" << kShakeSeed;
   for (double v : values) os << '|' << v;
   return os.str();
 }
@@ -264,8 +265,9 @@ std::string describe(const char* scene, Real dt, std::initializer_list<double> v
 const Packing& peer_packing() {
   static std::optional<Packing> cached;
   if (cached) return *cached;
-  const std::uint64_t key = fnv1a(describe("peer", kPeerDt, {static_cast<double>(kPeerN), kPeerDmin, kPeerDmax, kPeerL,
-                                                    kPeerDt, kPeerGap, static_cast<double>(kPeerSeed)}));
+  const std::uint64_t key = fnv1a(describe(
+      "peer", kPeerDt,
+      {static_cast<double>(kPeerN), kPeerDmin, kPeerDmax, kPeerL, kPeerDt, kPeerGap, static_cast<double>(kPeerSeed)}));
   const std::string path = cache_path("peer_packing.bin");
   if (auto p = load_packing(path, key)) {
     std::fprintf(stderr, "[bench] peer packing loaded from %s (settled in %llu steps, %.1f s)\n", path.c_str(),
@@ -322,8 +324,9 @@ const Packing& mixed_packing() {
   static std::optional<Packing> cached;
   if (cached) return *cached;
   const std::uint64_t key =
-      fnv1a(describe("mixed", kMixDt, {static_cast<double>(kMixLarge), static_cast<double>(kMixSmall), kMixDmin, kMixDmax,
-                               kMixDsmall, kMixR, kMixDt, kMixGap, static_cast<double>(kMixSeed)}));
+      fnv1a(describe("mixed", kMixDt,
+                     {static_cast<double>(kMixLarge), static_cast<double>(kMixSmall), kMixDmin, kMixDmax, kMixDsmall,
+                      kMixR, kMixDt, kMixGap, static_cast<double>(kMixSeed)}));
   const std::string path = cache_path("mixed_packing.bin");
   if (auto p = load_packing(path, key)) {
     std::fprintf(stderr, "[bench] mixed packing loaded from %s (settled in %llu steps, %.1f s)\n", path.c_str(),
@@ -401,8 +404,8 @@ std::unique_ptr<core::Simulation> make_peer_simulation(const Packing& pk, Dampin
 }
 
 PeerSceneFacts peer_scene_facts() noexcept {
-  return PeerSceneFacts{kDensity, kBallK / 2, kMu,      kGravity, kPeerDt, kSkin, kPeerL, kBetaN,
-                        kPeerDmin, kPeerDmax, kWarmupSteps};
+  return PeerSceneFacts{kDensity, kBallK / 2, kMu,       kGravity,  kPeerDt,     kSkin,
+                        kPeerL,   kBetaN,     kPeerDmin, kPeerDmax, kWarmupSteps};
 }
 
 Scene& peer_scene(Damping d) {

@@ -53,7 +53,7 @@ struct Packing {
 struct Scene {
   std::string name;
   std::unique_ptr<core::Simulation> sim;
-  Packing packing;               ///< packing the scene was made from (positions are not kept current)
+  Packing packing;  ///< packing the scene was made from (positions are not kept current)
   std::uint64_t warmup_steps = 0;
   double warmup_seconds = 0;
 };

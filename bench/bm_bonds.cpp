@@ -95,9 +95,8 @@ void BM_compute_bond_forces(benchmark::State& state) {
   }
   const auto m = static_cast<benchmark::IterationCount>(bv.n_bonds);
   state.SetItemsProcessed(state.iterations() * m);
-  state.counters["bonds_per_second"] =
-      benchmark::Counter(static_cast<double>(bv.n_bonds) * static_cast<double>(state.iterations()),
-                         benchmark::Counter::kIsRate);
+  state.counters["bonds_per_second"] = benchmark::Counter(
+      static_cast<double>(bv.n_bonds) * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
   set_counters(state, sc);
 }
 
@@ -109,9 +108,8 @@ void BM_compute_bonds_phase(benchmark::State& state) {
     sc.bonds->compute();
     benchmark::ClobberMemory();
   }
-  state.counters["bonds_per_second"] =
-      benchmark::Counter(static_cast<double>(sc.bonds->size()) * static_cast<double>(state.iterations()),
-                         benchmark::Counter::kIsRate);
+  state.counters["bonds_per_second"] = benchmark::Counter(
+      static_cast<double>(sc.bonds->size()) * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
   set_counters(state, sc);
 }
 

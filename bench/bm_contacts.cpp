@@ -41,7 +41,7 @@ tbb::global_control thread_cap(const benchmark::State& state) {
 }
 
 k::BodyView body_view(const core::ParticleStore& ps) {
-  return {ps.x.data(), ps.y.data(), ps.z.data(), ps.vx.data(), ps.vy.data(),
+  return {ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
           ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
 }
 
@@ -183,8 +183,8 @@ void BM_integrate(benchmark::State& state) {
   iv.gx = prm.gravity[0], iv.gy = prm.gravity[1], iv.gz = prm.gravity[2];
   const Real dt = prm.dt, alpha = prm.local_damping;
   const auto combine = [](k::IntegrateStats a, const k::IntegrateStats& b) {
-    return k::IntegrateStats{std::max(a.max_disp2, b.max_disp2), a.work_damping + b.work_damping,
-                             a.kinetic + b.kinetic, a.work_body + b.work_body};
+    return k::IntegrateStats{std::max(a.max_disp2, b.max_disp2), a.work_damping + b.work_damping, a.kinetic + b.kinetic,
+                             a.work_body + b.work_body};
   };
   for (auto _ : state) {
     k::IntegrateStats st = k::reduce_blocks(
@@ -210,7 +210,11 @@ void args(benchmark::internal::Benchmark* b) {
 BENCHMARK(BM_rebuild_neighbors)->Apply(args);
 BENCHMARK_TEMPLATE(BM_compute_contact_forces, Scalar)->Apply(args);
 BENCHMARK_TEMPLATE(BM_compute_contact_forces, Simd)->Apply(args);
-BENCHMARK(BM_compute_contact_forces_law)->ArgName("law")->DenseRange(0, 3)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_compute_contact_forces_law)
+    ->ArgName("law")
+    ->DenseRange(0, 3)
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_gather_forces)->Apply(args);
 BENCHMARK(BM_integrate)->Apply(args);
 

@@ -66,10 +66,11 @@ TriaxScene& scene() {
     t.sim->set_params(q);
     t.mem->set_pressure(1e6);
     t.sim->run(2000);
-    std::fprintf(stderr, "triax scene: %zu particles (%zu membrane), %zu bonds (%zu parallel, %zu membrane ring), built in %.1f s\n",
-                 t.sim->particles().size(), t.mem->n_balls(), t.bonds->size() + t.mem->ring_bonds().size(),
-                 t.bonds->size(), t.mem->ring_bonds().size(),
-                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    std::fprintf(
+        stderr,
+        "triax scene: %zu particles (%zu membrane), %zu bonds (%zu parallel, %zu membrane ring), built in %.1f s\n",
+        t.sim->particles().size(), t.mem->n_balls(), t.bonds->size() + t.mem->ring_bonds().size(), t.bonds->size(),
+        t.mem->ring_bonds().size(), std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     return t;
   }();
   return s;
@@ -182,8 +183,8 @@ void BM_membrane_share(benchmark::State& state) {
   TimedMembrane timing(&s);
   auto& ring = s.mem->ring_bonds();
   const auto rotation = ring.shear_rotation;
-  ring.shear_rotation = state.range(1) ? membrane::RingBonds::ShearRotation::first_order
-                                       : membrane::RingBonds::ShearRotation::exact;
+  ring.shear_rotation =
+      state.range(1) ? membrane::RingBonds::ShearRotation::first_order : membrane::RingBonds::ShearRotation::exact;
   s.sim->remove_force_module(*s.mem);  // the same work, timed, in its place
   s.sim->add_force_module(timing);
   double step = 0;
@@ -207,8 +208,19 @@ BENCHMARK(BM_membrane_update)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()
 BENCHMARK(BM_ring_bonds)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_membrane_own)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_bonds_compute)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(BM_bond_kernel, sample, "sample")->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_triax_step)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond)->MinTime(2.0);
+BENCHMARK_CAPTURE(BM_bond_kernel, sample, "sample")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_triax_step)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond)
+    ->MinTime(2.0);
 // first_order: the membrane bonds' shear rotation (RingBonds::ShearRotation: 0 exact, 1 first order).
 BENCHMARK(BM_membrane_share)
     ->ArgNames({"threads", "first_order"})

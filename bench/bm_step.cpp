@@ -29,8 +29,7 @@ void run_steps(benchmark::State& state, Scene& sc) {
 
   const double n = static_cast<double>(sim.particles().size());
   const double iters = static_cast<double>(state.iterations());
-  const double contacts =
-      0.5 * static_cast<double>(c0.ball_ball + c0.ball_wall + c1.ball_ball + c1.ball_wall);
+  const double contacts = 0.5 * static_cast<double>(c0.ball_ball + c0.ball_wall + c1.ball_ball + c1.ball_wall);
   state.SetItemsProcessed(state.iterations() * static_cast<benchmark::IterationCount>(sim.particles().size()));
   state.counters["particle_steps_per_second"] = benchmark::Counter(n * iters, benchmark::Counter::kIsRate);
   state.counters["contacts_per_second"] = benchmark::Counter(contacts * iters, benchmark::Counter::kIsRate);
@@ -50,11 +49,26 @@ void BM_step_mixed(benchmark::State& state) { run_steps(state, dem::bench::mixed
 constexpr double kMinTime = 2.0;
 
 BENCHMARK_CAPTURE(BM_step_peer, viscous, Damping::viscous)
-    ->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond)->MinTime(kMinTime);
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(kMinTime);
 BENCHMARK_CAPTURE(BM_step_peer, local, Damping::local)
-    ->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond)->MinTime(kMinTime);
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(kMinTime);
 BENCHMARK(BM_step_mixed)
-    ->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond)->MinTime(kMinTime);
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(kMinTime);
 
 }  // namespace
 

@@ -39,7 +39,7 @@ std::unique_ptr<dem::core::Simulation> make_scene() {
   p.check_timestep = false;
   p.local_damping = 0.7;
   auto sim = std::make_unique<dem::core::Simulation>(p);
-  const int nx = 27, ny = 27, nz = 28;  // 20,412 spheres
+  const int nx = 27, ny = 27, nz = 28;              // 20,412 spheres
   const Real r = 1.5e-3, a = 2 * 0.99 * r * 0.995;  // every neighbour pair overlaps by 0.5-1.5 % of r
   std::vector<dem::core::ParticleSpec> specs;
   for (int k = 0; k < nz; ++k)
@@ -87,7 +87,8 @@ double median(std::vector<double> v) {
 }
 
 std::string arch_key() {
-  return std::string(DEM_SIMD_CHOICE) + ": " + dem::kernels::simd_arch_name() + " x" + std::to_string(dem::kernels::kBatch);
+  return std::string(DEM_SIMD_CHOICE) + ": " + dem::kernels::simd_arch_name() + " x" +
+         std::to_string(dem::kernels::kBatch);
 }
 
 /// The CPU's model name (/proc/cpuinfo), "" if unknown.
@@ -159,9 +160,10 @@ int main(int argc, char** argv) {
   // +25 %; on another CPU of the same architecture (arch only) above +50 %, since a different
   // microarchitecture moves the ratio by itself; with no baseline it reports and passes.
   const std::string arch = arch_key(), key = arch + " | " + cpu_model();
-  std::printf("perf_check: %zu particles, %zu contacts; step %.3f ms (median of 9 x %d steps), reference %.3f ms, "
-              "ratio %.4f [%s]%s\n",
-              n, sim->count_contacts(), 1e3 * ms, steps, 1e3 * mr, ratio, key.c_str(), sink == 0 ? " " : "");
+  std::printf(
+      "perf_check: %zu particles, %zu contacts; step %.3f ms (median of 9 x %d steps), reference %.3f ms, "
+      "ratio %.4f [%s]%s\n",
+      n, sim->count_contacts(), 1e3 * ms, steps, 1e3 * mr, ratio, key.c_str(), sink == 0 ? " " : "");
   auto base = read_baselines(path);
   if (update) {
     base[key] = ratio;
@@ -179,8 +181,8 @@ int main(int argc, char** argv) {
     return 0;
   }
   const double worse = ratio / it->second - 1;
-  std::printf("perf_check: baseline %.4f (%s), now %.4f: %+.1f %% (fails above %+.0f %%)\n", it->second, it->first.c_str(),
-              ratio, 100 * worse, 100 * limit);
+  std::printf("perf_check: baseline %.4f (%s), now %.4f: %+.1f %% (fails above %+.0f %%)\n", it->second,
+              it->first.c_str(), ratio, 100 * worse, 100 * limit);
   if (worse > limit) {
     std::printf("perf_check: FAILED: the step is %.0f %% slower against the reference kernels than the baseline\n",
                 100 * worse);

@@ -23,11 +23,13 @@ std::vector<SliceStats> sample_profile(const core::Simulation& sim, const core::
   const double h = z_top - z_bot;
   if (!(h > 0) || n_slices == 0 || !(area > 0)) return out;
   const double dz = h / static_cast<double>(n_slices);
-  for (std::size_t k = 0; k < n_slices; ++k) out[k].z_lo = z_bot + dz * static_cast<double>(k), out[k].z_hi = out[k].z_lo + dz;
+  for (std::size_t k = 0; k < n_slices; ++k)
+    out[k].z_lo = z_bot + dz * static_cast<double>(k), out[k].z_hi = out[k].z_lo + dz;
   const auto& ps = sim.particles();
   auto slice_of = [&](double z) -> std::ptrdiff_t {
     if (z < z_bot || z >= z_top) return -1;
-    return std::min<std::ptrdiff_t>(static_cast<std::ptrdiff_t>((z - z_bot) / dz), static_cast<std::ptrdiff_t>(n_slices) - 1);
+    return std::min<std::ptrdiff_t>(static_cast<std::ptrdiff_t>((z - z_bot) / dz),
+                                    static_cast<std::ptrdiff_t>(n_slices) - 1);
   };
   std::vector<double> vol(n_slices, 0.0), contacts(n_slices, 0.0), bonded(n_slices, 0.0);
   for (std::size_t i = 0; i < ps.size(); ++i) {
@@ -70,14 +72,18 @@ ProfileSpread profile_spread(const std::vector<SliceStats>& p) {
   ProfileSpread s;
   if (p.size() < 5) return s;
   double sf = 0, bd = 0, cn = 0, m = 0;
-  for (std::size_t k = 2; k + 2 < p.size(); ++k) sf += p[k].solid_fraction, bd += p[k].bonds_per_sphere, cn += p[k].coordination, ++m;
+  for (std::size_t k = 2; k + 2 < p.size(); ++k)
+    sf += p[k].solid_fraction, bd += p[k].bonds_per_sphere, cn += p[k].coordination, ++m;
   s.interior_solid_fraction = sf / m, s.interior_bonds_per_sphere = bd / m, s.interior_coordination = cn / m;
   for (const auto& q : p) {
-    s.max_solid_fraction_dev = std::max(s.max_solid_fraction_dev, std::fabs(q.solid_fraction - s.interior_solid_fraction));
+    s.max_solid_fraction_dev =
+        std::max(s.max_solid_fraction_dev, std::fabs(q.solid_fraction - s.interior_solid_fraction));
     if (s.interior_bonds_per_sphere > 0)
-      s.max_bonds_rel_dev = std::max(s.max_bonds_rel_dev, std::fabs(q.bonds_per_sphere / s.interior_bonds_per_sphere - 1));
+      s.max_bonds_rel_dev =
+          std::max(s.max_bonds_rel_dev, std::fabs(q.bonds_per_sphere / s.interior_bonds_per_sphere - 1));
     if (s.interior_coordination > 0)
-      s.max_coordination_rel_dev = std::max(s.max_coordination_rel_dev, std::fabs(q.coordination / s.interior_coordination - 1));
+      s.max_coordination_rel_dev =
+          std::max(s.max_coordination_rel_dev, std::fabs(q.coordination / s.interior_coordination - 1));
   }
   return s;
 }
@@ -101,7 +107,7 @@ BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const st
   if (n < 20 || !(w_sum > 0) || !(h > 0) || !(thickness > 0)) return best;
   const double w_mean = w_sum / static_cast<double>(n);
   const std::size_t min_count = std::max<std::size_t>(10, n / 20);  // a band holds at least 5 % of the spheres
-  std::vector<std::pair<double, double>> sw(n);  // (projection, weight)
+  std::vector<std::pair<double, double>> sw(n);                     // (projection, weight)
   for (int dip = 0; dip <= 85; dip += 5) {
     Real sd = 0, cd = 0;
     det::sincos(dip * std::numbers::pi / 180, sd, cd);

@@ -15,11 +15,11 @@ namespace dem::scenarios {
 
 /// One slice (a tenth of the height by default) of the sample between the platens.
 struct SliceStats {
-  double z_lo = 0, z_hi = 0;     ///< [m]
-  double solid_fraction = 0;     ///< sphere volume inside the slice / (slice height x cross-section)
-  double coordination = 0;       ///< sample-sample contacts per sphere (centre in the slice)
-  double bonds_per_sphere = 0;   ///< intact parallel bonds per sphere (centre in the slice)
-  std::size_t n_spheres = 0;     ///< sphere centres in the slice
+  double z_lo = 0, z_hi = 0;    ///< [m]
+  double solid_fraction = 0;    ///< sphere volume inside the slice / (slice height x cross-section)
+  double coordination = 0;      ///< sample-sample contacts per sphere (centre in the slice)
+  double bonds_per_sphere = 0;  ///< intact parallel bonds per sphere (centre in the slice)
+  std::size_t n_spheres = 0;    ///< sphere centres in the slice
 };
 
 /// The sample's profile over its height in `n_slices` equal slices between the platen faces z_bot,
@@ -44,7 +44,7 @@ ProfileSpread profile_spread(const std::vector<SliceStats>& p);
 /// highest slab is near horizontal or its contrast near 1.
 struct BandResult {
   bool found = false;
-  double dip_deg = 0;          ///< angle of the band's plane from the horizontal
+  double dip_deg = 0;  ///< angle of the band's plane from the horizontal
   double dip_direction_deg = 0;
   double z_axis = 0;           ///< where the band's mid-plane crosses the axis, (z - z_bot) / H
   double contrast = 0;         ///< mean w inside / mean w overall

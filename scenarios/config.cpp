@@ -38,7 +38,7 @@ struct Field {
   /// Real keys: limits against absurd magnitudes beyond the physical range [lo, hi] (inclusive),
   /// e.g. a 1e308 m sample or a 1e12 Pa pressure that would hang or crash the run.
   double sane_lo = -kInf, sane_hi = kInf;
-  std::int64_t ilo = 0, ihi = kIntMax;  ///< integer range (inclusive)
+  std::int64_t ilo = 0, ihi = kIntMax;      ///< integer range (inclusive)
   std::span<const char* const> names = {};  ///< choice: the spelling of each value, in value order
 
   std::string path() const { return *section ? std::string(section) + "." + key : std::string(key); }
@@ -79,7 +79,8 @@ static_assert(std::is_same_v<std::underlying_type_t<ShearRotation>, std::uint8_t
               static_cast<int>(ShearRotation::first_order) == 0 && static_cast<int>(ShearRotation::exact) == 1);
 constexpr const char* kContactLawNames[] = {"linear", "hertz_mindlin"};
 static_assert(std::is_same_v<std::underlying_type_t<ContactLawChoice>, std::uint8_t> &&
-              static_cast<int>(ContactLawChoice::linear) == 0 && static_cast<int>(ContactLawChoice::hertz_mindlin) == 1);
+              static_cast<int>(ContactLawChoice::linear) == 0 &&
+              static_cast<int>(ContactLawChoice::hertz_mindlin) == 1);
 
 constexpr const char* kReliefModeNames[] = {"rest_length", "radius"};
 static_assert(static_cast<int>(ReliefMode::rest_length) == 0 && static_cast<int>(ReliefMode::radius) == 1);
@@ -251,8 +252,8 @@ std::string range_text(const Field& f) {
 void check_real(const Field& f, double v) {
   if (!std::isfinite(v)) invalid(f.path(), fmt_real(v), "a finite number");
   if (v != 0 && std::fabs(v) < std::numeric_limits<double>::min())
-    invalid(f.path(), fmt_real(v), "a normal number, not a denormal (|value| >= 2.2250738585072014e-308), and " +
-                                        range_text(f));
+    invalid(f.path(), fmt_real(v),
+            "a normal number, not a denormal (|value| >= 2.2250738585072014e-308), and " + range_text(f));
   const bool lo_ok = (f.lo_incl ? v >= f.lo : v > f.lo) && v >= f.sane_lo;
   const bool hi_ok = (f.hi_incl ? v <= f.hi : v < f.hi) && v <= f.sane_hi;
   if (!lo_ok || !hi_ok) invalid(f.path(), fmt_real(v), range_text(f));
@@ -311,12 +312,17 @@ std::string describe(const toml::node& n) {
 
 std::string kind_text(const Field& f) {
   switch (f.kind) {
-    case Kind::real: return "a number";
+    case Kind::real:
+      return "a number";
     case Kind::count:
-    case Kind::integer: return "an integer";
-    case Kind::boolean: return "true or false";
-    case Kind::text: return "a string";
-    case Kind::path: return "a string (file path)";
+    case Kind::integer:
+      return "an integer";
+    case Kind::boolean:
+      return "true or false";
+    case Kind::text:
+      return "a string";
+    case Kind::path:
+      return "a string (file path)";
     case Kind::choice: {
       std::string out = "one of ";
       for (std::size_t q = 0; q < f.names.size(); ++q) out += (q ? ", \"" : "\"") + std::string(f.names[q]) + "\"";
@@ -358,7 +364,8 @@ void read_value(Scenario& s, const Field& f, const toml::node& n) {
     case Kind::path: {
       const auto* t = n.as_string();
       if (!t) wrong_type();
-      if (!valid_path(t->get())) invalid(f.path(), describe(n), "a file path of at most 4096 printable characters, or \"\"");
+      if (!valid_path(t->get()))
+        invalid(f.path(), describe(n), "a file path of at most 4096 printable characters, or \"\"");
       *static_cast<std::string*>(p) = t->get();
       break;
     }
@@ -398,9 +405,8 @@ void read_at(Scenario& s, const Field& f, const toml::node& n, std::string_view 
 [[noreturn]] void unknown_key(std::string_view origin, const toml::node& n, std::string_view section,
                               std::string_view key) {
   const std::string path = section.empty() ? std::string(key) : std::string(section) + "." + std::string(key);
-  throw ConfigError(where(origin, n.source()) + "unknown key " + path + " (did you mean " +
-                        suggest_key(section, key) + "?)",
-                    path);
+  throw ConfigError(
+      where(origin, n.source()) + "unknown key " + path + " (did you mean " + suggest_key(section, key) + "?)", path);
 }
 
 std::string toml_real(double v) {
@@ -412,11 +418,16 @@ std::string toml_real(double v) {
 std::string value_text(const Scenario& s, const Field& f) {
   void* p = f.ptr(const_cast<Scenario&>(s));
   switch (f.kind) {
-    case Kind::real: return toml_real(*static_cast<const double*>(p));
-    case Kind::count: return std::to_string(*static_cast<const std::uint64_t*>(p));
-    case Kind::integer: return std::to_string(*static_cast<const int*>(p));
-    case Kind::boolean: return *static_cast<const bool*>(p) ? "true" : "false";
-    case Kind::text: return "\"" + *static_cast<const std::string*>(p) + "\"";
+    case Kind::real:
+      return toml_real(*static_cast<const double*>(p));
+    case Kind::count:
+      return std::to_string(*static_cast<const std::uint64_t*>(p));
+    case Kind::integer:
+      return std::to_string(*static_cast<const int*>(p));
+    case Kind::boolean:
+      return *static_cast<const bool*>(p) ? "true" : "false";
+    case Kind::text:
+      return "\"" + *static_cast<const std::string*>(p) + "\"";
     case Kind::path: {
       std::string out = "\"";
       for (char ch : *static_cast<const std::string*>(p)) {
@@ -452,18 +463,21 @@ void validate(const Scenario& s) {
   for (const Field& f : fields()) {
     void* p = f.ptr(const_cast<Scenario&>(s));
     switch (f.kind) {
-      case Kind::real: check_real(f, *static_cast<const double*>(p)); break;
+      case Kind::real:
+        check_real(f, *static_cast<const double*>(p));
+        break;
       case Kind::count: {
         const std::uint64_t v = *static_cast<const std::uint64_t*>(p);
         if (v > static_cast<std::uint64_t>(kIntMax)) invalid(f.path(), std::to_string(v), range_text(f));
         check_int(f, static_cast<std::int64_t>(v));
         break;
       }
-      case Kind::integer: check_int(f, *static_cast<const int*>(p)); break;
+      case Kind::integer:
+        check_int(f, *static_cast<const int*>(p));
+        break;
       case Kind::text:
         if (!valid_name(*static_cast<const std::string*>(p)))
-          invalid(f.path(), "\"" + *static_cast<const std::string*>(p) + "\"",
-                  kNameRule);
+          invalid(f.path(), "\"" + *static_cast<const std::string*>(p) + "\"", kNameRule);
         break;
       case Kind::choice: {
         const std::uint8_t v = *static_cast<const std::uint8_t*>(p);
@@ -475,12 +489,12 @@ void validate(const Scenario& s) {
           invalid(f.path(), "\"" + *static_cast<const std::string*>(p) + "\"",
                   "a file path of at most 4096 printable characters, or \"\"");
         break;
-      case Kind::boolean: break;
+      case Kind::boolean:
+        break;
     }
   }
   const auto& sm = s.sample;
-  if (sm.d_min > sm.d_max)
-    invalid("sample.d_min", fmt_real(sm.d_min), "<= sample.d_max (" + fmt_real(sm.d_max) + ")");
+  if (sm.d_min > sm.d_max) invalid("sample.d_min", fmt_real(sm.d_min), "<= sample.d_max (" + fmt_real(sm.d_max) + ")");
   if (!(sm.d_max < sm.diameter / 4))
     invalid("sample.d_max", fmt_real(sm.d_max), "< sample.diameter / 4 (" + fmt_real(sm.diameter / 4) + ")");
   if (!(sm.d_max < sm.height / 4))
@@ -489,8 +503,9 @@ void validate(const Scenario& s) {
 
 std::size_t particle_count(const Scenario::Sample& m) {
   if (m.n_particles > 0) return static_cast<std::size_t>(m.n_particles);
-  const double d3 = m.d_max > m.d_min ? (dem::det::pow_int(m.d_max, 4) - dem::det::pow_int(m.d_min, 4)) / (4 * (m.d_max - m.d_min))
-                                      : m.d_min * m.d_min * m.d_min;
+  const double d3 = m.d_max > m.d_min
+                        ? (dem::det::pow_int(m.d_max, 4) - dem::det::pow_int(m.d_min, 4)) / (4 * (m.d_max - m.d_min))
+                        : m.d_min * m.d_min * m.d_min;
   const double v = std::numbers::pi * 0.25 * m.diameter * m.diameter * m.height;
   return static_cast<std::size_t>(std::llround((1 - m.porosity) * v / (std::numbers::pi / 6 * d3)));
 }
@@ -522,8 +537,9 @@ Derived check_feasible(const Scenario& s, double physical_memory) {
   Derived d;
   d.physical_memory = physical_memory > 0 ? physical_memory : machine_memory();
   // Sample spheres: as particle_count, in floating point first (a huge N must not overflow).
-  const double d3 = m.d_max > m.d_min ? (dem::det::pow_int(m.d_max, 4) - dem::det::pow_int(m.d_min, 4)) / (4 * (m.d_max - m.d_min))
-                                      : m.d_min * m.d_min * m.d_min;
+  const double d3 = m.d_max > m.d_min
+                        ? (dem::det::pow_int(m.d_max, 4) - dem::det::pow_int(m.d_min, 4)) / (4 * (m.d_max - m.d_min))
+                        : m.d_min * m.d_min * m.d_min;
   const double v_sphere = std::numbers::pi / 6 * d3;
   const double area = std::numbers::pi * 0.25 * m.diameter * m.diameter;
   d.n_from_porosity = m.n_particles == 0;
@@ -531,7 +547,8 @@ Derived check_feasible(const Scenario& s, double physical_memory) {
   if (d.n_from_porosity) {
     if (!(n_real <= kMaxParticles) || !(n_real >= 0.5))
       throw ConfigError("sample.n_particles = 0 derives N = " + fmt_g(n_real) + " spheres from sample.porosity (" +
-                            fmt_g(m.porosity) + "), sample.diameter, sample.height, sample.d_min and sample.d_max; "
+                            fmt_g(m.porosity) +
+                            "), sample.diameter, sample.height, sample.d_min and sample.d_max; "
                             "allowed: N in [1, 1e8] (set sample.n_particles, or change the sizes)",
                         "sample.n_particles");
     d.n_sample = static_cast<double>(particle_count(m));
@@ -544,12 +561,11 @@ Derived check_feasible(const Scenario& s, double physical_memory) {
     const double n_fit = std::round(n_real);
     const std::string n_text = d.n_from_porosity ? "sample.n_particles = 0 (N = " + fmt_g(d.n_sample, 10) + ")"
                                                  : "sample.n_particles = " + std::to_string(m.n_particles);
-    throw ConfigError(n_text + ": the spheres fill " +
-                          fmt_g(d.height_at_porosity * 1e3) + " mm of the " + fmt_g(m.diameter * 1e3) +
-                          " mm cylinder at sample.porosity = " + fmt_g(m.porosity) + ", but sample.height = " +
-                          fmt_g(m.height * 1e3) + " mm; allowed: within " + fmt_g(100 * kHeightTolerance) +
-                          " % of sample.height (sample.n_particles about " + fmt_g(n_fit, 10) +
-                          ", or 0 to derive it, or change sample.height)",
+    throw ConfigError(n_text + ": the spheres fill " + fmt_g(d.height_at_porosity * 1e3) + " mm of the " +
+                          fmt_g(m.diameter * 1e3) + " mm cylinder at sample.porosity = " + fmt_g(m.porosity) +
+                          ", but sample.height = " + fmt_g(m.height * 1e3) + " mm; allowed: within " +
+                          fmt_g(100 * kHeightTolerance) + " % of sample.height (sample.n_particles about " +
+                          fmt_g(n_fit, 10) + ", or 0 to derive it, or change sample.height)",
                       "sample.n_particles");
   }
   // The membrane's ring array, as the Membrane constructor sizes it (membrane.cpp), on sample.height.
@@ -566,18 +582,19 @@ Derived check_feasible(const Scenario& s, double physical_memory) {
   const double rows = std::ceil((1 + s.membrane.extension) * m.height / dz - 1e-9) + 1;
   d.membrane_cols = cols, d.membrane_rows = rows, d.n_membrane = rows * cols;
   if (!(d.n_membrane <= kMaxParticles) || !(d.n_membrane + d.n_sample <= kMaxParticles))
-    throw ConfigError("the membrane has " + fmt_g(rows) + " rows x " + fmt_g(cols) + " balls = " +
-                          fmt_g(d.n_membrane) + " balls (membrane.diameter_ratio x sample.d_min against "
-                          "sample.diameter, sample.height and membrane.extension), with " + fmt_g(d.n_sample) +
+    throw ConfigError("the membrane has " + fmt_g(rows) + " rows x " + fmt_g(cols) + " balls = " + fmt_g(d.n_membrane) +
+                          " balls (membrane.diameter_ratio x sample.d_min against "
+                          "sample.diameter, sample.height and membrane.extension), with " +
+                          fmt_g(d.n_sample) +
                           " sample spheres; allowed: at most 1e8 particles in all (a larger "
                           "membrane.diameter_ratio, or a smaller sample)",
                       "membrane.diameter_ratio");
   const double n_all = d.n_sample + d.n_membrane;
   // Neighbour-search cells: edge d_max + skin (1e-4 m) over the membrane's extent.
   const double edge = m.d_max + 1e-4, width = 2 * (r_c + d_m);
-  d.cells = std::min(std::ceil(width / edge) * std::ceil(width / edge) *
-                         std::ceil((1 + s.membrane.extension) * m.height / edge + 1),
-                     8 * n_all + 1000);
+  d.cells = std::min(
+      std::ceil(width / edge) * std::ceil(width / edge) * std::ceil((1 + s.membrane.extension) * m.height / edge + 1),
+      8 * n_all + 1000);
   // Memory and checkpoint size, measured on the reference and CI scenes (scenarios/triaxial.cpp
   // state: ~1.3 kB per particle resident, ~1 kB per particle in a checkpoint, which is also built in
   // memory), plus the program itself.
@@ -586,10 +603,13 @@ Derived check_feasible(const Scenario& s, double physical_memory) {
   d.step_seconds = n_all / 5e6;
   d.generation_steps = 50 * 400 + static_cast<double>(m.max_consolidation_steps) + 200;
   if (d.physical_memory > 0 && !(d.memory_bytes <= d.physical_memory))
-    throw ConfigError("the scene (" + fmt_g(d.n_sample) + " sample spheres from sample.n_particles / "
-                          "sample.porosity and the sizes, " + fmt_g(d.n_membrane) + " membrane balls from "
-                          "membrane.diameter_ratio) needs an estimated " + fmt_bytes(d.memory_bytes) +
-                          " of memory; this machine has " + fmt_bytes(d.physical_memory) +
+    throw ConfigError("the scene (" + fmt_g(d.n_sample) +
+                          " sample spheres from sample.n_particles / "
+                          "sample.porosity and the sizes, " +
+                          fmt_g(d.n_membrane) +
+                          " membrane balls from "
+                          "membrane.diameter_ratio) needs an estimated " +
+                          fmt_bytes(d.memory_bytes) + " of memory; this machine has " + fmt_bytes(d.physical_memory) +
                           " (fewer or larger spheres, a smaller sample, or a larger membrane.diameter_ratio)",
                       "sample.n_particles");
   return d;
@@ -598,15 +618,14 @@ Derived check_feasible(const Scenario& s, double physical_memory) {
 std::string describe_derived(const Derived& d, int threads) {
   const int t = std::max(threads, 1);
   const double step = d.step_seconds / t;
-  std::string o = fmt_g(d.n_sample, 10) + " sample spheres" + (d.n_from_porosity ? " (from the porosity)" : "") +
-                  ", membrane " + fmt_g(d.membrane_rows, 10) + " x " + fmt_g(d.membrane_cols, 10) + " = " +
-                  fmt_g(d.n_membrane, 10) + " balls, ~" + fmt_g(d.cells, 2) + " search cells; memory ~" +
-                  fmt_bytes(d.memory_bytes) + " (this machine: " + fmt_bytes(d.physical_memory) +
-                  "), checkpoints ~" + fmt_bytes(d.checkpoint_bytes) + "; ~" + fmt_g(step * 1e3, 2) +
-                  " ms per step on " + std::to_string(t) + " thread" + (t > 1 ? "s" : "") +
-                  " (at ~5e6 particle-steps/s per thread); generation <= " + fmt_g(d.generation_steps, 10) +
-                  " steps (~" + fmt_g(d.generation_steps * step * d.n_sample / std::max(d.n_sample + d.n_membrane, 1.0) / 60, 2) +
-                  " min)";
+  std::string o =
+      fmt_g(d.n_sample, 10) + " sample spheres" + (d.n_from_porosity ? " (from the porosity)" : "") + ", membrane " +
+      fmt_g(d.membrane_rows, 10) + " x " + fmt_g(d.membrane_cols, 10) + " = " + fmt_g(d.n_membrane, 10) + " balls, ~" +
+      fmt_g(d.cells, 2) + " search cells; memory ~" + fmt_bytes(d.memory_bytes) +
+      " (this machine: " + fmt_bytes(d.physical_memory) + "), checkpoints ~" + fmt_bytes(d.checkpoint_bytes) + "; ~" +
+      fmt_g(step * 1e3, 2) + " ms per step on " + std::to_string(t) + " thread" + (t > 1 ? "s" : "") +
+      " (at ~5e6 particle-steps/s per thread); generation <= " + fmt_g(d.generation_steps, 10) + " steps (~" +
+      fmt_g(d.generation_steps * step * d.n_sample / std::max(d.n_sample + d.n_membrane, 1.0) / 60, 2) + " min)";
   return o;
 }
 
@@ -694,19 +713,19 @@ void apply_override(Scenario& s, std::string_view assignment) {
   if (!f) {
     if (!section.empty() && std::find(sections().begin(), sections().end(), section) == sections().end() &&
         key.find('.') == std::string_view::npos && !find_field("", section))
-      throw ConfigError(ctx + "unknown section " + std::string(section) + " (did you mean " +
-                            suggest_key(section, key) + "?)",
-                        std::string(path));
+      throw ConfigError(
+          ctx + "unknown section " + std::string(section) + " (did you mean " + suggest_key(section, key) + "?)",
+          std::string(path));
     throw ConfigError(ctx + "unknown key " + std::string(path) + " (did you mean " + suggest_key(section, key) + "?)",
                       std::string(path));
   }
-  if (value.empty()) throw ConfigError(ctx + "missing value for " + f->path() + " (must be " + kind_text(*f) +
-                                           (f->kind == Kind::real || f->kind == Kind::count ||
-                                                    f->kind == Kind::integer
-                                                ? ", " + range_text(*f)
-                                                : std::string()) +
-                                           ")",
-                                       f->path());
+  if (value.empty())
+    throw ConfigError(
+        ctx + "missing value for " + f->path() + " (must be " + kind_text(*f) +
+            (f->kind == Kind::real || f->kind == Kind::count || f->kind == Kind::integer ? ", " + range_text(*f)
+                                                                                         : std::string()) +
+            ")",
+        f->path());
   // The value is read as a TOML value, so the types are the file's; a bare word is a string for the
   // string-valued keys (name=foo, membrane.area_convention=inner).
   toml::table t;
@@ -720,8 +739,9 @@ void apply_override(Scenario& s, std::string_view assignment) {
   }
   const bool stringy = f->kind == Kind::text || f->kind == Kind::choice || f->kind == Kind::path;
   if (!parsed || (stringy && !t["v"].is_string())) {
-    if (!stringy) throw ConfigError(ctx + f->path() + " = " + printable(value) + " is invalid: must be " +
-                                        kind_text(*f), f->path());
+    if (!stringy)
+      throw ConfigError(ctx + f->path() + " = " + printable(value) + " is invalid: must be " + kind_text(*f),
+                        f->path());
     t.insert_or_assign("v", std::string(value));
   }
   try {

@@ -25,8 +25,7 @@ namespace dem::scenarios {
 /// key ("sample.d_min"), or empty when the error is not about one key (missing file, TOML syntax).
 class ConfigError : public std::runtime_error {
  public:
-  ConfigError(const std::string& message, std::string key = {})
-      : std::runtime_error(message), key_(std::move(key)) {}
+  ConfigError(const std::string& message, std::string key = {}) : std::runtime_error(message), key_(std::move(key)) {}
   const std::string& key() const noexcept { return key_; }
 
  private:
@@ -57,27 +56,27 @@ struct Scenario {
   std::uint64_t seed = 1;
 
   struct Sample {
-    double diameter = 0.05;      ///< D0 [m]
-    double height = 0.1;         ///< H0 [m]
-    std::uint64_t n_particles = 7250;  ///< 0 = derived from `porosity` and the geometry
-    double porosity = 0.42;      ///< target porosity after generation (sizes the packing)
+    double diameter = 0.05;               ///< D0 [m]
+    double height = 0.1;                  ///< H0 [m]
+    std::uint64_t n_particles = 7250;     ///< 0 = derived from `porosity` and the geometry
+    double porosity = 0.42;               ///< target porosity after generation (sizes the packing)
     double d_min = 0.002, d_max = 0.004;  ///< diameters uniform by number [m]
-    double density = 2650;       ///< [kg/m^3]
-    double kn = 1e7, ks = 1e7;   ///< ball stiffness [N/m]
+    double density = 2650;                ///< [kg/m^3]
+    double kn = 1e7, ks = 1e7;            ///< ball stiffness [N/m]
     double friction = 0.5;
-    double damping = 0.7;        ///< local damping coefficient
-    double consolidation_stress = 5e4;  ///< isotropic servo stress at the end of generation [Pa]
+    double damping = 0.7;                            ///< local damping coefficient
+    double consolidation_stress = 5e4;               ///< isotropic servo stress at the end of generation [Pa]
     std::uint64_t max_consolidation_steps = 100000;  ///< cap on the generation's servo stage
-    SampleLayers layers = SampleLayers::complete;  ///< D15: complete lattice layers, equal platen clearance
-    std::string file;            ///< saved sample: "" = generate; else load it, or generate and save it there
+    SampleLayers layers = SampleLayers::complete;    ///< D15: complete lattice layers, equal platen clearance
+    std::string file;  ///< saved sample: "" = generate; else load it, or generate and save it there
     /// The contact law of every ball-ball and ball-wall contact (linear: kn, ks above and the platens';
     /// hertz_mindlin: one material for the whole scene, balls and walls).
     ContactLawChoice contact_law = ContactLawChoice::linear;
-    double youngs_modulus = 70e9;   ///< E [Pa] (hertz_mindlin)
-    double poisson_ratio = 0.3;     ///< nu (hertz_mindlin)
-    double restitution = 1;         ///< e; < 1: Tsuji dashpots (hertz_mindlin)
-    double rolling_friction = 0;    ///< mu_r of the type C rolling resistance (docs/model.md §4.15); 0 = off
-    double rolling_damping = 0.3;   ///< eta_r, the rolling dashpot's fraction of critical damping
+    double youngs_modulus = 70e9;  ///< E [Pa] (hertz_mindlin)
+    double poisson_ratio = 0.3;    ///< nu (hertz_mindlin)
+    double restitution = 1;        ///< e; < 1: Tsuji dashpots (hertz_mindlin)
+    double rolling_friction = 0;   ///< mu_r of the type C rolling resistance (docs/model.md §4.15); 0 = off
+    double rolling_damping = 0.3;  ///< eta_r, the rolling dashpot's fraction of critical damping
     bool operator==(const Sample&) const = default;
   } sample;
 
@@ -97,23 +96,24 @@ struct Scenario {
     double tension_ratio = 1;           ///< stretched-bond normal stiffness / kn, in (0, 1] (Fig. 4b model)
     double density = 1000;              ///< [kg/m^3]
     double friction = 0;
-    double extension = 0.2;             ///< membrane length beyond the platens, fraction of H0, in total
+    double extension = 0.2;  ///< membrane length beyond the platens, fraction of H0, in total
     bool hoop_relief = true;
-    double hoop_threshold = 0.01;       ///< fraction of the row's mean radius
-    double hoop_growth = 0.005;         ///< relative radius increment per event
-    bool hoop_shrink = true;            ///< D7: also shrink a row whose mean gap is below -hoop_shrink_threshold
+    double hoop_threshold = 0.01;          ///< fraction of the row's mean radius
+    double hoop_growth = 0.005;            ///< relative radius increment per event
+    bool hoop_shrink = true;               ///< D7: also shrink a row whose mean gap is below -hoop_shrink_threshold
     double hoop_shrink_threshold = 0.001;  ///< fraction of the row's mean ball radius
     double hoop_shrink_step = 0.001;       ///< relative radius decrement per shrink event
     ReliefMode hoop_relief_mode = ReliefMode::rest_length;  ///< D14
     HoopTrigger hoop_trigger = HoopTrigger::force;
-    double hoop_force_fraction = 0.005;  ///< force trigger: hoop pull / pressure force of a ball
+    double hoop_force_fraction = 0.005;                    ///< force trigger: hoop pull / pressure force of a ball
     InterrowBonds interrow_bonds = InterrowBonds::linear;  ///< D14 variant: latex (measured: see README)
-    double interrow_compression_ratio = 0;  ///< D14: latex bonds between rows in compression, fraction of kn (0 = slack)
-    bool meridional_relief = true;          ///< D14: latex bonds' rest spacing takes up the meridian's stretch
+    double interrow_compression_ratio =
+        0;                          ///< D14: latex bonds between rows in compression, fraction of kn (0 = slack)
+    bool meridional_relief = true;  ///< D14: latex bonds' rest spacing takes up the meridian's stretch
     bool vertical_pressure = true;
     AreaConvention area_convention = AreaConvention::inner;
     ShearRotation shear_rotation = ShearRotation::first_order;
-    bool load_overhang = false;         ///< D3 alternative: press the rows beyond the platens onto the skirts
+    bool load_overhang = false;           ///< D3 alternative: press the rows beyond the platens onto the skirts
     bool top_ring_follows_platen = true;  ///< D10: the top O-ring moves with the top platen (false: fixed in space)
     bool operator==(const Membrane&) const = default;
   } membrane;
@@ -129,23 +129,23 @@ struct Scenario {
   } platens;
 
   struct Loading {
-    double confining_pressure = 1e6;    ///< p [Pa]
-    std::uint64_t ramp_steps = 100000;  ///< steps of the linear platen-velocity ramp
-    double platen_velocity = 0.05;      ///< top platen speed after the ramp [m/s]
-    double target_axial_strain = 0.15;  ///< stop the shear here
+    double confining_pressure = 1e6;           ///< p [Pa]
+    std::uint64_t ramp_steps = 100000;         ///< steps of the linear platen-velocity ramp
+    double platen_velocity = 0.05;             ///< top platen speed after the ramp [m/s]
+    double target_axial_strain = 0.15;         ///< stop the shear here
     std::uint64_t confine_ramp_steps = 50000;  ///< steps of the linear membrane-pressure ramp
     std::uint64_t max_hold_steps = 200000;     ///< cap on the equilibrium hold after the ramp
-    double equilibrium_ratio = 1e-3;           ///< hold ends when unbalanced/contact force < this (and sigma_zz within 1 %)
+    double equilibrium_ratio = 1e-3;  ///< hold ends when unbalanced/contact force < this (and sigma_zz within 1 %)
     ServoPlatens servo_platens = ServoPlatens::both;  ///< D15: both platens servoed in confinement
     bool operator==(const Loading&) const = default;
   } loading;
 
   struct Numerics {
-    double timestep_safety = 0.8;  ///< dt = this x the critical estimate
-    double density_scaling = 1.0;  ///< mass scaling factor (1 = none)
+    double timestep_safety = 0.8;                       ///< dt = this x the critical estimate
+    double density_scaling = 1.0;                       ///< mass scaling factor (1 = none)
     DampingFrame damping_frame = DampingFrame::affine;  ///< D13
     std::uint64_t check_every = 1000;  ///< steps between health checks, timestep control and the hold's end test
-    int threads = 0;               ///< 0 = all cores
+    int threads = 0;                   ///< 0 = all cores
     bool operator==(const Numerics&) const = default;
   } numerics;
 
@@ -197,12 +197,12 @@ struct Derived {
   bool n_from_porosity = false;   ///< sample.n_particles = 0
   double height_at_porosity = 0;  ///< height that n_sample spheres fill at sample.porosity [m]
   double membrane_rows = 0, membrane_cols = 0, n_membrane = 0;  ///< the membrane's ring array
-  double cells = 0;               ///< neighbour-search cells (the engine coarsens them to <= 8 N + 1000)
-  double memory_bytes = 0;        ///< peak resident memory, checkpoint buffer included (+-50 %)
-  double checkpoint_bytes = 0;    ///< the largest checkpoint file (after the membrane is installed)
-  double step_seconds = 0;        ///< wall time of one step on one thread (at ~5e6 particle-steps/s)
-  double generation_steps = 0;    ///< at most: 50 x 400 growth + max_consolidation_steps + 200
-  double physical_memory = 0;     ///< this machine's [bytes]
+  double cells = 0;             ///< neighbour-search cells (the engine coarsens them to <= 8 N + 1000)
+  double memory_bytes = 0;      ///< peak resident memory, checkpoint buffer included (+-50 %)
+  double checkpoint_bytes = 0;  ///< the largest checkpoint file (after the membrane is installed)
+  double step_seconds = 0;      ///< wall time of one step on one thread (at ~5e6 particle-steps/s)
+  double generation_steps = 0;  ///< at most: 50 x 400 growth + max_consolidation_steps + 200
+  double physical_memory = 0;   ///< this machine's [bytes]
 };
 /// Computes the derived quantities and checks each against its limit: N in [1, 1e8]; the height N
 /// spheres fill at the porosity within kHeightTolerance of sample.height; at most 1e6 membrane balls

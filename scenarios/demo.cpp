@@ -47,10 +47,11 @@ int run_demo(const DemoOptions& opt) {
     const auto& tp = sim.wall_props(top);
     const auto& bp = sim.wall_props(bottom);
     if (!opt.quiet)
-      std::printf("  %-9s step %7llu  t = %.4f s  H = %.2f mm  contacts %6zu  KE = %.3e J  sigma_top = %9.1f Pa  "
-                  "sigma_bot = %9.1f Pa\n",
-                  stage, static_cast<unsigned long long>(sim.step_count()), sim.time(), h * 1e3,
-                  sim.count_contacts(), e.kinetic, tp.force[2] / area, -bp.force[2] / area);
+      std::printf(
+          "  %-9s step %7llu  t = %.4f s  H = %.2f mm  contacts %6zu  KE = %.3e J  sigma_top = %9.1f Pa  "
+          "sigma_bot = %9.1f Pa\n",
+          stage, static_cast<unsigned long long>(sim.step_count()), sim.time(), h * 1e3, sim.count_contacts(),
+          e.kinetic, tp.force[2] / area, -bp.force[2] / area);
   };
   try {
     // Grow radii in 50 increments to full size, relaxing 400 steps after each (radius expansion).
@@ -92,13 +93,12 @@ int run_demo(const DemoOptions& opt) {
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const double pss = static_cast<double>(sim.step_count()) * static_cast<double>(ps.size()) / wall;
-    std::printf("demo summary: %zu spheres, %llu steps, %llu neighbour rebuilds, %.2f s wall, %.3g particle-steps/s, "
-                "final sigma_zz = %.1f Pa, contacts %zu (Z = %.2f), max overlap/r = %.4f\n",
-                ps.size(), static_cast<unsigned long long>(sim.step_count()),
-                static_cast<unsigned long long>(sim.n_rebuilds()), wall, pss,
-                sim.wall_props(top2).force[2] / area, sim.count_contacts(),
-                2.0 * static_cast<double>(sim.count_contacts()) / static_cast<double>(ps.size()),
-                sim.max_relative_overlap());
+    std::printf(
+        "demo summary: %zu spheres, %llu steps, %llu neighbour rebuilds, %.2f s wall, %.3g particle-steps/s, "
+        "final sigma_zz = %.1f Pa, contacts %zu (Z = %.2f), max overlap/r = %.4f\n",
+        ps.size(), static_cast<unsigned long long>(sim.step_count()), static_cast<unsigned long long>(sim.n_rebuilds()),
+        wall, pss, sim.wall_props(top2).force[2] / area, sim.count_contacts(),
+        2.0 * static_cast<double>(sim.count_contacts()) / static_cast<double>(ps.size()), sim.max_relative_overlap());
   } catch (const NumericalError& e) {
     std::fprintf(stderr, "triax demo: numerical failure: %s\n", e.what());
     return 3;

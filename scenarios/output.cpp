@@ -69,12 +69,23 @@ std::string xml_escape(std::string_view s) {
   o.reserve(s.size());
   for (char c : s) {
     switch (c) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      case '\'': o += "&apos;"; break;
-      default: o += c;
+      case '&':
+        o += "&amp;";
+        break;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      case '\'':
+        o += "&apos;";
+        break;
+      default:
+        o += c;
     }
   }
   return o;
@@ -302,13 +313,27 @@ std::string JsonObject::quote(std::string_view s) {
   for (char c : s) {
     const auto u = static_cast<unsigned char>(c);
     switch (c) {
-      case '"': o += "\\\""; break;
-      case '\\': o += "\\\\"; break;
-      case '\n': o += "\\n"; break;
-      case '\r': o += "\\r"; break;
-      case '\t': o += "\\t"; break;
-      case '\b': o += "\\b"; break;
-      case '\f': o += "\\f"; break;
+      case '"':
+        o += "\\\"";
+        break;
+      case '\\':
+        o += "\\\\";
+        break;
+      case '\n':
+        o += "\\n";
+        break;
+      case '\r':
+        o += "\\r";
+        break;
+      case '\t':
+        o += "\\t";
+        break;
+      case '\b':
+        o += "\\b";
+        break;
+      case '\f':
+        o += "\\f";
+        break;
       default:
         if (u < 0x20 || u == 0x7f) {
           char buf[8];
@@ -365,10 +390,8 @@ void JsonObject::str_indented(std::string& out, int indent) const {
     out += pad;
     out += quote(m.key);
     out += ": ";
-    if (!m.object.empty())
-      m.object.front().str_indented(out, indent + 2);
-    else
-      out += m.value;
+    if (!m.object.empty()) m.object.front().str_indented(out, indent + 2);
+    else out += m.value;
     if (k + 1 < members_.size()) out += ',';
     out += '\n';
   }
@@ -390,10 +413,8 @@ std::string JsonObject::str() const {
 std::string shell_quote(std::string_view s) {
   std::string o = "'";
   for (char c : s) {
-    if (c == '\'')
-      o += "'\\''";
-    else
-      o += c;
+    if (c == '\'') o += "'\\''";
+    else o += c;
   }
   o += '\'';
   return o;

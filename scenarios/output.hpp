@@ -101,12 +101,10 @@ class JsonObject {
   void add(std::string_view key, const JsonObject& v);
   /// Any other integer type (int, unsigned, long, std::size_t, ...).
   template <std::integral T>
-    requires(!std::same_as<T, bool> && !std::same_as<T, std::int64_t> && !std::same_as<T, std::uint64_t>)
-  void add(std::string_view key, T v) {
-    if constexpr (std::is_signed_v<T>)
-      add(key, static_cast<std::int64_t>(v));
-    else
-      add(key, static_cast<std::uint64_t>(v));
+  requires(!std::same_as<T, bool> && !std::same_as<T, std::int64_t> &&
+           !std::same_as<T, std::uint64_t>) void add(std::string_view key, T v) {
+    if constexpr (std::is_signed_v<T>) add(key, static_cast<std::int64_t>(v));
+    else add(key, static_cast<std::uint64_t>(v));
   }
   void add_null(std::string_view key);
 

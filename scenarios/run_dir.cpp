@@ -49,16 +49,18 @@ int take_lock(const fs::path& dir, const std::string& option, std::string& notes
   for (int attempt = 0; attempt < 8; ++attempt) {
     const int fd = ::open(lp.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0644);
     if (fd < 0)
-      throw ConfigError(option + " " + dir.string() + ": cannot create the lock file " + lp.string() + ": " +
-                            std::strerror(errno),
-                        option);
+      throw ConfigError(
+          option + " " + dir.string() + ": cannot create the lock file " + lp.string() + ": " + std::strerror(errno),
+          option);
     bool locked = ::flock(fd, LOCK_EX | LOCK_NB) == 0;
     const int err = errno;
     const long holder = read_pid(fd);
-    if (!locked && (err == ENOLCK || err == EINVAL || err == EOPNOTSUPP)) locked = !alive(holder) || holder == ::getpid();
+    if (!locked && (err == ENOLCK || err == EINVAL || err == EOPNOTSUPP))
+      locked = !alive(holder) || holder == ::getpid();
     else if (!locked && err != EWOULDBLOCK) {
       ::close(fd);
-      throw ConfigError(option + " " + dir.string() + ": cannot lock " + lp.string() + ": " + std::strerror(err), option);
+      throw ConfigError(option + " " + dir.string() + ": cannot lock " + lp.string() + ": " + std::strerror(err),
+                        option);
     }
     if (!locked) {
       ::close(fd);
@@ -68,7 +70,8 @@ int take_lock(const fs::path& dir, const std::string& option, std::string& notes
                         option);
     }
     // The path must still name the file we locked: a process ending in between removes it.
-    struct stat a {}, b {};
+    struct stat a {
+    }, b{};
     if (::fstat(fd, &a) != 0 || ::stat(lp.c_str(), &b) != 0 || a.st_ino != b.st_ino || a.st_dev != b.st_dev) {
       ::close(fd);
       continue;
@@ -81,9 +84,9 @@ int take_lock(const fs::path& dir, const std::string& option, std::string& notes
       const int e = errno;
       ::unlink(lp.c_str());
       ::close(fd);
-      throw ConfigError(option + " " + dir.string() + ": cannot write the lock file " + lp.string() + ": " +
-                            std::strerror(e),
-                        option);
+      throw ConfigError(
+          option + " " + dir.string() + ": cannot write the lock file " + lp.string() + ": " + std::strerror(e),
+          option);
     }
     return fd;
   }
@@ -121,8 +124,8 @@ std::vector<std::string> previous_run(const fs::path& dir, const fs::path& keep)
     if (same_file(keep, p)) continue;
     const bool is_dir = fs::is_directory(p, ec);
     if (is_dir != e.directory)
-      throw ConfigError("--out " + dir.string() + ": " + p.string() + " is in the way: " +
-                            (e.directory ? "it is not a directory" : "it is a directory") +
+      throw ConfigError("--out " + dir.string() + ": " + p.string() +
+                            " is in the way: " + (e.directory ? "it is not a directory" : "it is a directory") +
                             ", where a run writes its " + e.name + (e.directory ? "/ folder" : " file") +
                             "; move it away or choose another --out",
                         "--out");
@@ -144,14 +147,14 @@ void check_out_path(const fs::path& dir, double need_bytes, const std::string& o
     throw ConfigError(option + " " + dir.string() + ": exists and is not a directory", option);
   const fs::path base = nearest_existing(dir);
   if (base.empty() || !fs::is_directory(base, ec))
-    throw ConfigError(option + " " + dir.string() + ": cannot create the output directory: " + base.string() +
-                          " is not a directory",
-                      option);
+    throw ConfigError(
+        option + " " + dir.string() + ": cannot create the output directory: " + base.string() + " is not a directory",
+        option);
   const double free = free_bytes(dir);
   if (free >= 0 && free < need_bytes)
     throw ConfigError(option + " " + dir.string() + ": " + mb(free) + " free on its file system (" + base.string() +
-                          "), the run's checkpoint needs about " + mb(need_bytes) + "; free some space or choose another " +
-                          option,
+                          "), the run's checkpoint needs about " + mb(need_bytes) +
+                          "; free some space or choose another " + option,
                       option);
 }
 
@@ -161,7 +164,8 @@ std::unique_ptr<RunDir> RunDir::for_new_run(const fs::path& dir, bool overwrite,
   bool created = false;
   if (!fs::exists(dir, ec)) {
     created = fs::create_directories(dir, ec);
-    if (ec) throw ConfigError("--out " + dir.string() + ": cannot create the output directory: " + ec.message(), "--out");
+    if (ec)
+      throw ConfigError("--out " + dir.string() + ": cannot create the output directory: " + ec.message(), "--out");
   }
   auto remove_created = [&] {
     if (created) fs::remove(dir, ec);
@@ -179,15 +183,19 @@ std::unique_ptr<RunDir> RunDir::for_new_run(const fs::path& dir, bool overwrite,
   try {
     const fs::path prev = dir / kPreviousDir;
     if (fs::exists(fs::symlink_status(prev, ec)))
-      throw ConfigError("--out " + dir.string() + ": " + prev.string() + " holds a run that an interrupted --overwrite "
+      throw ConfigError("--out " + dir.string() + ": " + prev.string() +
+                            " holds a run that an interrupted --overwrite "
                             "moved aside: move it back (or delete it) first",
                         "--out");
     const std::vector<std::string> old = previous_run(dir, keep);
     if (!old.empty() && !overwrite) {
       std::string list;
       for (const auto& e : old) list += (list.empty() ? "" : ", ") + e;
-      throw ConfigError("--out " + dir.string() + " holds a previous run (" + list + "); nothing was changed. Use "
-                            "triax run --resume " + dir.string() + " to continue it, --overwrite to replace it, or "
+      throw ConfigError("--out " + dir.string() + " holds a previous run (" + list +
+                            "); nothing was changed. Use "
+                            "triax run --resume " +
+                            dir.string() +
+                            " to continue it, --overwrite to replace it, or "
                             "another --out",
                         "--out");
     }

@@ -63,9 +63,9 @@ class RunDir {
   void undo_move() noexcept;
   std::filesystem::path dir_;
   int lock_fd_ = -1;
-  bool created_ = false;                // this process created dir_
-  bool owns_entries_ = false;           // the run entries in dir_ are this run's (rollback removes them)
-  std::vector<std::string> moved_;      // entries moved into .previous
+  bool created_ = false;            // this process created dir_
+  bool owns_entries_ = false;       // the run entries in dir_ are this run's (rollback removes them)
+  std::vector<std::string> moved_;  // entries moved into .previous
   std::filesystem::path keep_;
 };
 

@@ -63,19 +63,22 @@ Scenario resolve(const std::string& file, const std::vector<std::string>& sets, 
 /// directory or one of its parents (a run would mix into it), and the default out/<name> inside out/.
 void check_out_name(const std::string& dir, bool given) {
   if (given && dir.empty())
-    throw ConfigError("--out \"\": an empty directory name (give a directory, or leave --out out for out/<name>)", "--out");
+    throw ConfigError("--out \"\": an empty directory name (give a directory, or leave --out out for out/<name>)",
+                      "--out");
   const fs::path p = fs::path(dir).lexically_normal();
   std::string last = p.filename().string();
   if (last.empty()) last = p.parent_path().filename().string();  // "a/b/" -> "b"
   if (p.empty() || last == "." || last == ".." || p == p.root_path())
-    throw ConfigError("--out " + dir + ": names no directory of its own (., .. or /); give the run a directory", "--out");
+    throw ConfigError("--out " + dir + ": names no directory of its own (., .. or /); give the run a directory",
+                      "--out");
   std::error_code ec;
   const fs::path abs = fs::weakly_canonical(fs::absolute(p, ec), ec), cwd = fs::current_path(ec);
   if (!ec) {
     const auto m = std::mismatch(abs.begin(), abs.end(), cwd.begin(), cwd.end());
     if (m.first == abs.end())  // abs is cwd or one of its parents
-      throw ConfigError("--out " + dir + ": is the current directory or one of its parents; give the run a "
-                        "directory of its own",
+      throw ConfigError("--out " + dir +
+                            ": is the current directory or one of its parents; give the run a "
+                            "directory of its own",
                         "--out");
   }
   if (!given && fs::path(dir).lexically_normal().parent_path() != fs::path("out"))
@@ -110,9 +113,9 @@ int main(int argc, char** argv) {
                       "scenario file (TOML); without one, the built-in reference scenario (the paper's bonded 1 MPa "
                       "test, docs/model.md §5.1) is run with the fast preset");
   auto* out_opt = run->add_option("--out", out_dir, "output directory (default: out/<name>); created if missing");
-  auto* run_threads_opt = run->add_option("--threads", run_threads,
-                                          "worker threads, overrides numerics.threads (0 = all cores)")
-                              ->check(CLI::Range(0, 1024));
+  auto* run_threads_opt =
+      run->add_option("--threads", run_threads, "worker threads, overrides numerics.threads (0 = all cores)")
+          ->check(CLI::Range(0, 1024));
   auto* run_set_opt = run->add_option("--set", run_sets,
                                       "override one key: --set section.key=value (repeatable; applied after the "
                                       "file, in order)")
@@ -136,8 +139,9 @@ int main(int argc, char** argv) {
   run->add_flag("--no-plots", no_plots, "do not run the plot script at the end");
 
   // triax check
-  auto* check = app.add_subcommand("check", "validate a scenario (and any --set) without running it; prints the "
-                                            "fully resolved configuration");
+  auto* check = app.add_subcommand("check",
+                                   "validate a scenario (and any --set) without running it; prints the "
+                                   "fully resolved configuration");
   check->footer(kFooter);
   std::string check_file;
   std::vector<std::string> check_sets;
@@ -146,11 +150,13 @@ int main(int argc, char** argv) {
       ->allow_extra_args(false);
 
   // triax demo
-  auto* demo = app.add_subcommand("demo", "engine demo: spheres settle in a rigid cylinder, then a platen compresses them");
+  auto* demo =
+      app.add_subcommand("demo", "engine demo: spheres settle in a rigid cylinder, then a platen compresses them");
   dem::scenarios::DemoOptions opt;
   demo->add_option("--n", opt.n_particles, "number of spheres")->check(CLI::Range(1, 10000000));
   demo->add_option("--seed", opt.seed, "random seed");
-  demo->add_option("--strain", opt.compress_strain, "axial strain of the compression stage")->check(CLI::Range(0.0, 0.5));
+  demo->add_option("--strain", opt.compress_strain, "axial strain of the compression stage")
+      ->check(CLI::Range(0.0, 0.5));
   demo->add_flag("--quiet", opt.quiet, "print only the summary");
   demo->add_option("--threads", threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
 
@@ -170,11 +176,11 @@ int main(int argc, char** argv) {
       dem::scenarios::Derived d;
       const Scenario s = resolve(check_file, check_sets, d);
       std::fputs(dem::scenarios::to_toml(s).c_str(), stdout);
-      std::fprintf(stderr, "triax check: %s is valid\ntriax check: derived: %s\n", check_file.c_str(),
-                   dem::scenarios::describe_derived(d, s.numerics.threads > 0
-                                                           ? s.numerics.threads
-                                                           : static_cast<int>(std::thread::hardware_concurrency()))
-                       .c_str());
+      std::fprintf(
+          stderr, "triax check: %s is valid\ntriax check: derived: %s\n", check_file.c_str(),
+          dem::scenarios::describe_derived(
+              d, s.numerics.threads > 0 ? s.numerics.threads : static_cast<int>(std::thread::hardware_concurrency()))
+              .c_str());
       return 0;
     } catch (const ConfigError& e) {
       std::fprintf(stderr, "triax check: %s\n", e.what());

@@ -66,8 +66,8 @@ const char* stage_name(std::int32_t s) {
 /// Everything of the run beyond the engine objects that must survive a checkpoint (trivially copyable).
 struct RunState {
   std::int32_t stage = kGenerate;
-  std::uint64_t stage_steps = 0;                 // steps taken in the current stage
-  std::uint64_t w_bot = 0, w_top = 0, w_cyl = 0;  // wall indices
+  std::uint64_t stage_steps = 0;                   // steps taken in the current stage
+  std::uint64_t w_bot = 0, w_top = 0, w_cyl = 0;   // wall indices
   double h0 = 0, h_s = 0, v_s = 0, v_s_inner = 0;  // height after generation; height and volumes at shear start
   double p_applied = 0;
   std::uint64_t bonds_initial = 0, bonds_broken_confine = 0, log_seen = 0, broken_tension = 0, broken_shear = 0;
@@ -78,11 +78,11 @@ struct RunState {
   std::uint64_t gen_steps = 0, steps_confine = 0, steps_hold = 0;
   std::uint64_t monitor_warnings = 0;
   double dt_shear = 0;
-  double servo_v = 0;                 // inward top-platen velocity of the last servo update [m/s]
-  double servo_v_bot = 0;             // inward (upward) bottom-platen velocity of the last servo update [m/s]
-  double wall_seconds = 0;            // accumulated over the processes of this run (timing only)
-  std::uint64_t steps_timed = 0;      // steps run by those processes
-  core::CylinderSampleState gen;      // the sample preparation, while stage == kGenerate
+  double servo_v = 0;             // inward top-platen velocity of the last servo update [m/s]
+  double servo_v_bot = 0;         // inward (upward) bottom-platen velocity of the last servo update [m/s]
+  double wall_seconds = 0;        // accumulated over the processes of this run (timing only)
+  std::uint64_t steps_timed = 0;  // steps run by those processes
+  core::CylinderSampleState gen;  // the sample preparation, while stage == kGenerate
 };
 struct ShearRow {
   double ea, ev, q, s3m, s3c;  // s3c: sigma3 from the membrane's contact traction
@@ -108,7 +108,8 @@ std::string sample_fingerprint(const Scenario& s) {
   os << "seed=" << s.seed << " diameter=" << m.diameter << " height=" << m.height << " n=" << m.n_particles
      << " porosity=" << m.porosity << " d=" << m.d_min << "," << m.d_max << " density=" << m.density << " kn=" << m.kn
      << " ks=" << m.ks << " friction=" << m.friction << " damping=" << m.damping
-     << " consolidation_stress=" << m.consolidation_stress << " max_consolidation_steps=" << m.max_consolidation_steps << " platens=" << s.platens.kn << "," << s.platens.ks
+     << " consolidation_stress=" << m.consolidation_stress << " max_consolidation_steps=" << m.max_consolidation_steps
+     << " platens=" << s.platens.kn << "," << s.platens.ks
      << (m.layers == SampleLayers::complete ? "" : " layers=bottom_up");
   // The contact law shapes the generated sample (listed when not the linear default, so that the
   // fingerprints of linear samples stay what they were).
@@ -255,7 +256,8 @@ bool TriaxialRun::load_sample() {
     ar.io(fp);
     if (fp != sample_fingerprint(sc_))
       throw BadInput("sample.file " + m.file + " was made with other sample settings:\n  file:     " + fp +
-                     "\n  scenario: " + sample_fingerprint(sc_) + "\n(use another sample.file, or the same [sample] settings and seed)");
+                     "\n  scenario: " + sample_fingerprint(sc_) +
+                     "\n(use another sample.file, or the same [sample] settings and seed)");
     ar.io(st_.w_bot), ar.io(st_.w_top), ar.io(st_.w_cyl), ar.io(st_.h0), ar.io(st_.gen_steps);
     sim_->load_state(ar);
     if (!ar.at_end()) throw ArchiveError(m.file + ": trailing bytes (corrupted)");
@@ -266,8 +268,9 @@ bool TriaxialRun::load_sample() {
     throw BadInput(std::string("sample.file: ") + e.what());
   }
   if (!(std::fabs(st_.h0 - m.height) <= kHeightTolerance * m.height))
-    throw BadInput("sample.file " + m.file + ": the saved sample is " + num4(st_.h0 * 1e3) + " mm high, sample.height = " +
-                   num4(m.height * 1e3) + " mm: more than " + num4(100 * kHeightTolerance) +
+    throw BadInput("sample.file " + m.file + ": the saved sample is " + num4(st_.h0 * 1e3) +
+                   " mm high, sample.height = " + num4(m.height * 1e3) + " mm: more than " +
+                   num4(100 * kHeightTolerance) +
                    " % apart (a sample made before that was checked); use another sample.file");
   steps_start_ = sim_->step_count();  // the sample's generation steps were not run by this process
   if (!opt_.quiet) std::fprintf(stderr, "[generate] loaded the sample from %s\n", m.file.c_str());
@@ -327,12 +330,14 @@ void TriaxialRun::end_generation() {
   if (!(std::fabs(cs.height - m.height) <= kHeightTolerance * m.height)) {
     const auto& ps = sim_->particles();
     double vs = 0;
-    for (std::size_t i = 0; i < ps.size(); ++i) vs += 4.0 / 3.0 * std::numbers::pi * ps.radius[i] * ps.radius[i] * ps.radius[i];
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      vs += 4.0 / 3.0 * std::numbers::pi * ps.radius[i] * ps.radius[i] * ps.radius[i];
     const double reached = 1 - vs / (std::numbers::pi * 0.25 * m.diameter * m.diameter * cs.height);
-    throw BadInput("generation: the sample packed to a height of " + num4(cs.height * 1e3) + " mm, sample.height = " +
-                   num4(m.height * 1e3) + " mm: more than " + num4(100 * kHeightTolerance) +
-                   " % apart (the packing reached a porosity of " + num4(reached) + ", sample.porosity = " +
-                   num4(m.porosity) + "); set sample.porosity nearer to what the packing reaches, or "
+    throw BadInput("generation: the sample packed to a height of " + num4(cs.height * 1e3) +
+                   " mm, sample.height = " + num4(m.height * 1e3) + " mm: more than " + num4(100 * kHeightTolerance) +
+                   " % apart (the packing reached a porosity of " + num4(reached) +
+                   ", sample.porosity = " + num4(m.porosity) +
+                   "); set sample.porosity nearer to what the packing reaches, or "
                    "sample.height / sample.n_particles to match. The sample was not saved");
   }
   const std::string file = m.file.empty() ? path("sample.bin") : m.file;
@@ -392,17 +397,18 @@ void TriaxialRun::install_bonds_and_membrane() {
   mp.diameter_ratio = m.diameter_ratio, mp.extension = m.extension;
   mp.k_n = m.kn > 0 ? m.kn : k_rule;
   mp.k_s = m.ks > 0 ? m.ks : mp.k_n;
-  mp.hoop_relief_mode = m.hoop_relief_mode == ReliefMode::rest_length ? membrane::MembraneParams::ReliefMode::rest_length
-                                                                       : membrane::MembraneParams::ReliefMode::radius;
+  mp.hoop_relief_mode = m.hoop_relief_mode == ReliefMode::rest_length
+                            ? membrane::MembraneParams::ReliefMode::rest_length
+                            : membrane::MembraneParams::ReliefMode::radius;
   mp.hoop_trigger = m.hoop_trigger == HoopTrigger::force ? membrane::MembraneParams::HoopTrigger::force
-                                                          : membrane::MembraneParams::HoopTrigger::gap;
+                                                         : membrane::MembraneParams::HoopTrigger::gap;
   mp.hoop_force_fraction = m.hoop_force_fraction;
   mp.latex_interrow = m.interrow_bonds == InterrowBonds::latex;
   mp.interrow_compression_ratio = m.interrow_compression_ratio;
   mp.meridional_relief = m.meridional_relief;
   mp.tension_ratio = m.tension_ratio;
   mp.shear_rotation = m.shear_rotation == ShearRotation::exact ? membrane::RingBonds::ShearRotation::exact
-                                                                : membrane::RingBonds::ShearRotation::first_order;
+                                                               : membrane::RingBonds::ShearRotation::first_order;
   mp.load_overhang = m.load_overhang;
   mp.top_ring_follows_platen = m.top_ring_follows_platen;
   mp.density = m.density, mp.friction = m.friction, mp.vertical_pressure = m.vertical_pressure;
@@ -494,7 +500,8 @@ void TriaxialRun::control() {
     servo(st_.w_top, st_.servo_v);
     if (both) servo(st_.w_bot, st_.servo_v_bot);
   } else if (st_.stage == kShear) {
-    const double f = std::min(1.0, static_cast<double>(st_.stage_steps + 1) / static_cast<double>(sc_.loading.ramp_steps));
+    const double f =
+        std::min(1.0, static_cast<double>(st_.stage_steps + 1) / static_cast<double>(sc_.loading.ramp_steps));
     sim_->set_wall_velocity(st_.w_top, {0, 0, -sc_.loading.platen_velocity * f});
   }
   // D13: damping against the axial velocity field the platens impose (linear between them).
@@ -526,8 +533,9 @@ void TriaxialRun::begin_shear() {
     profile0_ = profile_spread(prof);
     std::string csv = "slice,z_lo,z_hi,n_spheres,solid_fraction,coordination,bonds_per_sphere\n";
     for (std::size_t k = 0; k < prof.size(); ++k)
-      csv += std::to_string(k) + "," + fmt(prof[k].z_lo) + "," + fmt(prof[k].z_hi) + "," + std::to_string(prof[k].n_spheres) +
-             "," + fmt(prof[k].solid_fraction) + "," + fmt(prof[k].coordination) + "," + fmt(prof[k].bonds_per_sphere) + "\n";
+      csv += std::to_string(k) + "," + fmt(prof[k].z_lo) + "," + fmt(prof[k].z_hi) + "," +
+             std::to_string(prof[k].n_spheres) + "," + fmt(prof[k].solid_fraction) + "," + fmt(prof[k].coordination) +
+             "," + fmt(prof[k].bonds_per_sphere) + "\n";
     write_text_atomic(path("profile_start_of_shear.csv"), csv);
   }
   sim_->set_wall_velocity(st_.w_top, {0, 0, 0});
@@ -641,20 +649,21 @@ void TriaxialRun::history_row() {
   const std::uint64_t intact = bonds_->n_intact(core::BondKind::parallel);
   const std::uint64_t broken = st_.bonds_initial - intact;
   const double q = sigma1 - st_.p_applied;
-  const int written = std::fprintf(hist_, "%llu,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%zu,%llu,%llu,%s,%s,%s,%s,%s,%s,%s,%s,%llu,%llu,%llu,%s,%s,%s,%s,%s,%s,%s,%s,%s\n",
-               static_cast<unsigned long long>(sim_->step_count()), fmt(sim_->time()).c_str(), stage_name(st_.stage),
-               fmt(ea).c_str(), fmt(ev).c_str(), fmt(q).c_str(), fmt(sigma1).c_str(), fmt(st_.p_applied).c_str(),
-               fmt(s3m).c_str(), fmt(v).c_str(), fmt(ft).c_str(), fmt(fb).c_str(), sim_->count_contacts(),
-               static_cast<unsigned long long>(intact), static_cast<unsigned long long>(broken), fmt(cn).c_str(),
-               fmt(por).c_str(), fmt(ke).c_str(), fmt(unbalanced).c_str(), fmt(sim_->params().dt).c_str(),
-               fmt(0.5 * (ft + fb) / a0).c_str(), fmt(s1m - s3m).c_str(), fmt(v_in).c_str(),
-               static_cast<unsigned long long>(st_.broken_tension), static_cast<unsigned long long>(st_.broken_shear),
-               static_cast<unsigned long long>(mem_->n_growth_events()), fmt(s1m).c_str(), fmt(s3l).c_str(),
-               fmt(srr).c_str(), fmt(sigma3_contact).c_str(), fmt(imbalance).c_str(), fmt(f_mem_z).c_str(),
-               fmt(n_mean).c_str(), fmt(n_max).c_str(), fmt(sim_->params().damping_dvz_dz).c_str());
+  const int written = std::fprintf(
+      hist_,
+      "%llu,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%zu,%llu,%llu,%s,%s,%s,%s,%s,%s,%s,%s,%llu,%llu,%llu,%s,%s,%s,%s,%s,%s,%s,%s,%s\n",
+      static_cast<unsigned long long>(sim_->step_count()), fmt(sim_->time()).c_str(), stage_name(st_.stage),
+      fmt(ea).c_str(), fmt(ev).c_str(), fmt(q).c_str(), fmt(sigma1).c_str(), fmt(st_.p_applied).c_str(),
+      fmt(s3m).c_str(), fmt(v).c_str(), fmt(ft).c_str(), fmt(fb).c_str(), sim_->count_contacts(),
+      static_cast<unsigned long long>(intact), static_cast<unsigned long long>(broken), fmt(cn).c_str(),
+      fmt(por).c_str(), fmt(ke).c_str(), fmt(unbalanced).c_str(), fmt(sim_->params().dt).c_str(),
+      fmt(0.5 * (ft + fb) / a0).c_str(), fmt(s1m - s3m).c_str(), fmt(v_in).c_str(),
+      static_cast<unsigned long long>(st_.broken_tension), static_cast<unsigned long long>(st_.broken_shear),
+      static_cast<unsigned long long>(mem_->n_growth_events()), fmt(s1m).c_str(), fmt(s3l).c_str(), fmt(srr).c_str(),
+      fmt(sigma3_contact).c_str(), fmt(imbalance).c_str(), fmt(f_mem_z).c_str(), fmt(n_mean).c_str(),
+      fmt(n_max).c_str(), fmt(sim_->params().damping_dvz_dz).c_str());
   if (written < 0) throw IoError(path("history.csv") + ": write failed: " + std::strerror(errno));
   if (st_.stage == kShear) rows_.push_back({ea, ev, q, s3m, sigma3_contact});
-
 }
 
 double TriaxialRun::unbalanced_ratio() const {
@@ -760,8 +769,7 @@ void TriaxialRun::after_step() {
   }
   if (row && sc_.output.checkpoint_every_seconds > 0 && st_.stage != kDone) {
     const auto now = std::chrono::steady_clock::now();
-    if (std::chrono::duration<double>(now - t_ckpt_).count() >= sc_.output.checkpoint_every_seconds)
-      write_checkpoint();
+    if (std::chrono::duration<double>(now - t_ckpt_).count() >= sc_.output.checkpoint_every_seconds) write_checkpoint();
   }
 }
 
@@ -776,7 +784,9 @@ void TriaxialRun::progress(bool force) {
     frac = static_cast<double>(st_.stage_steps) / static_cast<double>(sc_.loading.confine_ramp_steps);
     std::snprintf(buf, sizeof buf, "p = %.3f MPa", st_.p_applied * 1e-6);
   } else if (st_.stage == kHold) {
-    frac = sc_.loading.max_hold_steps ? static_cast<double>(st_.stage_steps) / static_cast<double>(sc_.loading.max_hold_steps) : 1;
+    frac = sc_.loading.max_hold_steps
+               ? static_cast<double>(st_.stage_steps) / static_cast<double>(sc_.loading.max_hold_steps)
+               : 1;
     std::snprintf(buf, sizeof buf, "hold %llu steps", static_cast<unsigned long long>(st_.stage_steps));
   } else if (st_.stage == kShear) {
     frac = axial_strain() / sc_.loading.target_axial_strain;
@@ -785,14 +795,14 @@ void TriaxialRun::progress(bool force) {
     const auto& g = st_.gen;
     const double total = 50.0 * 400 + static_cast<double>(sc_.sample.max_consolidation_steps) + 200;
     frac = (g.growth_done * 400.0 + g.growth_steps + static_cast<double>(g.consolidation_steps) +
-            static_cast<double>(g.relaxation_steps)) / total;
+            static_cast<double>(g.relaxation_steps)) /
+           total;
     if (g.phase == core::CylinderSampleState::growth)
       std::snprintf(buf, sizeof buf, "radius growth %d/50", g.growth_done);
     else if (g.phase == core::CylinderSampleState::consolidation)
       std::snprintf(buf, sizeof buf, "consolidation, platens at %.1f / %.1f kPa (target %.1f)", g.sig_top * 1e-3,
                     g.sig_bot * 1e-3, sc_.sample.consolidation_stress * 1e-3);
-    else
-      std::snprintf(buf, sizeof buf, "relaxation");
+    else std::snprintf(buf, sizeof buf, "relaxation");
   } else {
     return;
   }
@@ -810,7 +820,8 @@ void TriaxialRun::progress(bool force) {
       const double dt_strain = sc_.loading.platen_velocity * sim_->params().dt / std::max(st_.h_s, 1e-12);
       const double rem_s = rem_strain / std::max(dt_strain, 1e-30) / std::max(rate, 1e-9);
       char e[64];
-      std::snprintf(e, sizeof e, " | ETA %dm%02ds", static_cast<int>(rem_s / 60), static_cast<int>(std::fmod(rem_s, 60)));
+      std::snprintf(e, sizeof e, " | ETA %dm%02ds", static_cast<int>(rem_s / 60),
+                    static_cast<int>(std::fmod(rem_s, 60)));
       eta = e;
     }
     std::fprintf(stderr, "\r[%s] %s | step %llu | %.0f steps/s%s   ", stage_name(st_.stage), what.c_str(),
@@ -831,8 +842,9 @@ int TriaxialRun::interrupted(int sig) {
   write_checkpoint();
   write_summary("interrupted", std::string("signal ") + std::to_string(sig));
   if (progress_line_open_) std::fputc('\n', stderr), progress_line_open_ = false;
-  std::fprintf(stderr, "triax run: interrupted by signal %d at step %llu (stage %s); checkpoint written; continue "
-                       "with triax run --resume %s\n",
+  std::fprintf(stderr,
+               "triax run: interrupted by signal %d at step %llu (stage %s); checkpoint written; continue "
+               "with triax run --resume %s\n",
                sig, static_cast<unsigned long long>(sim_->step_count()), stage_name(st_.stage), opt_.out_dir.c_str());
   return kExitInterrupted;
 }
@@ -886,7 +898,8 @@ int TriaxialRun::main_loop() {
     } catch (const std::exception& w) {
       std::fprintf(stderr, "triax run: %s\n", w.what());
     }
-    std::fprintf(stderr, "triax run: numerical failure in stage %s: %s\nThe last good checkpoint is kept in %s; the "
+    std::fprintf(stderr,
+                 "triax run: numerical failure in stage %s: %s\nThe last good checkpoint is kept in %s; the "
                  "failed state is in %s\n",
                  stage_name(st_.stage), e.what(), path("checkpoint").c_str(), path("snapshots/failure.vtp").c_str());
     return kExitNumerical;
@@ -943,8 +956,7 @@ void TriaxialRun::open_history(bool truncate_to_checkpoint) {
     hist_ = std::fopen(p.c_str(), "ab");
   } else {
     hist_ = std::fopen(p.c_str(), "wb");
-    if (hist_ && std::fputs(kHistoryHeader, hist_) < 0)
-      throw IoError(p + ": write failed: " + std::strerror(errno));
+    if (hist_ && std::fputs(kHistoryHeader, hist_) < 0) throw IoError(p + ": write failed: " + std::strerror(errno));
   }
   if (!hist_) throw IoError(p + ": cannot open for writing: " + std::strerror(errno));
 }
@@ -988,7 +1000,8 @@ void TriaxialRun::load_checkpoint(const std::string& payload) {
   try {
     saved = parse_scenario(cfg, origin + " (the configuration it was written for)");
   } catch (const ConfigError& e) {
-    throw ArchiveError(origin + ": this version cannot read the configuration the checkpoint was written for: " + e.what());
+    throw ArchiveError(origin +
+                       ": this version cannot read the configuration the checkpoint was written for: " + e.what());
   }
   if (const auto diff = scenario_differences(saved, sc_); !diff.empty()) {
     std::string list;
@@ -1031,9 +1044,10 @@ void TriaxialRun::validate_restored() const {
   for (std::size_t i = 0; i < n; ++i) {
     const bool ok = finite(ps.x[i]) && finite(ps.y[i]) && finite(ps.z[i]) && finite(ps.vx[i]) && finite(ps.vy[i]) &&
                     finite(ps.vz[i]) && finite(ps.wx[i]) && finite(ps.wy[i]) && finite(ps.wz[i]) &&
-                    positive(ps.radius[i]) && positive(ps.mass[i]) && finite(ps.inv_mass[i]) &&
-                    ps.inv_mass[i] >= 0 && finite(ps.inv_inertia[i]) && ps.inv_inertia[i] >= 0;
-    if (!ok) bad("particle id " + std::to_string(ps.id[i]) + ": a non-finite position or velocity, or a radius or mass <= 0");
+                    positive(ps.radius[i]) && positive(ps.mass[i]) && finite(ps.inv_mass[i]) && ps.inv_mass[i] >= 0 &&
+                    finite(ps.inv_inertia[i]) && ps.inv_inertia[i] >= 0;
+    if (!ok)
+      bad("particle id " + std::to_string(ps.id[i]) + ": a non-finite position or velocity, or a radius or mass <= 0");
   }
   for (std::size_t w = 0; w < nw; ++w) {
     const auto& g = sim_->wall(w);
@@ -1054,23 +1068,23 @@ void TriaxialRun::validate_restored() const {
                     g.growth_steps >= 0 && g.growth_steps <= 400 && g.settled >= 0 && g.settled <= 200 &&
                     g.consolidation_steps <= sc_.sample.max_consolidation_steps && g.relaxation_steps <= 200 &&
                     g.step0 <= steps && finite(g.v_prev[0]) && finite(g.v_prev[1]) && finite(g.sig_top) &&
-                    finite(g.sig_bot) && g.out.bottom == r.w_bot && g.out.top == r.w_top &&
-                    g.out.cylinder == r.w_cyl && !mem_ && n == particle_count(sc_.sample);
+                    finite(g.sig_bot) && g.out.bottom == r.w_bot && g.out.top == r.w_top && g.out.cylinder == r.w_cyl &&
+                    !mem_ && n == particle_count(sc_.sample);
     if (!ok) bad("generation state");
     return;
   }
   const double p0 = sc_.sample.consolidation_stress, p = sc_.loading.confining_pressure;
   if (!positive(r.h0)) bad("sample height h0 = " + fmt(r.h0));
-  if (!finite(r.p_applied) || r.p_applied < std::min(p0, p) * (1 - 1e-12) || r.p_applied > std::max(p0, p) * (1 + 1e-12))
+  if (!finite(r.p_applied) || r.p_applied < std::min(p0, p) * (1 - 1e-12) ||
+      r.p_applied > std::max(p0, p) * (1 + 1e-12))
     bad("applied pressure " + fmt(r.p_applied) + " Pa");
   if (!finite(r.servo_v) || std::fabs(r.servo_v) > 0.1 * (1 + 1e-12)) bad("servo velocity " + fmt(r.servo_v) + " m/s");
   if (r.n_sample + r.n_membrane != n || r.n_membrane != mem_->n_balls()) bad("particle counts");
   if ((r.stage == kConfine && r.stage_steps > sc_.loading.confine_ramp_steps) ||
       (r.stage == kHold && r.stage_steps > sc_.loading.max_hold_steps + sc_.output.history_every))
     bad("steps of stage " + std::string(stage_name(r.stage)));
-  if (r.stage >= kShear &&
-      (!positive(r.h_s) || !positive(r.v_s) || !positive(r.v_s_inner) || !positive(r.dt_shear) ||
-       !finite(r.next_snapshot) || r.next_snapshot < 0))
+  if (r.stage >= kShear && (!positive(r.h_s) || !positive(r.v_s) || !positive(r.v_s_inner) || !positive(r.dt_shear) ||
+                            !finite(r.next_snapshot) || r.next_snapshot < 0))
     bad("shear reference (height h_s = " + fmt(r.h_s) + " m, volume, dt or snapshot strain)");
   const std::uint64_t nb = bonds_->size();
   if (r.bonds_initial > nb || r.bonds_broken_confine > r.bonds_initial ||
@@ -1144,7 +1158,8 @@ std::string TriaxialRun::summary_text(const std::string& status, const std::stri
   j.add("density_scaling", sc_.numerics.density_scaling);
   // sigma3 within the paper's 5 % band during shear (measurement spheres and membrane contact traction)
   double s3c_dev = 0;
-  for (const auto& r : rows_) s3c_dev = std::max(s3c_dev, std::fabs(r.s3c - sc_.loading.confining_pressure) / sc_.loading.confining_pressure);
+  for (const auto& r : rows_)
+    s3c_dev = std::max(s3c_dev, std::fabs(r.s3c - sc_.loading.confining_pressure) / sc_.loading.confining_pressure);
   j.add("max_sigma3_contact_deviation", s3c_dev);
   j.add("sigma3_within_5pct", s3dev <= 0.05 && s3c_dev <= 0.05);
   // the sample's profile at the start of shear (D15): ends against the interior
@@ -1176,14 +1191,15 @@ std::string TriaxialRun::summary_text(const std::string& status, const std::stri
   }
   j.add("version", std::string(DEM_VERSION) + " (git " + DEM_GIT_HASH + ")");
   // timing (differs between runs; everything above is a pure function of the input)
-  const double wall = st_.wall_seconds +
-                      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count();
+  const double wall =
+      st_.wall_seconds + std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count();
   // particle-steps of this run's processes: generation steps with the sample only, then everything
   const double steps = static_cast<double>(st_.steps_timed + sim_->step_count() - steps_start_);
   // generation steps count only if this run made the sample (a loaded sample's are not in `steps`)
   const bool made_sample = steps + static_cast<double>(st_.gen_steps) > static_cast<double>(sim_->step_count());
   const double gen = made_sample ? std::min(steps, static_cast<double>(st_.gen_steps)) : 0.0;
-  const double pst = gen * static_cast<double>(st_.n_sample) + (steps - gen) * static_cast<double>(sim_->particles().size());
+  const double pst =
+      gen * static_cast<double>(st_.n_sample) + (steps - gen) * static_cast<double>(sim_->particles().size());
   j.add("threads", static_cast<std::int64_t>(opt_.threads));
   // The build's instruction set: results do not depend on it (docs/determinism.md), speed does.
   j.add("simd", std::string(DEM_SIMD_CHOICE) + ": " + dem::kernels::simd_arch_name() + " x" +
@@ -1218,7 +1234,8 @@ int TriaxialRun::finish() {
   {  // say so when sigma3 left the paper's 5 % band (also summary.json: sigma3_within_5pct)
     const double p = sc_.loading.confining_pressure;
     double d_m = 0, d_c = 0;
-    for (const auto& r : rows_) d_m = std::max(d_m, std::fabs(r.s3m - p) / p), d_c = std::max(d_c, std::fabs(r.s3c - p) / p);
+    for (const auto& r : rows_)
+      d_m = std::max(d_m, std::fabs(r.s3m - p) / p), d_c = std::max(d_c, std::fabs(r.s3c - p) / p);
     if (d_m > 0.05 || d_c > 0.05)
       std::fprintf(stderr,
                    "[warning] sigma3 left the 5 %% band of p during shear: max |sigma3 - p| / p = %.1f %% (measurement "
@@ -1228,8 +1245,8 @@ int TriaxialRun::finish() {
   std::string msg;
   const bool plotted = problem.empty() && opt_.plots && run_plots(opt_.out_dir, msg);
   if (!opt_.quiet) {
-    const double wall = st_.wall_seconds +
-                        std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count();
+    const double wall =
+        st_.wall_seconds + std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count();
     std::fprintf(stderr, "[done] %llu steps, %.1f s wall; outputs in %s (history.csv, summary.json, snapshots/%s)\n",
                  static_cast<unsigned long long>(sim_->step_count()), wall, opt_.out_dir.c_str(),
                  plotted ? ", plots/" : "");
@@ -1252,8 +1269,9 @@ void note(const std::string& notes, bool quiet) {
 int TriaxialRun::start_fresh() {
   // 1. Everything that can be checked without touching the output directory.
   if (!sc_.membrane.enabled)
-    throw BadInput("membrane.enabled = false: a rigid-wall triaxial test is not implemented; the pipeline needs the "
-                   "membrane (allowed: true)");
+    throw BadInput(
+        "membrane.enabled = false: a rigid-wall triaxial test is not implemented; the pipeline needs the "
+        "membrane (allowed: true)");
   const Derived d = check_feasible(sc_);
   check_out_path(opt_.out_dir, d.checkpoint_bytes, "--out");
   const bool loaded = load_sample();
@@ -1283,8 +1301,9 @@ int TriaxialRun::start_fresh() {
   } catch (...) {
     if (hist_) std::fclose(hist_), hist_ = nullptr;
     dir_->rollback();
-    if (!opt_.quiet) std::fprintf(stderr, "[out] %s left as it was (the run failed before its first checkpoint)\n",
-                                  opt_.out_dir.c_str());
+    if (!opt_.quiet)
+      std::fprintf(stderr, "[out] %s left as it was (the run failed before its first checkpoint)\n",
+                   opt_.out_dir.c_str());
     throw;
   }
   notes.clear();
@@ -1300,8 +1319,10 @@ int TriaxialRun::resume() {
   const std::string ck = path("checkpoint/state.bin");
   std::error_code ec;
   if (!fs::exists(fs::symlink_status(ck, ec)))
-    throw BadInput("--resume " + opt_.out_dir + ": no checkpoint (" + ck + "), so nothing to resume; nothing was "
-                   "changed. A new run into this folder: triax run ... --out " + opt_.out_dir + " --overwrite");
+    throw BadInput("--resume " + opt_.out_dir + ": no checkpoint (" + ck +
+                   "), so nothing to resume; nothing was "
+                   "changed. A new run into this folder: triax run ... --out " +
+                   opt_.out_dir + " --overwrite");
   std::string payload;
   try {
     payload = core::read_archive_file(ck, kCheckpointMagic, kCheckpointVersion);
@@ -1312,7 +1333,8 @@ int TriaxialRun::resume() {
   payload = std::string();
   validate_restored();
   if (st_.stage == kDone)
-    throw BadInput("--resume " + opt_.out_dir + ": the run is finished (its checkpoint is at the end of the shear), "
+    throw BadInput("--resume " + opt_.out_dir +
+                   ": the run is finished (its checkpoint is at the end of the shear), "
                    "so nothing to resume; nothing was changed (summary.json and history.csv are as they were)");
   check_history();
   if (st_.stage == kGenerate) check_sample_folder();
@@ -1364,8 +1386,9 @@ int guarded(const std::function<int()>& body) {
     std::fprintf(stderr, "triax run: I/O error: %s\n", e.what());
     rc = kExitBadInput;
   } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "triax run: out of memory (see the estimate of triax check; fewer or larger spheres, or a "
-                         "smaller sample)\n");
+    std::fprintf(stderr,
+                 "triax run: out of memory (see the estimate of triax check; fewer or larger spheres, or a "
+                 "smaller sample)\n");
     rc = kExitBadInput;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "triax run: unexpected failure: %s\n", e.what());

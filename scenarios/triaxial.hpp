@@ -9,10 +9,10 @@
 namespace dem::scenarios {
 
 struct RunOptions {
-  std::string out_dir;   ///< output folder (created)
-  bool quiet = false;    ///< no progress output
-  int threads = 0;       ///< worker threads actually used (reported in summary.json)
-  bool plots = true;     ///< run the plot script at the end
+  std::string out_dir;     ///< output folder (created)
+  bool quiet = false;      ///< no progress output
+  int threads = 0;         ///< worker threads actually used (reported in summary.json)
+  bool plots = true;       ///< run the plot script at the end
   bool overwrite = false;  ///< a previous run in out_dir is moved aside (deleted at the first checkpoint)
 };
 

@@ -3,7 +3,7 @@
 # does nothing when every package is present; runs `apt-get update` first only when it must install.
 set -euo pipefail
 pkgs=(build-essential cmake libeigen3-dev libtbb-dev libxsimd-dev libbenchmark-dev catch2
-      libtomlplusplus-dev libcli11-dev python3-matplotlib)
+      libtomlplusplus-dev libcli11-dev python3-matplotlib clang-format)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -9,13 +9,13 @@
 // of a 60 x 60 mm box, gravity 1000 m/s^2 down, dt = 1e-6 s, skin 0.3 mm, normal dashpots at 0.47 of
 // critical and no local damping), then with `threads` TBB threads (tbb::global_control) runs an
 // untimed warm-up and the timed steps. Prints one JSON line on stdout (progress on stderr):
-// particle-steps/s = N * steps / timed wall seconds; the neighbour-list sizes; the coordination at the end (contacts with
-// overlap > 0 at the last force evaluation: Z pp = 2 * ball-ball / N, Z incl. walls also counts
-// ball-wall contacts); kinetic energy (translational and rotational, from the leap-frog mid-step
-// velocities) after the warm-up and at the end; and, for the record, the LAMMPS-equivalent dashpot of
-// the actual contacts (LAMMPS's gamma_n m_eff as a fraction of critical, which varies with m_eff,
-// against TriaxDEM's single fraction). --positions writes the final "x y z r" per sphere in the data
-// file's id order, for the one contact count that bench/peers/make_table.py applies to every code.
+// particle-steps/s = N * steps / timed wall seconds; the neighbour-list sizes; the coordination at the end (contacts
+// with overlap > 0 at the last force evaluation: Z pp = 2 * ball-ball / N, Z incl. walls also counts ball-wall
+// contacts); kinetic energy (translational and rotational, from the leap-frog mid-step velocities) after the warm-up
+// and at the end; and, for the record, the LAMMPS-equivalent dashpot of the actual contacts (LAMMPS's gamma_n m_eff as
+// a fraction of critical, which varies with m_eff, against TriaxDEM's single fraction). --positions writes the final "x
+// y z r" per sphere in the data file's id order, for the one contact count that bench/peers/make_table.py applies to
+// every code.
 #include <tbb/global_control.h>
 #include <algorithm>
 #include <chrono>
@@ -50,8 +50,8 @@ struct Options {
 
 std::string version_line() {
   return std::string("peer_run ") + DEM_VERSION + " (git " + DEM_GIT_HASH + ", " + DEM_COMPILER + ", SIMD " +
-         DEM_SIMD_CHOICE + ": " + dem::kernels::simd_arch_name() + " x" + std::to_string(dem::kernels::kBatch) +
-         ", " + std::to_string(dem::kernels::kLanes) + " virtual lanes)";
+         DEM_SIMD_CHOICE + ": " + dem::kernels::simd_arch_name() + " x" + std::to_string(dem::kernels::kBatch) + ", " +
+         std::to_string(dem::kernels::kLanes) + " virtual lanes)";
 }
 
 std::uint64_t parse_count(const std::string& opt, const char* v) {
@@ -142,7 +142,8 @@ std::vector<Sphere> read_data(const std::string& path) {
     if (section == "Atoms") {
       if (w.size() < 7) fail(where + ": an Atoms line needs 'id type diameter density x y z'");
       const double id = to_real(w[0], where);
-      if (id < 1 || id > static_cast<double>(n) || id != std::floor(id)) fail(where + ": atom id out of 1.." + std::to_string(n));
+      if (id < 1 || id > static_cast<double>(n) || id != std::floor(id))
+        fail(where + ": atom id out of 1.." + std::to_string(n));
       Sphere& p = s[static_cast<std::size_t>(id) - 1];
       if (p.seen) fail(where + ": atom id " + w[0] + " given twice");
       p.seen = true;
@@ -152,12 +153,14 @@ std::vector<Sphere> read_data(const std::string& path) {
     } else if (section == "Velocities") {
       for (std::size_t k = 1; k < w.size(); ++k)
         if (to_real(w[k], where) != 0)
-          fail(where + ": non-zero velocity; the benchmark starts every code from rest (write the packing "
-                       "with bench/peers/packing.py convert)");
+          fail(where +
+               ": non-zero velocity; the benchmark starts every code from rest (write the packing "
+               "with bench/peers/packing.py convert)");
     }
   }
   if (n == 0) fail(path + ": no 'N atoms' header line");
-  if (n_atoms_read != n) fail(path + ": " + std::to_string(n_atoms_read) + " Atoms lines for " + std::to_string(n) + " atoms");
+  if (n_atoms_read != n)
+    fail(path + ": " + std::to_string(n_atoms_read) + " Atoms lines for " + std::to_string(n) + " atoms");
   return s;
 }
 
@@ -311,11 +314,13 @@ int main(int argc, char** argv) {
         "\"positions\": \"%s\"}\n",
         json_escape(version_line()).c_str(), o.threads, ps.size(), static_cast<unsigned long long>(o.warmup),
         static_cast<unsigned long long>(o.steps), warm_s, timed_s, total_s, psps,
-        static_cast<double>(o.steps) / timed_s, static_cast<unsigned long long>(rebuilds), c.pairs, c.wall_entries, c.ball_ball, c.ball_wall,
-        2 * static_cast<double>(c.ball_ball) / n, (2 * static_cast<double>(c.ball_ball) + static_cast<double>(c.ball_wall)) / n,
-        ke_warm.trans, ke_warm.rot, ke.trans, ke.rot, json_number(crit).c_str(), sim->params().dt, sim->params().beta_n, beta_pp.json(beta_pp.mean).c_str(),
-        beta_pp.json(beta_pp.min).c_str(), beta_pp.json(beta_pp.max).c_str(), beta_pw.json(beta_pw.mean).c_str(),
-        beta_pw.json(beta_pw.min).c_str(), beta_pw.json(beta_pw.max).c_str(), json_escape(o.positions).c_str());
+        static_cast<double>(o.steps) / timed_s, static_cast<unsigned long long>(rebuilds), c.pairs, c.wall_entries,
+        c.ball_ball, c.ball_wall, 2 * static_cast<double>(c.ball_ball) / n,
+        (2 * static_cast<double>(c.ball_ball) + static_cast<double>(c.ball_wall)) / n, ke_warm.trans, ke_warm.rot,
+        ke.trans, ke.rot, json_number(crit).c_str(), sim->params().dt, sim->params().beta_n,
+        beta_pp.json(beta_pp.mean).c_str(), beta_pp.json(beta_pp.min).c_str(), beta_pp.json(beta_pp.max).c_str(),
+        beta_pw.json(beta_pw.mean).c_str(), beta_pw.json(beta_pw.min).c_str(), beta_pw.json(beta_pw.max).c_str(),
+        json_escape(o.positions).c_str());
     return 0;
   } catch (const core::NumericalError& e) {
     fail(std::string("numerical failure: ") + e.what(), 3);

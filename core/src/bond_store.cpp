@@ -18,17 +18,20 @@ void require(bool ok, const std::string& msg) {
 
 const char* to_string(BreakMode m) noexcept {
   switch (m) {
-    case BreakMode::tension: return "tension";
-    case BreakMode::shear: return "shear";
-    case BreakMode::bending: return "bending";
-    case BreakMode::twisting: return "twisting";
-    default: return "none";
+    case BreakMode::tension:
+      return "tension";
+    case BreakMode::shear:
+      return "shear";
+    case BreakMode::bending:
+      return "bending";
+    case BreakMode::twisting:
+      return "twisting";
+    default:
+      return "none";
   }
 }
 
-BondStore::~BondStore() {
-  sim_->remove_force_module(*this);
-}
+BondStore::~BondStore() { sim_->remove_force_module(*this); }
 
 void BondStore::attach() {
   if (attached_) return;
@@ -47,9 +50,9 @@ std::size_t BondStore::push_bond(Index a, Index b, BondKind kd) {
   keys_sorted_.insert(it, key);
   id_a.push_back(a), id_b.push_back(b), kind.push_back(kd), is_intact.push_back(1);
   i.push_back(0), j.push_back(0);
-  for (auto* v : {&k_n, &k_s, &mu, &r_bar, &strength_n, &strength_s, &fn_bar, &fs_x, &fs_y, &fs_z, &mn_bar,
-                  &ms_x, &ms_y, &ms_z, &n_x, &n_y, &n_z, &f_x, &f_y, &f_z, &ti_x, &ti_y, &ti_z, &tj_x, &tj_y,
-                  &tj_z, &overlap, &e_elastic, &e_slip})
+  for (auto* v : {&k_n,    &k_s,  &mu,   &r_bar, &strength_n, &strength_s, &fn_bar,  &fs_x,      &fs_y,  &fs_z,
+                  &mn_bar, &ms_x, &ms_y, &ms_z,  &n_x,        &n_y,        &n_z,     &f_x,       &f_y,   &f_z,
+                  &ti_x,   &ti_y, &ti_z, &tj_x,  &tj_y,       &tj_z,       &overlap, &e_elastic, &e_slip})
     v->push_back(Real(0));
   mode.push_back(BreakMode::none);
   ++n_intact_;
@@ -79,8 +82,8 @@ std::size_t BondStore::add_parallel_bond(Index a, Index b, const ParallelBondPar
           "add_parallel_bond: stiffness and strengths must be >= 0");
   const ParticleStore& ps = sim_->particles();
   require(a < ps.size() && b < ps.size(), "add_parallel_bond: no such particle id");
-  const Real rb = prm.r_bar > 0 ? prm.r_bar
-                                : prm.lambda_bar * std::min(ps.radius[ps.index_of(a)], ps.radius[ps.index_of(b)]);
+  const Real rb =
+      prm.r_bar > 0 ? prm.r_bar : prm.lambda_bar * std::min(ps.radius[ps.index_of(a)], ps.radius[ps.index_of(b)]);
   require(rb > 0 && std::isfinite(rb), "add_parallel_bond: bond radius must be > 0 (r_bar or lambda_bar)");
   const std::size_t c = push_bond(a, b, BondKind::parallel);
   k_n[c] = prm.k_n_bar, k_s[c] = prm.k_s_bar, r_bar[c] = rb;
@@ -139,12 +142,12 @@ std::size_t BondStore::install_parallel_bonds(std::uint8_t group_a, std::uint8_t
 }
 
 k::BondView BondStore::view() {
-  return {size(),      i.data(),    j.data(),     kind.data(),  is_intact.data(), k_n.data(),  k_s.data(),
-          mu.data(),   r_bar.data(), strength_n.data(), strength_s.data(), fn_bar.data(), fs_x.data(),
-          fs_y.data(), fs_z.data(), mn_bar.data(), ms_x.data(), ms_y.data(), ms_z.data(), n_x.data(),
-          n_y.data(),  n_z.data(),  f_x.data(),   f_y.data(),   f_z.data(),   ti_x.data(), ti_y.data(),
-          ti_z.data(), tj_x.data(), tj_y.data(),  tj_z.data(),  overlap.data(), e_elastic.data(), e_slip.data(),
-          mode.data()};
+  return {size(),      i.data(),       j.data(),         kind.data(),       is_intact.data(),  k_n.data(),
+          k_s.data(),  mu.data(),      r_bar.data(),     strength_n.data(), strength_s.data(), fn_bar.data(),
+          fs_x.data(), fs_y.data(),    fs_z.data(),      mn_bar.data(),     ms_x.data(),       ms_y.data(),
+          ms_z.data(), n_x.data(),     n_y.data(),       n_z.data(),        f_x.data(),        f_y.data(),
+          f_z.data(),  ti_x.data(),    ti_y.data(),      ti_z.data(),       tj_x.data(),       tj_y.data(),
+          tj_z.data(), overlap.data(), e_elastic.data(), e_slip.data(),     mode.data()};
 }
 
 void BondStore::reindex() {
@@ -216,8 +219,8 @@ void BondStore::compute() {
     if (drop_all) {
       rec.energy = e_elastic[c];
       released += e_elastic[c];
-      for (auto* v : {&fn_bar, &fs_x, &fs_y, &fs_z, &mn_bar, &ms_x, &ms_y, &ms_z, &n_x, &n_y, &n_z, &f_x, &f_y,
-                      &f_z, &ti_x, &ti_y, &ti_z, &tj_x, &tj_y, &tj_z, &e_elastic})
+      for (auto* v : {&fn_bar, &fs_x, &fs_y, &fs_z, &mn_bar, &ms_x, &ms_y, &ms_z, &n_x,  &n_y,      &n_z,
+                      &f_x,    &f_y,  &f_z,  &ti_x, &ti_y,   &ti_z, &tj_x, &tj_y, &tj_z, &e_elastic})
         (*v)[c] = 0;
     }
     log_.push_back(rec);
@@ -245,7 +248,9 @@ void BondStore::compute() {
           for (std::size_t c = r.begin; c < r.end; ++c) part.el += e_elastic[c], part.slip += e_slip[c];
           return part;
         },
-        [](E a, const E& b) { return E{a.el + b.el, a.slip + b.slip}; });
+        [](E a, const E& b) {
+          return E{a.el + b.el, a.slip + b.slip};
+        });
     elastic_ = e.el, released_step_ = released, slip_step_ = e.slip;
   }
 }

@@ -38,10 +38,10 @@ kernels::ConstantColumns PairList::constant_columns() const { return const_colum
 kernels::MutableConstantColumns PairList::constant_columns() { return mutable_columns(*this); }
 
 kernels::PairView PairList::view() {
-  kernels::PairView v{size(),       i.data(),    j.data(),    const_columns(*this), fs_x.data(), fs_y.data(),
-                      fs_z.data(),  n_x.data(),  n_y.data(),  n_z.data(),           f_x.data(),  f_y.data(),
-                      f_z.data(),   ti_x.data(), ti_y.data(), ti_z.data(),          tj_x.data(), tj_y.data(),
-                      tj_z.data(),  overlap.data(), e_elastic.data(), e_slip.data(), e_visc.data()};
+  kernels::PairView v{size(),      i.data(),       j.data(),         const_columns(*this), fs_x.data(),  fs_y.data(),
+                      fs_z.data(), n_x.data(),     n_y.data(),       n_z.data(),           f_x.data(),   f_y.data(),
+                      f_z.data(),  ti_x.data(),    ti_y.data(),      ti_z.data(),          tj_x.data(),  tj_y.data(),
+                      tj_z.data(), overlap.data(), e_elastic.data(), e_slip.data(),        e_visc.data()};
   v.mr_x = mr_x.data(), v.mr_y = mr_y.data(), v.mr_z = mr_z.data();
   return v;
 }
@@ -58,10 +58,10 @@ kernels::ConstantColumns WallContactList::constant_columns() const { return cons
 kernels::MutableConstantColumns WallContactList::constant_columns() { return mutable_columns(*this); }
 
 kernels::WallContactView WallContactList::view() {
-  kernels::WallContactView v{size(),      p.data(),    w.data(),    const_columns(*this), fs_x.data(), fs_y.data(),
-                             fs_z.data(), n_x.data(),  n_y.data(),  n_z.data(),           f_x.data(),  f_y.data(),
-                             f_z.data(),  t_x.data(),  t_y.data(),  t_z.data(),           overlap.data(),
-                             e_elastic.data(), e_slip.data(), e_visc.data()};
+  kernels::WallContactView v{size(),      p.data(),       w.data(),         const_columns(*this), fs_x.data(),
+                             fs_y.data(), fs_z.data(),    n_x.data(),       n_y.data(),           n_z.data(),
+                             f_x.data(),  f_y.data(),     f_z.data(),       t_x.data(),           t_y.data(),
+                             t_z.data(),  overlap.data(), e_elastic.data(), e_slip.data(),        e_visc.data()};
   v.mr_x = mr_x.data(), v.mr_y = mr_y.data(), v.mr_z = mr_z.data();
   return v;
 }

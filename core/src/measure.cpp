@@ -64,9 +64,9 @@ std::array<Real, 3> symmetric_eigenvalues(const std::array<Real, 9>& m) {
       const int p = pq[0], q = pq[1];
       if (a[p][q] == 0) continue;
       const Real theta = (a[q][q] - a[p][p]) / (2 * a[p][q]);
-      const Real t = std::fabs(theta) > 1e150 ? 0.5 / theta
-                                              : std::copysign(Real(1), theta) /
-                                                    (std::fabs(theta) + std::sqrt(theta * theta + 1));
+      const Real t = std::fabs(theta) > 1e150
+                         ? 0.5 / theta
+                         : std::copysign(Real(1), theta) / (std::fabs(theta) + std::sqrt(theta * theta + 1));
       const Real c = 1 / std::sqrt(t * t + 1), s = t * c;
       for (int k = 0; k < 3; ++k) {  // A J
         const Real akp = a[k][p], akq = a[k][q];
@@ -89,8 +89,8 @@ MeasureResult measure(const Simulation& sim, const BondStore* bonds, const Measu
   const Real R = s.radius;
   if (!(R > 0) || !std::isfinite(R) || !std::isfinite(s.centre[0]) || !std::isfinite(s.centre[1]) ||
       !std::isfinite(s.centre[2]))
-    throw InvalidInput("measure: sphere radius must be finite and > 0, centre finite (radius = " +
-                       std::to_string(R) + ")");
+    throw InvalidInput("measure: sphere radius must be finite and > 0, centre finite (radius = " + std::to_string(R) +
+                       ")");
   const ParticleStore& ps = sim.particles();
   const std::size_t n = ps.size();
   const Real R2 = R * R;
@@ -144,8 +144,8 @@ MeasureResult measure(const Simulation& sim, const BondStore* bonds, const Measu
   for (std::size_t c = 0; c < pl.size(); ++c) {
     const Real u = pl.overlap[c];
     if (!(u >= 0)) continue;
-    ball_ball(pl.i[c], pl.j[c], V3{pl.n_x[c], pl.n_y[c], pl.n_z[c]}, u, V3{pl.f_x[c], pl.f_y[c], pl.f_z[c]},
-              true, true);
+    ball_ball(pl.i[c], pl.j[c], V3{pl.n_x[c], pl.n_y[c], pl.n_z[c]}, u, V3{pl.f_x[c], pl.f_y[c], pl.f_z[c]}, true,
+              true);
   }
   // 3. Ball-wall contacts: normal from the wall to the ball, force on the ball, x_c = x_p - l n.
   const WallContactList& wl = sim.wall_contacts();
@@ -192,8 +192,7 @@ MeasureResult measure(const Simulation& sim, const BondStore* bonds, const Measu
     if (n_mech[i] >= 2) sum_mech += static_cast<std::size_t>(n_mech[i]), ++n_mech_balls;
   }
   res.coordination = res.n_balls ? static_cast<Real>(sum_all) / static_cast<Real>(res.n_balls) : Real(0);
-  res.coordination_mechanical =
-      n_mech_balls ? static_cast<Real>(sum_mech) / static_cast<Real>(n_mech_balls) : Real(0);
+  res.coordination_mechanical = n_mech_balls ? static_cast<Real>(sum_mech) / static_cast<Real>(n_mech_balls) : Real(0);
   return res;
 }
 

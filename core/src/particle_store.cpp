@@ -36,8 +36,8 @@ void ParticleStore::resize_padded(std::size_t n) {
   const std::size_t b = kernels::kLanes;  // not the ISA width: checkpoints are the same for every ISA
   const std::size_t padded = (n + b - 1) / b * b;
   auto grow = [&](auto& v, auto fill) { v.resize(padded, fill); };
-  for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &ax, &ay,
-                  &az, &atx, &aty, &atz, &rot_x, &rot_y, &rot_z, &k_n, &k_s, &mu, &x0, &y0, &z0})
+  for (auto* v : {&x,  &y,  &z,  &vx,  &vy,  &vz,  &wx,    &wy,    &wz,    &fx,  &fy,  &fz, &tx, &ty, &tz,
+                  &ax, &ay, &az, &atx, &aty, &atz, &rot_x, &rot_y, &rot_z, &k_n, &k_s, &mu, &x0, &y0, &z0})
     grow(*v, Real(0));
   // Padding lanes are inert: unit radius/mass keep divisions finite, fixed so they never move.
   for (auto* v : {&radius, &density, &mass, &inv_mass, &inv_inertia}) grow(*v, Real(1));
@@ -49,9 +49,10 @@ Block ParticleStore::add_block(std::span<const ParticleSpec> specs, bool is_sort
   for (std::size_t k = 0; k < specs.size(); ++k) validate_spec(specs[k], n_ + k);
   const std::size_t begin = n_;
   // Re-pad: shrink the padding of the previous size first (padding lanes hold inert values).
-  for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &ax, &ay, &az, &atx, &aty, &atz,
-                  &rot_x, &rot_y, &rot_z, &radius, &density, &mass, &inv_mass, &inv_inertia, &k_n, &k_s, &mu,
-                  &free_t, &free_r, &x0, &y0, &z0})
+  for (auto* v :
+       {&x,    &y,        &z,           &vx,  &vy,  &vz,  &wx,     &wy,     &wz,    &fx,    &fy,    &fz,     &tx,
+        &ty,   &tz,       &ax,          &ay,  &az,  &atx, &aty,    &atz,    &rot_x, &rot_y, &rot_z, &radius, &density,
+        &mass, &inv_mass, &inv_inertia, &k_n, &k_s, &mu,  &free_t, &free_r, &x0,    &y0,    &z0})
     v->resize(n_);
   resize_padded(n_ + specs.size());
   for (std::size_t k = 0; k < specs.size(); ++k) {
@@ -98,9 +99,10 @@ void ParticleStore::set_radius_keep_momentum(std::size_t i, Real r_new) {
 }
 
 void ParticleStore::apply_permutation(std::span<const Index> perm) {
-  for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &ax, &ay, &az, &atx, &aty, &atz,
-                  &rot_x, &rot_y, &rot_z, &radius, &density, &mass, &inv_mass, &inv_inertia, &k_n, &k_s, &mu,
-                  &free_t, &free_r, &x0, &y0, &z0})
+  for (auto* v :
+       {&x,    &y,        &z,           &vx,  &vy,  &vz,  &wx,     &wy,     &wz,    &fx,    &fy,    &fz,     &tx,
+        &ty,   &tz,       &ax,          &ay,  &az,  &atx, &aty,    &atz,    &rot_x, &rot_y, &rot_z, &radius, &density,
+        &mass, &inv_mass, &inv_inertia, &k_n, &k_s, &mu,  &free_t, &free_r, &x0,    &y0,    &z0})
     permute(*v, perm, n_);
   permute(id, perm, n_);
   permute(group, perm, n_);

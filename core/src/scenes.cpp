@@ -31,8 +31,8 @@ std::vector<ParticleSpec> lattice_spheres(std::size_t n, Real d_min, Real d_max,
   return out;
 }
 
-std::vector<ParticleSpec> lattice_spheres_in_cylinder(std::size_t n, Real d_min, Real d_max, Real r_cyl,
-                                                      Real z_lo, Real z_hi, Real gap, std::uint64_t seed,
+std::vector<ParticleSpec> lattice_spheres_in_cylinder(std::size_t n, Real d_min, Real d_max, Real r_cyl, Real z_lo,
+                                                      Real z_hi, Real gap, std::uint64_t seed,
                                                       const ParticleSpec& material) {
   if (!(d_min > 0) || !(d_max >= d_min)) throw InvalidInput("lattice_spheres_in_cylinder: need 0 < d_min <= d_max");
   const Real a = d_max * gap;
@@ -64,8 +64,9 @@ CylinderLattice cylinder_lattice(const CylinderSampleSpec& sp, const ParticleSpe
   if (sp.complete_layers) {
     // Points per lattice layer (the same (x, y) grid in every layer), then whole layers.
     const Real a = s0 * sp.d_max * gap;
-    const std::size_t per_layer = lattice_spheres_in_cylinder(1u << 30, s0 * sp.d_min, s0 * sp.d_max, sp.radius, 0.0,
-                                                              a, gap, sp.seed, mat).size();
+    const std::size_t per_layer =
+        lattice_spheres_in_cylinder(1u << 30, s0 * sp.d_min, s0 * sp.d_max, sp.radius, 0.0, a, gap, sp.seed, mat)
+            .size();
     if (per_layer == 0) throw InvalidInput("prepare_cylinder_sample: no lattice point fits in the cylinder");
     const std::size_t layers = (sp.n_particles + per_layer - 1) / per_layer;
     specs = lattice_spheres_in_cylinder(layers * per_layer, s0 * sp.d_min, s0 * sp.d_max, sp.radius, 0.0,
@@ -91,8 +92,8 @@ CylinderLattice cylinder_lattice(const CylinderSampleSpec& sp, const ParticleSpe
     // The same clearance above the top layer (its centres at (layers - 0.5) a) as below the bottom one.
     z_top = static_cast<Real>(layers) * a;
   } else {
-    specs = lattice_spheres_in_cylinder(sp.n_particles, s0 * sp.d_min, s0 * sp.d_max, sp.radius, 0.0, 1e3, gap,
-                                        sp.seed, mat);
+    specs = lattice_spheres_in_cylinder(sp.n_particles, s0 * sp.d_min, s0 * sp.d_max, sp.radius, 0.0, 1e3, gap, sp.seed,
+                                        mat);
     for (const auto& q : specs) z_top = std::max(z_top, q.z + q.radius / s0);
   }
   return out;
@@ -113,15 +114,18 @@ CylinderSampleState begin_cylinder_sample(Simulation& sim, const CylinderSampleS
   ParticleSpec mat;
   if (!(sp.density_scaling >= 1) || !std::isfinite(sp.density_scaling))
     throw InvalidInput("prepare_cylinder_sample: density_scaling must be finite, >= 1");
-  mat.density = sp.density * sp.density_scaling, mat.k_n = sp.k_n, mat.k_s = sp.k_s, mat.mu = sp.mu_generation, mat.group = sp.group;
-  const Real mean_d3 = (det::pow_int(sp.d_max, 4) - det::pow_int(sp.d_min, 4)) / (4 * std::max(sp.d_max - sp.d_min, 1e-300));
+  mat.density = sp.density * sp.density_scaling, mat.k_n = sp.k_n, mat.k_s = sp.k_s, mat.mu = sp.mu_generation,
+  mat.group = sp.group;
+  const Real mean_d3 =
+      (det::pow_int(sp.d_max, 4) - det::pow_int(sp.d_min, 4)) / (4 * std::max(sp.d_max - sp.d_min, 1e-300));
   const Real d3 = sp.d_max > sp.d_min ? mean_d3 : sp.d_min * sp.d_min * sp.d_min;
   const Real s0 = 0.7;
   // Lattice spacing for the target solid fraction at full size, compensating the lattice being
   // confined to r <= r_in (centres keep clear of the wall at 70 % size): the outer annulus fills as
   // the spheres grow. A slightly over-dense start jams; the servo then relaxes it to the target.
   const Real r_in = sp.radius - 0.5 * s0 * sp.d_max;
-  const Real spacing = det::cbrt(std::numbers::pi / 6 * d3 * (r_in * r_in) / (sp.radius * sp.radius) / (1 - sp.porosity));
+  const Real spacing =
+      det::cbrt(std::numbers::pi / 6 * d3 * (r_in * r_in) / (sp.radius * sp.radius) / (1 - sp.porosity));
   const CylinderLattice lat = cylinder_lattice(sp, mat, spacing, s0);
   const std::vector<ParticleSpec>& specs = lat.specs;
   const Real z_top = lat.z_top;
@@ -148,9 +152,9 @@ bool continue_cylinder_sample(Simulation& sim, const CylinderSampleSpec& sp, Cyl
   const std::uint64_t step0 = st.step0;
   const auto stop = [&] { return monitor && !monitor(st); };
   // The platens are velocity servos toward the target stress (docs/model.md §4.9; ServoPlaten, gain
-  // alpha_s = 0.9 on the platen's contact stiffness, floored at one contact's k_n) from the first growth step on, so the packing never floats free of the
-  // platens (a free-floating pack would be pushed across its gaps at the servo's speed limit). The
-  // wall force is one move old (forces are evaluated before walls move): the stress of that move is
+  // alpha_s = 0.9 on the platen's contact stiffness, floored at one contact's k_n) from the first growth step on, so
+  // the packing never floats free of the platens (a free-floating pack would be pushed across its gaps at the servo's
+  // speed limit). The wall force is one move old (forces are evaluated before walls move): the stress of that move is
   // added, so the servo converges monotonically (servo.hpp).
   // Both platens are servoed (each on its own stress), so the pack is never pushed off one of them.
   Real(&v_prev)[2] = st.v_prev;

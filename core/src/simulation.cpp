@@ -27,9 +27,7 @@ std::string num(Real v) {
   os << v;
   return os.str();
 }
-std::uint64_t pair_key(Index a, Index b) {
-  return (static_cast<std::uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
-}
+std::uint64_t pair_key(Index a, Index b) { return (static_cast<std::uint64_t>(std::min(a, b)) << 32) | std::max(a, b); }
 void check_contact_law(const SimParams& p) {
   require(static_cast<std::size_t>(p.contact_law) < ContactModels::size,
           "contact_law = " + std::to_string(static_cast<int>(p.contact_law)) + " is not a compiled contact law");
@@ -146,8 +144,8 @@ void Simulation::exclude_pairs(std::span<const std::uint64_t> id_pair_keys) {
   if (id_pair_keys.empty()) return;
   for (std::uint64_t key : id_pair_keys) {
     const auto lo_id = static_cast<Index>(key >> 32), hi_id = static_cast<Index>(key & 0xFFFFFFFFu);
-    require(lo_id < hi_id && hi_id < particles_.size(), "exclude_pairs: key " + std::to_string(key) +
-                                                           " is not (min id << 32) | max id of existing particles");
+    require(lo_id < hi_id && hi_id < particles_.size(),
+            "exclude_pairs: key " + std::to_string(key) + " is not (min id << 32) | max id of existing particles");
   }
   if (id_pair_keys.size() < 16) {  // a few keys (one bond at a time): sorted inserts, O(E) each
     for (std::uint64_t key : id_pair_keys) {
@@ -176,8 +174,8 @@ void check_wall_material(Real k_n, Real k_s, Real mu, const std::string& name) {
 }
 }  // namespace
 
-std::size_t Simulation::add_plane(std::array<Real, 3> point, std::array<Real, 3> normal, Real k_n, Real k_s,
-                                  Real mu, std::string name) {
+std::size_t Simulation::add_plane(std::array<Real, 3> point, std::array<Real, 3> normal, Real k_n, Real k_s, Real mu,
+                                  std::string name) {
   check_wall_material(k_n, k_s, mu, name);
   const auto n = unit(normal, "plane normal");
   k::WallGeom g;
@@ -211,7 +209,8 @@ std::size_t Simulation::add_cylinder(std::array<Real, 3> point, std::array<Real,
 
 std::size_t Simulation::add_cylinder_outer(std::array<Real, 3> point, std::array<Real, 3> axis, Real radius,
                                            Real length, Real k_n, Real k_s, Real mu, std::string name) {
-  require(radius > 0 && std::isfinite(radius), "outer cylinder '" + name + "': radius = " + num(radius) + " (allowed: > 0)");
+  require(radius > 0 && std::isfinite(radius),
+          "outer cylinder '" + name + "': radius = " + num(radius) + " (allowed: > 0)");
   require(std::isfinite(length), "outer cylinder '" + name + "': length must be finite");
   const std::size_t w = add_plane(point, axis, k_n, k_s, mu, std::move(name));
   walls_[w].kind = k::WallKind::cylinder_outer;
@@ -235,8 +234,10 @@ void Simulation::set_wall_material(std::size_t w, Real k_n, Real k_s, Real mu) {
 
 void Simulation::set_wall_plane_group(std::size_t w, int group) {
   require(w < walls_.size(), "set_wall_plane_group: no wall " + std::to_string(w));
-  require(walls_[w].kind == k::WallKind::disc, "set_wall_plane_group: wall '" + wall_props_[w].name + "' is not a disc");
-  require(group >= -1 && group <= 255, "set_wall_plane_group: group = " + std::to_string(group) + " (allowed: -1..255)");
+  require(walls_[w].kind == k::WallKind::disc,
+          "set_wall_plane_group: wall '" + wall_props_[w].name + "' is not a disc");
+  require(group >= -1 && group <= 255,
+          "set_wall_plane_group: group = " + std::to_string(group) + " (allowed: -1..255)");
   walls_[w].plane_group = group;
   needs_rebuild_ = true;
 }
@@ -265,9 +266,9 @@ void Simulation::rebuild_neighbors() {
     if (pairs_.n_x[c] == 0 && pairs_.n_y[c] == 0 && pairs_.n_z[c] == 0) continue;  // not in contact
     const Index a = ps.id[pairs_.i[c]], b = ps.id[pairs_.j[c]];
     const bool roll = !pairs_.mr_x.empty();
-    pair_history_.push_back({pair_key(a, b), b > a, pairs_.fs_x[c], pairs_.fs_y[c], pairs_.fs_z[c],
-                             pairs_.n_x[c], pairs_.n_y[c], pairs_.n_z[c], roll ? pairs_.mr_x[c] : 0,
-                             roll ? pairs_.mr_y[c] : 0, roll ? pairs_.mr_z[c] : 0});
+    pair_history_.push_back({pair_key(a, b), b > a, pairs_.fs_x[c], pairs_.fs_y[c], pairs_.fs_z[c], pairs_.n_x[c],
+                             pairs_.n_y[c], pairs_.n_z[c], roll ? pairs_.mr_x[c] : 0, roll ? pairs_.mr_y[c] : 0,
+                             roll ? pairs_.mr_z[c] : 0});
   }
   std::sort(pair_history_.begin(), pair_history_.end(),
             [](const HistoryRecord& l, const HistoryRecord& r) { return l.key < r.key; });
@@ -276,9 +277,9 @@ void Simulation::rebuild_neighbors() {
     if (wall_contacts_.n_x[c] == 0 && wall_contacts_.n_y[c] == 0 && wall_contacts_.n_z[c] == 0) continue;
     const auto& wc = wall_contacts_;
     const bool roll = !wc.mr_x.empty();
-    wall_history_.push_back({(static_cast<std::uint64_t>(ps.id[wc.p[c]]) << 32) | wc.w[c], true, wc.fs_x[c],
-                             wc.fs_y[c], wc.fs_z[c], wc.n_x[c], wc.n_y[c], wc.n_z[c], roll ? wc.mr_x[c] : 0,
-                             roll ? wc.mr_y[c] : 0, roll ? wc.mr_z[c] : 0});
+    wall_history_.push_back({(static_cast<std::uint64_t>(ps.id[wc.p[c]]) << 32) | wc.w[c], true, wc.fs_x[c], wc.fs_y[c],
+                             wc.fs_z[c], wc.n_x[c], wc.n_y[c], wc.n_z[c], roll ? wc.mr_x[c] : 0, roll ? wc.mr_y[c] : 0,
+                             roll ? wc.mr_z[c] : 0});
   }
   std::sort(wall_history_.begin(), wall_history_.end(),
             [](const HistoryRecord& l, const HistoryRecord& r) { return l.key < r.key; });
@@ -310,8 +311,9 @@ void Simulation::rebuild_neighbors() {
       for (std::size_t i = 0; i < n; ++i)
         if (std::fabs(c[i] - mid) > std::fabs(c[far] - mid)) far = i;
       std::ostringstream os;
-      os << "step " << step_ << ": the particles span " << hi[a] - lo[a] << " m along " << "xyz"[a]
-         << " (particle id " << ps.id[far] << " at " << c[far] << " m): a particle has left the scene (blow-up)";
+      os << "step " << step_ << ": the particles span " << hi[a] - lo[a] << " m along "
+         << "xyz"[a] << " (particle id " << ps.id[far] << " at " << c[far]
+         << " m): a particle has left the scene (blow-up)";
       throw NumericalError(os.str());
     }
   std::array<int, 3> dims{1, 1, 1};
@@ -365,10 +367,9 @@ void Simulation::sort_particles(std::vector<std::uint32_t>& cell_of) {
   bool changed = false;
   for (const Block& b : ps.blocks()) {
     if (!b.is_sortable) continue;
-    std::sort(perm.begin() + static_cast<std::ptrdiff_t>(b.begin), perm.begin() + static_cast<std::ptrdiff_t>(b.end),
-              [&](Index l, Index r) {
-                return cell_of[l] != cell_of[r] ? cell_of[l] < cell_of[r] : ps.id[l] < ps.id[r];
-              });
+    std::sort(
+        perm.begin() + static_cast<std::ptrdiff_t>(b.begin), perm.begin() + static_cast<std::ptrdiff_t>(b.end),
+        [&](Index l, Index r) { return cell_of[l] != cell_of[r] ? cell_of[l] < cell_of[r] : ps.id[l] < ps.id[r]; });
     for (std::size_t k2 = b.begin; k2 < b.end; ++k2) changed |= perm[k2] != k2;
   }
   if (!changed) return;
@@ -511,7 +512,11 @@ void Simulation::set_pair_constants() {
   const ParticleStore& ps = particles_;
   const bool visc = params_.has_viscous;
   auto ball = [&](Index a) {
-    return k::ContactBody{ps.k_n[a], ps.k_s[a], ps.mu[a], 1 / ps.radius[a], ps.inv_mass[a] * ps.free_t[a],
+    return k::ContactBody{ps.k_n[a],
+                          ps.k_s[a],
+                          ps.mu[a],
+                          1 / ps.radius[a],
+                          ps.inv_mass[a] * ps.free_t[a],
                           ps.inv_inertia[a] * ps.free_r[a]};
   };
   visit_contact_law(params_.contact_law, params_.has_rolling(), [&]<class Law>() {
@@ -561,11 +566,22 @@ template <class Law, class Features> void step_phases(Simulation& s) {
   });
   if (!s.modules_.empty()) s.run_force_modules();
   // gather_forces
-  const k::ResultantView out{ps.fx.data(), ps.fy.data(), ps.fz.data(), ps.tx.data(), ps.ty.data(), ps.tz.data(),
+  const k::ResultantView out{ps.fx.data(),
+                             ps.fy.data(),
+                             ps.fz.data(),
+                             ps.tx.data(),
+                             ps.ty.data(),
+                             ps.tz.data(),
                              ps.mass.data(),
-                             prm.has_applied_forces ? ps.ax.data() : nullptr, ps.ay.data(), ps.az.data(),
-                             prm.has_applied_forces ? ps.atx.data() : nullptr, ps.aty.data(), ps.atz.data(),
-                             prm.gravity[0], prm.gravity[1], prm.gravity[2]};
+                             prm.has_applied_forces ? ps.ax.data() : nullptr,
+                             ps.ay.data(),
+                             ps.az.data(),
+                             prm.has_applied_forces ? ps.atx.data() : nullptr,
+                             ps.aty.data(),
+                             ps.atz.data(),
+                             prm.gravity[0],
+                             prm.gravity[1],
+                             prm.gravity[2]};
   const k::PairAdjacency adj = s.pairs_.adjacency();
   const k::PairForces pf = s.pairs_.forces();
   const k::WallAdjacency wadj = s.wall_contacts_.adjacency();
@@ -609,10 +625,12 @@ template <class Law, class Features> void step_phases(Simulation& s) {
             }
             return e;
           },
-          [](E a, const E& b) { return E{a.el + b.el, a.slip + b.slip, a.visc + b.visc}; });
+          [](E a, const E& b) {
+            return E{a.el + b.el, a.slip + b.slip, a.visc + b.visc};
+          });
     };
-    const E ep = sum_contacts(s.pairs_.size(), s.pairs_.e_elastic.data(), s.pairs_.e_slip.data(),
-                              s.pairs_.e_visc.data());
+    const E ep =
+        sum_contacts(s.pairs_.size(), s.pairs_.e_elastic.data(), s.pairs_.e_slip.data(), s.pairs_.e_visc.data());
     const E ew = sum_contacts(s.wall_contacts_.size(), s.wall_contacts_.e_elastic.data(),
                               s.wall_contacts_.e_slip.data(), s.wall_contacts_.e_visc.data());
     s.ledger_.elastic = ep.el + ew.el;
@@ -621,19 +639,19 @@ template <class Law, class Features> void step_phases(Simulation& s) {
   }
 
   // integrate
-  k::IntegrateView iv{ps.x.data(),     ps.y.data(),      ps.z.data(),      ps.vx.data(),    ps.vy.data(),
-                      ps.vz.data(),    ps.wx.data(),     ps.wy.data(),     ps.wz.data(),    ps.rot_x.data(),
-                      ps.rot_y.data(), ps.rot_z.data(),  ps.fx.data(),     ps.fy.data(),    ps.fz.data(),
-                      ps.tx.data(),    ps.ty.data(),     ps.tz.data(),     ps.inv_mass.data(), ps.inv_inertia.data(),
-                      ps.free_t.data(), ps.free_r.data(), ps.x0.data(),    ps.y0.data(),    ps.z0.data()};
+  k::IntegrateView iv{ps.x.data(),      ps.y.data(),      ps.z.data(),  ps.vx.data(),       ps.vy.data(),
+                      ps.vz.data(),     ps.wx.data(),     ps.wy.data(), ps.wz.data(),       ps.rot_x.data(),
+                      ps.rot_y.data(),  ps.rot_z.data(),  ps.fx.data(), ps.fy.data(),       ps.fz.data(),
+                      ps.tx.data(),     ps.ty.data(),     ps.tz.data(), ps.inv_mass.data(), ps.inv_inertia.data(),
+                      ps.free_t.data(), ps.free_r.data(), ps.x0.data(), ps.y0.data(),       ps.z0.data()};
   iv.mass = ps.mass.data();
   if (prm.has_applied_forces) {
     iv.ax = ps.ax.data(), iv.ay = ps.ay.data(), iv.az = ps.az.data();
     iv.atx = ps.atx.data(), iv.aty = ps.aty.data(), iv.atz = ps.atz.data();
     auto& ia = s.internal_;
     if (prm.track_energy && !s.modules_.empty() && ia[0].size() == ps.size())
-      iv.ix = ia[0].data(), iv.iy = ia[1].data(), iv.iz = ia[2].data(), iv.itx = ia[3].data(),
-      iv.ity = ia[4].data(), iv.itz = ia[5].data();
+      iv.ix = ia[0].data(), iv.iy = ia[1].data(), iv.iz = ia[2].data(), iv.itx = ia[3].data(), iv.ity = ia[4].data(),
+      iv.itz = ia[5].data();
   }
   iv.gx = prm.gravity[0], iv.gy = prm.gravity[1], iv.gz = prm.gravity[2];
   iv.frame_vz0 = prm.damping_vz0, iv.frame_dvz_dz = prm.damping_dvz_dz;
@@ -643,8 +661,7 @@ template <class Law, class Features> void step_phases(Simulation& s) {
       [&](k::BlockRange r) { return k::integrate<kRot, kEnergy>(r, iv, dt, alpha); },
       [](k::IntegrateStats a, const k::IntegrateStats& b) {
         return k::IntegrateStats{std::max(a.max_disp2, b.max_disp2), a.work_damping + b.work_damping,
-                                 a.kinetic + b.kinetic, a.work_body + b.work_body,
-                                 a.work_internal + b.work_internal};
+                                 a.kinetic + b.kinetic, a.work_body + b.work_body, a.work_internal + b.work_internal};
       });
   if constexpr (kEnergy) {
     s.ledger_.kinetic = st.kinetic;
@@ -688,7 +705,8 @@ template <std::size_t... E> constexpr std::array<StepFn, sizeof...(E)> step_tabl
 void Simulation::select_variant() {
   static constexpr std::array<StepFn, kStepVariants> table = step_table(std::make_index_sequence<kStepVariants>{});
   const std::size_t key = (static_cast<std::size_t>(params_.contact_law) * 2 + (params_.has_rolling() ? 1 : 0)) * 8 +
-                          (params_.has_rotation ? 4 : 0) + (params_.has_viscous ? 2 : 0) + (params_.track_energy ? 1 : 0);
+                          (params_.has_rotation ? 4 : 0) + (params_.has_viscous ? 2 : 0) +
+                          (params_.track_energy ? 1 : 0);
   step_fn_ = table[key];
 }
 

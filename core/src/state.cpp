@@ -73,8 +73,7 @@ std::string read_archive_file(const std::string& path, std::string_view magic, s
   if (::stat(path.c_str(), &sb) != 0)
     throw ArchiveError(path + ": cannot open (missing or unreadable): " + std::strerror(errno));
   if (S_ISDIR(sb.st_mode)) throw ArchiveError(path + ": is a directory, not a " + std::string(magic) + " file");
-  if (!S_ISREG(sb.st_mode))
-    throw ArchiveError(path + ": not a regular file (a FIFO, device or socket); refused");
+  if (!S_ISREG(sb.st_mode)) throw ArchiveError(path + ": not a regular file (a FIFO, device or socket); refused");
   const auto size = static_cast<std::uint64_t>(sb.st_size);
   if (size < sizeof(FileHeader))
     throw ArchiveError(path + ": truncated (" + std::to_string(size) + " bytes, shorter than the header)");
@@ -113,12 +112,12 @@ std::string read_archive_file(const std::string& path, std::string_view magic, s
 
 // --- ParticleStore ----------------------------------------------------------------------------------
 namespace {
-template <class Ar, class PS>
-void particle_arrays(Ar& ar, PS& s) {
-  for (auto* v : {&s.x, &s.y, &s.z, &s.vx, &s.vy, &s.vz, &s.wx, &s.wy, &s.wz, &s.fx, &s.fy, &s.fz, &s.tx, &s.ty,
-                  &s.tz, &s.ax, &s.ay, &s.az, &s.atx, &s.aty, &s.atz, &s.rot_x, &s.rot_y, &s.rot_z, &s.radius,
-                  &s.density, &s.mass, &s.inv_mass, &s.inv_inertia, &s.k_n, &s.k_s, &s.mu, &s.free_t, &s.free_r,
-                  &s.x0, &s.y0, &s.z0})
+template <class Ar, class PS> void particle_arrays(Ar& ar, PS& s) {
+  for (auto* v :
+       {&s.x,   &s.y,     &s.z,      &s.vx,     &s.vy,     &s.vz,      &s.wx,   &s.wy,       &s.wz,          &s.fx,
+        &s.fy,  &s.fz,    &s.tx,     &s.ty,     &s.tz,     &s.ax,      &s.ay,   &s.az,       &s.atx,         &s.aty,
+        &s.atz, &s.rot_x, &s.rot_y,  &s.rot_z,  &s.radius, &s.density, &s.mass, &s.inv_mass, &s.inv_inertia, &s.k_n,
+        &s.k_s, &s.mu,    &s.free_t, &s.free_r, &s.x0,     &s.y0,      &s.z0})
     ar.io(*v);
   ar.io(s.id);
   ar.io(s.group);
@@ -144,9 +143,8 @@ void ParticleStore::load_state(InArchive& ar) {
   ar.io(blocks_);
   ar.io(index_of_id_);
   const std::size_t np = x.size();
-  bool ok = n_ <= np && np % kernels::kLanes == 0 && np - n_ < kernels::kLanes &&
-            id.size() == n_ && group.size() == n_ && flags.size() == n_ && material.size() == n_ &&
-            index_of_id_.size() == n_;
+  bool ok = n_ <= np && np % kernels::kLanes == 0 && np - n_ < kernels::kLanes && id.size() == n_ &&
+            group.size() == n_ && flags.size() == n_ && material.size() == n_ && index_of_id_.size() == n_;
   for (const auto* v : {&vx, &radius, &mass, &inv_inertia, &free_t, &x0}) ok = ok && v->size() == np;
   for (const Block& b : blocks_) ok = ok && b.begin <= b.end && b.end <= n_;
   for (std::size_t k = 0; ok && k < n_; ++k) ok = id[k] < n_ && index_of_id_[id[k]] == k;
@@ -155,16 +153,15 @@ void ParticleStore::load_state(InArchive& ar) {
 
 // --- Simulation -------------------------------------------------------------------------------------
 namespace {
-template <class Ar, class PL>
-void pair_arrays(Ar& ar, PL& p) {
+template <class Ar, class PL> void pair_arrays(Ar& ar, PL& p) {
   ar.io(p.i), ar.io(p.j), ar.io(p.row), ar.io(p.tr_row), ar.io(p.tr_idx);
   for (auto& v : p.constants) ar.io(v);
-  for (auto* v : {&p.fs_x, &p.fs_y, &p.fs_z, &p.n_x, &p.n_y, &p.n_z, &p.f_x, &p.f_y, &p.f_z, &p.ti_x, &p.ti_y, &p.ti_z,
-                  &p.tj_x, &p.tj_y, &p.tj_z, &p.overlap, &p.e_elastic, &p.e_slip, &p.e_visc, &p.mr_x, &p.mr_y, &p.mr_z})
+  for (auto* v :
+       {&p.fs_x, &p.fs_y, &p.fs_z, &p.n_x,  &p.n_y,     &p.n_z,       &p.f_x,    &p.f_y,    &p.f_z,  &p.ti_x, &p.ti_y,
+        &p.ti_z, &p.tj_x, &p.tj_y, &p.tj_z, &p.overlap, &p.e_elastic, &p.e_slip, &p.e_visc, &p.mr_x, &p.mr_y, &p.mr_z})
     ar.io(*v);
 }
-template <class Ar, class WL>
-void wall_contact_arrays(Ar& ar, WL& w) {
+template <class Ar, class WL> void wall_contact_arrays(Ar& ar, WL& w) {
   ar.io(w.p), ar.io(w.w), ar.io(w.row);
   for (auto& v : w.constants) ar.io(v);
   for (auto* v : {&w.fs_x, &w.fs_y, &w.fs_z, &w.n_x, &w.n_y, &w.n_z, &w.f_x, &w.f_y, &w.f_z, &w.t_x, &w.t_y, &w.t_z,
@@ -258,12 +255,12 @@ void Simulation::load_state(InArchive& ar) {
 
 // --- BondStore --------------------------------------------------------------------------------------
 namespace {
-template <class Ar, class BS>
-void bond_arrays(Ar& ar, BS& b) {
+template <class Ar, class BS> void bond_arrays(Ar& ar, BS& b) {
   ar.io(b.id_a), ar.io(b.id_b), ar.io(b.i), ar.io(b.j), ar.io(b.kind), ar.io(b.is_intact);
-  for (auto* v : {&b.k_n, &b.k_s, &b.mu, &b.r_bar, &b.strength_n, &b.strength_s, &b.fn_bar, &b.fs_x, &b.fs_y,
-                  &b.fs_z, &b.mn_bar, &b.ms_x, &b.ms_y, &b.ms_z, &b.n_x, &b.n_y, &b.n_z, &b.f_x, &b.f_y, &b.f_z,
-                  &b.ti_x, &b.ti_y, &b.ti_z, &b.tj_x, &b.tj_y, &b.tj_z, &b.overlap, &b.e_elastic, &b.e_slip})
+  for (auto* v : {&b.k_n,  &b.k_s,  &b.mu,      &b.r_bar,     &b.strength_n, &b.strength_s, &b.fn_bar, &b.fs_x,
+                  &b.fs_y, &b.fs_z, &b.mn_bar,  &b.ms_x,      &b.ms_y,       &b.ms_z,       &b.n_x,    &b.n_y,
+                  &b.n_z,  &b.f_x,  &b.f_y,     &b.f_z,       &b.ti_x,       &b.ti_y,       &b.ti_z,   &b.tj_x,
+                  &b.tj_y, &b.tj_z, &b.overlap, &b.e_elastic, &b.e_slip})
     ar.io(*v);
   ar.io(b.mode);
   for (auto* v : {&b.bfx, &b.bfy, &b.bfz, &b.btx, &b.bty, &b.btz}) ar.io(*v);
@@ -273,7 +270,8 @@ void bond_arrays(Ar& ar, BS& b) {
 void BondStore::save_state(OutArchive& ar) const {
   ar.tag("bonds");
   bond_arrays(ar, *this);
-  ar.io(std::uint8_t{1}), ar.io(static_cast<std::uint64_t>(grain_bonds));  // 1: the former accumulate flag (the store always adds)
+  ar.io(std::uint8_t{1}),
+      ar.io(static_cast<std::uint64_t>(grain_bonds));  // 1: the former accumulate flag (the store always adds)
   ar.io(dirty_), ar.io(indexed_rebuilds_), ar.io(static_cast<std::uint64_t>(indexed_n_));
   ar.io(adj_row_), ar.io(adj_entry_), ar.io(keys_sorted_), ar.io(log_);
   ar.io(static_cast<std::uint64_t>(n_intact_));

@@ -25,13 +25,13 @@ std::vector<std::size_t> azimuth_order(const Real* x, const Real* y, std::size_t
 }
 
 std::string MonitorEvent::describe() const {
-  static const char* names[] = {"membrane penetration (membrane ball inside the sample or pressed into a sphere by half a radius, or sample sphere outside the membrane)",
-                                "row radial scatter above the membrane ball radius",
-                                "in-row gap above a membrane ball diameter (balls sliding apart)",
-                                "self-intersecting row polygon"};
+  static const char* names[] = {
+      "membrane penetration (membrane ball inside the sample or pressed into a sphere by half a radius, or sample sphere outside the membrane)",
+      "row radial scatter above the membrane ball radius",
+      "in-row gap above a membrane ball diameter (balls sliding apart)", "self-intersecting row polygon"};
   std::ostringstream os;
-  os << "step " << step << ": " << names[kind] << " at row " << row << ", particle id " << particle_id
-     << ": " << value << " m (limit " << limit << " m)";
+  os << "step " << step << ": " << names[kind] << " at row " << row << ", particle id " << particle_id << ": " << value
+     << " m (limit " << limit << " m)";
   return os.str();
 }
 
@@ -71,7 +71,8 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   need(prm.hoop_threshold > 0 && prm.hoop_growth > 0 && prm.hoop_interval > 0 && prm.hoop_shrink_threshold > 0 &&
            prm.hoop_shrink_step > 0,
        "hoop settings must be > 0");
-  need(prm.hoop_force_fraction > 0 && std::isfinite(prm.hoop_force_fraction), "hoop_force_fraction must be finite, > 0");
+  need(prm.hoop_force_fraction > 0 && std::isfinite(prm.hoop_force_fraction),
+       "hoop_force_fraction must be finite, > 0");
   need(prm.interrow_compression_ratio >= 0 && prm.interrow_compression_ratio <= 1,
        "interrow_compression_ratio must be in [0, 1]");
   need(geom.bottom_wall < sim.n_walls() && geom.top_wall < sim.n_walls(), "platen wall index out of range");
@@ -104,8 +105,8 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
   for (std::size_t r = 0; r < rows; ++r)
     for (std::size_t c = 0; c < cols; ++c) {
       core::ParticleSpec s;
-      const Real th = 2 * std::numbers::pi * (static_cast<Real>(c) + 0.5 * static_cast<Real>(r % 2)) /
-                      static_cast<Real>(cols);
+      const Real th =
+          2 * std::numbers::pi * (static_cast<Real>(c) + 0.5 * static_cast<Real>(r % 2)) / static_cast<Real>(cols);
       s.x = r_c_ * det::cos(th), s.y = r_c_ * det::sin(th), s.z = z0 + static_cast<Real>(r) * dz_;
       s.radius = r_m_, s.density = prm.density, s.k_n = prm.k_n, s.k_s = prm.k_s, s.mu = prm.friction;
       s.group = group;
@@ -129,8 +130,8 @@ Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeomet
     const core::WallProps tp = sim.wall_props(geom.top_wall);
     skirt_[0] = sim.add_cylinder_outer({0, 0, z_bot}, {0, 0, -1}, geom.r_sample, ls, bp.k_n, bp.k_s, prm.friction,
                                        "bottom skirt");
-    skirt_[1] = sim.add_cylinder_outer({0, 0, z_top}, {0, 0, 1}, geom.r_sample, ls, tp.k_n, tp.k_s, prm.friction,
-                                       "top skirt");
+    skirt_[1] =
+        sim.add_cylinder_outer({0, 0, z_top}, {0, 0, 1}, geom.r_sample, ls, tp.k_n, tp.k_s, prm.friction, "top skirt");
   }
   rows_.assign(rows, RowState{});
   core::SimParams sp = sim.params();
@@ -440,7 +441,8 @@ std::vector<MonitorEvent> Membrane::check_health() {
     if (st.geom.radial_scatter > rm)
       out.push_back({MonitorEvent::radial_scatter, step, row, ps.id[begin_ + row * n], st.geom.radial_scatter, rm});
     if (st.geom.max_gap > 2 * rm)
-      out.push_back({MonitorEvent::gap, step, row, ps.id[begin_ + row * n + st.geom.max_gap_col], st.geom.max_gap, 2 * rm});
+      out.push_back(
+          {MonitorEvent::gap, step, row, ps.id[begin_ + row * n + st.geom.max_gap_col], st.geom.max_gap, 2 * rm});
     if (st.geom.is_self_intersecting)
       out.push_back({MonitorEvent::self_intersection, step, row, ps.id[begin_ + row * n], 0, 0});
   }
@@ -477,7 +479,7 @@ std::vector<MonitorEvent> Membrane::check_health() {
       }
       if (ps.z[mb] < z_lo || ps.z[mb] > z_hi) continue;
       const std::size_t local = mb - begin_, row = local / n, col = local % n;
-      if (row == 0 || row + 1 >= K) continue;  // end rings: clamped to the platens
+      if (row == 0 || row + 1 >= K) continue;      // end rings: clamped to the platens
       std::size_t u0 = 0, u1 = 0, d0 = 0, d1 = 0;  // RingGrid indices (relative to begin_)
       grid_.up_neighbours(row, col, u0, u1);
       grid_.down_neighbours(row, col, d0, d1);

@@ -21,9 +21,9 @@ namespace {
 
 struct Body {
   const Real *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
-  const Real* r;      // bond radii, 0-based in the block: r[i - base] for store index i
-  std::size_t base;   // the block's first store index
-  Real dz0_sq;        // the latex bonds' rest spacing above the current row, squared (interrow_dz[row]^2)
+  const Real* r;     // bond radii, 0-based in the block: r[i - base] for store index i
+  std::size_t base;  // the block's first store index
+  Real dz0_sq;       // the latex bonds' rest spacing above the current row, squared (interrow_dz[row]^2)
 };
 /// Slot state (global, index k = slot * n_balls + ball).
 struct StateView {
@@ -46,9 +46,9 @@ OutView out_view(Real* base, std::size_t stride) noexcept {
 constexpr std::size_t kOutComponents = 7;
 struct Consts {
   Real k_n, k_s, mu, dt, strength_n, strength_s;
-  Real k_t;           // normal stiffness in tension (the Tension variant; = k_n otherwise)
+  Real k_t;          // normal stiffness in tension (the Tension variant; = k_n otherwise)
   Real shear_safe2;  // f2 below this proves |F_s| < strength_s without the square root
-  Real cut;           // inter-row bonds in compression: stiffness and shear scale (the Cut variant)
+  Real cut;          // inter-row bonds in compression: stiffness and shear scale (the Cut variant)
 };
 
 using k::any_lane;
@@ -158,21 +158,21 @@ template <bool Rotation, bool FirstOrder, class T, bool Latex = false>
             load<T>(b.vz + j) - load<T>(b.vz + i)};
   Vec3<T> n_old{T(0), T(0), T(0)};
   if constexpr (!FirstOrder) {  // (the first-order rotation needs no n_old)
-  const T h(dt);
-  const Vec3<T> dxo{dx.x - h * v.x, dx.y - h * v.y, dx.z - h * v.z};  // x_j - x_i at the previous step
-  // |dxo|^2 = d^2 (1 - eps), eps = dt (2 dx.v - dt |v|^2) / d^2, ~1e-6 per step (relative speeds of
-  // mm/s, dt ~ 1e-6 s, d ~ 1 mm): 1/|dxo| = inv_d (1 + eps/2 + 3 eps^2/8 + 5 eps^3/16), exact to double
-  // precision below |eps| = 1e-5 (the next term is < 3e-21); that saves a square root and a division.
-  const T eps = h * (T(2) * k::dot(dx, v) - h * k::dot(v, v)) * inv_d * inv_d;
-  // (Each lane by its own eps: a slot's result does not depend on its lane neighbours.)
-  const auto small = k::vabs(eps) < T(1e-5);
-  T inv_o = inv_d * (T(1) + eps * (T(0.5) + eps * (T(0.375) + eps * T(0.3125))));
-  if (!k::all_lanes(small)) [[unlikely]] {
-    const T d_o = k::vsqrt(k::dot(dxo, dxo));
-    const auto has_o = d_o > T(0);
-    inv_o = k::select(small, inv_o, k::select(has_o, T(1) / k::select(has_o, d_o, T(1)), T(0)));
-  }
-  n_old = Vec3<T>{dxo.x * inv_o, dxo.y * inv_o, dxo.z * inv_o};
+    const T h(dt);
+    const Vec3<T> dxo{dx.x - h * v.x, dx.y - h * v.y, dx.z - h * v.z};  // x_j - x_i at the previous step
+    // |dxo|^2 = d^2 (1 - eps), eps = dt (2 dx.v - dt |v|^2) / d^2, ~1e-6 per step (relative speeds of
+    // mm/s, dt ~ 1e-6 s, d ~ 1 mm): 1/|dxo| = inv_d (1 + eps/2 + 3 eps^2/8 + 5 eps^3/16), exact to double
+    // precision below |eps| = 1e-5 (the next term is < 3e-21); that saves a square root and a division.
+    const T eps = h * (T(2) * k::dot(dx, v) - h * k::dot(v, v)) * inv_d * inv_d;
+    // (Each lane by its own eps: a slot's result does not depend on its lane neighbours.)
+    const auto small = k::vabs(eps) < T(1e-5);
+    T inv_o = inv_d * (T(1) + eps * (T(0.5) + eps * (T(0.375) + eps * T(0.3125))));
+    if (!k::all_lanes(small)) [[unlikely]] {
+      const T d_o = k::vsqrt(k::dot(dxo, dxo));
+      const auto has_o = d_o > T(0);
+      inv_o = k::select(small, inv_o, k::select(has_o, T(1) / k::select(has_o, d_o, T(1)), T(0)));
+    }
+    n_old = Vec3<T>{dxo.x * inv_o, dxo.y * inv_o, dxo.z * inv_o};
   }
   T phi(0);
   if constexpr (Rotation) {
@@ -256,8 +256,8 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool SlotCu
 /// One broken contact bond (a frictional contact, compression only): the contact branch of
 /// kernels::compute_bond_forces for is_intact == 0.
 template <bool Rotation, bool Energy, bool FirstOrder>
-inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_t lo, const Body& b,
-                        const StateView& s, const OutView& o, const Consts& c, Real& e_el, Real& e_slip) noexcept {
+inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_t lo, const Body& b, const StateView& s,
+                        const OutView& o, const Consts& c, Real& e_el, Real& e_slip) noexcept {
   using V3 = Vec3<Real>;
   const V3 dx{b.x[j] - b.x[i], b.y[j] - b.y[i], b.z[j] - b.z[i]};
   const Real d = std::sqrt(k::dot(dx, dx));
@@ -306,9 +306,7 @@ inline void broken_bond(std::size_t i, std::size_t j, std::size_t kk, std::size_
 /// Per-ball resultant of a lane block (output indices in GatherIdx): as B of the down-neighbours'
 /// up_b slot (db) and up_a slot (da), as B of the west neighbour's east slot (w), as A of the own
 /// east, up_a and up_b slots; in that order.
-template <class T> struct Resultant {
-  Vec3<T> f{T(0), T(0), T(0)}, t{T(0), T(0), T(0)};
-};
+template <class T> struct Resultant { Vec3<T> f{T(0), T(0), T(0)}, t{T(0), T(0), T(0)}; };
 struct GatherIdx {
   std::size_t b_lo, w_lo, db_lo, da_lo;  // output indices (own view: ball, west; down view: db, da)
 };
@@ -388,8 +386,8 @@ template <bool Rotation, bool Energy, class T>
 /// The resultants of one row: ball b = row * cols + c gathers from `own` (its row at own_lo + c) and
 /// `down` (the row below at down_lo + c). `radius`: the bond radii, 0-based in the block.
 template <bool Rotation, bool Energy>
-void gather_row(std::size_t row, const RingGrid& grid, std::size_t begin, const Real* radius, const OutView& own, std::size_t own_lo, const OutView& down, std::size_t down_lo, const Applied& ap,
-                RingApply apply) {
+void gather_row(std::size_t row, const RingGrid& grid, std::size_t begin, const Real* radius, const OutView& own,
+                std::size_t own_lo, const OutView& down, std::size_t down_lo, const Applied& ap, RingApply apply) {
   const std::size_t cols = grid.cols;
   const bool has_down = row > 0, has_up = row + 1 < grid.rows;
   const bool down_even = has_down && (row - 1) % 2 == 0;
@@ -401,9 +399,8 @@ void gather_row(std::size_t row, const RingGrid& grid, std::size_t begin, const 
     apply.row_force(apply.row_force_user, row, buf.data(), buf.data() + cols, buf.data() + 2 * cols);
     base = {buf.data(), buf.data() + cols, buf.data() + 2 * cols};
   }
-  auto write = [&](std::size_t b, const auto& res) [[gnu::always_inline]] {
-    write_resultant<Rotation, Energy>(ap, begin, b, res, apply, base, b - o);
-  };
+  auto write = [&](std::size_t b, const auto& res)
+                   [[gnu::always_inline]] { write_resultant<Rotation, Energy>(ap, begin, b, res, apply, base, b - o); };
   // Down-neighbour columns of column c: (even row below) up_b of c, up_a of c + 1; (odd) up_b of
   // c - 1, up_a of c.
   auto scalar = [&](std::size_t c) {
@@ -483,22 +480,31 @@ void RingBonds::init(const core::Simulation& sim, std::size_t begin, const RingG
   for (std::size_t b = 0; b < nb_; ++b)
     for (std::size_t s = 0; s < kSlots; ++s) is_intact[slot_index(b, s)] = has_slot(b, s) ? 1 : 0;
   mode_.assign(m, 0);
-  bond_r.assign(ps.radius.begin() + static_cast<std::ptrdiff_t>(begin), ps.radius.begin() + static_cast<std::ptrdiff_t>(begin + nb_));
+  bond_r.assign(ps.radius.begin() + static_cast<std::ptrdiff_t>(begin),
+                ps.radius.begin() + static_cast<std::ptrdiff_t>(begin + nb_));
   n_intact_ = size();
   log_.clear();
   elastic_ = released_ = slip_ = 0;
 }
 
-template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut> void RingBonds::block_pass(core::Simulation& sim, std::size_t blk, Apply apply) {
+template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut>
+void RingBonds::block_pass(core::Simulation& sim, std::size_t blk, Apply apply) {
   auto& ps = sim.particles();
-  Body body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
-                  ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), bond_r.data(), begin_, 0.0};
+  Body body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(),  ps.vy.data(), ps.vz.data(),
+            ps.wx.data(), ps.wy.data(), ps.wz.data(), bond_r.data(), begin_,       0.0};
   const bool keep = keep_overlap;
-  const StateView st{fs_x.data(), fs_y.data(), fs_z.data(), keep ? n_x.data() : nullptr, keep ? n_y.data() : nullptr,
-                     keep ? n_z.data() : nullptr, is_intact.data(), mode_.data()};
+  const StateView st{fs_x.data(),
+                     fs_y.data(),
+                     fs_z.data(),
+                     keep ? n_x.data() : nullptr,
+                     keep ? n_y.data() : nullptr,
+                     keep ? n_z.data() : nullptr,
+                     is_intact.data(),
+                     mode_.data()};
   // (1 - 1e-9)^2 margin: f2 < safe2 implies the correctly rounded sqrt(f2) < strength_s.
   const Real safe = strength_s_ * (1 - 1e-9);
-  const Consts cst{k_n_, k_s_, mu_, sim.params().dt, strength_n_, strength_s_, k_t_, safe * safe, interrow_compression_ratio};
+  const Consts cst{k_n_,        k_s_, mu_,         sim.params().dt,           strength_n_,
+                   strength_s_, k_t_, safe * safe, interrow_compression_ratio};
   // Lane blocks of kLanes columns (whatever the SIMD width W: kLanes / W batches each), so that the
   // columns done in lanes, the scalar ones and the energy sums' order do not depend on the ISA.
   const std::size_t cols = grid_.cols, rows = grid_.rows, L = k::kLanes, W = k::kBatch;
@@ -516,14 +522,24 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut> v
   thread_local std::vector<Real> geom;
   if (geom.size() < kGeomComponents * cols) geom.resize(kGeomComponents * cols);
   Real* const g0 = geom.data();
-  const GeomRow gr{g0,            g0 + cols,     g0 + 2 * cols, g0 + 3 * cols, g0 + 4 * cols, g0 + 5 * cols,
-                   g0 + 6 * cols, g0 + 7 * cols, g0 + 8 * cols, g0 + 9 * cols, g0 + 10 * cols};
+  const GeomRow gr{g0,
+                   g0 + cols,
+                   g0 + 2 * cols,
+                   g0 + 3 * cols,
+                   g0 + 4 * cols,
+                   g0 + 5 * cols,
+                   g0 + 6 * cols,
+                   g0 + 7 * cols,
+                   g0 + 8 * cols,
+                   g0 + 9 * cols,
+                   g0 + 10 * cols};
   std::vector<core::BreakRecord>& broken = blk_broken_[blk];
   broken.clear();
-  const Applied ap{ps.ax.data(),  ps.ay.data(),  ps.az.data(),  ps.atx.data(), ps.aty.data(), ps.atz.data(),
+  const Applied ap{ps.ax.data(),   ps.ay.data(),   ps.az.data(),   ps.atx.data(),  ps.aty.data(),  ps.atz.data(),
                    res_.fx.data(), res_.fy.data(), res_.fz.data(), res_.tx.data(), res_.ty.data(), res_.tz.data()};
   const std::size_t e = kOutComponents * kSlots * cols;
-  const OutView first = out_view(edge_.data() + (2 * blk) * e, cols), top = out_view(edge_.data() + (2 * blk + 1) * e, cols);
+  const OutView first = out_view(edge_.data() + (2 * blk) * e, cols),
+                top = out_view(edge_.data() + (2 * blk + 1) * e, cols);
   auto copy = [&](const OutView& to, std::size_t s, std::size_t row) {  // one row of a slot, 7 contiguous runs
     const std::size_t q = sc.at(s, lrow(row)), t = to.at(s, 0), bytes = cols * sizeof(Real);
     std::memcpy(to.f_x + t, sc.f_x + q, bytes), std::memcpy(to.f_y + t, sc.f_y + q, bytes);
@@ -538,9 +554,11 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut> v
     const std::size_t row = bb / cols;
     const std::size_t kk = slot_index(bb, s), lo = sc.at(s, lrow(row) + (bb - row * cols));
     if (is_intact[kk])
-      broke |= intact_lanes<Rotation, Energy, Tension, FirstOrder, SC, Real>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc);
+      broke |= intact_lanes<Rotation, Energy, Tension, FirstOrder, SC, Real>(begin_ + bb, begin_ + partner_ball, kk, lo,
+                                                                             body, st, sc, cst, e_sc);
     else
-      broken_bond<Rotation, Energy, FirstOrder>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc, e_slip);
+      broken_bond<Rotation, Energy, FirstOrder>(begin_ + bb, begin_ + partner_ball, kk, lo, body, st, sc, cst, e_sc,
+                                                e_slip);
   };
   for (std::size_t row = r0; row < r1; ++row) {
     const std::size_t o = row * cols, lr = lrow(row);
@@ -574,7 +592,8 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut> v
               for (std::size_t q = 0; q < k::kSubBatches; ++q) {
                 const std::size_t w = q * W;
                 broke |= force_lanes<Rotation, Energy, Tension, FirstOrder, SC, RealBatch>(
-                    geom_lanes<Rotation, FirstOrder, RealBatch, SC>(begin_ + bb + w, begin_ + bb + w + off, body, cst.dt),
+                    geom_lanes<Rotation, FirstOrder, RealBatch, SC>(begin_ + bb + w, begin_ + bb + w + off, body,
+                                                                    cst.dt),
                     kk + w, sc.at(s, lr + c + w), st, sc, cst, e_vec.part[q]);
               }
             } else {
@@ -583,14 +602,17 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut> v
           }
         } else {
           for (std::size_t c = lo; c < c_end; c += W)
-            store_geom<FirstOrder>(gr, c, geom_lanes<Rotation, FirstOrder, RealBatch, SC>(begin_ + o + c, begin_ + o + c + off, body, cst.dt));
+            store_geom<FirstOrder>(
+                gr, c,
+                geom_lanes<Rotation, FirstOrder, RealBatch, SC>(begin_ + o + c, begin_ + o + c + off, body, cst.dt));
           for (std::size_t c = lo; c < c_end; c += L) {
             const std::size_t bb = o + c, kk = slot_index(bb, s);
             if (all_intact(kk)) [[likely]] {
               for (std::size_t q = 0; q < k::kSubBatches; ++q) {
                 const std::size_t w = q * W;
                 broke |= force_lanes<Rotation, Energy, Tension, FirstOrder, SC, RealBatch>(
-                    load_geom<FirstOrder, RealBatch>(gr, c + w), kk + w, sc.at(s, lr + c + w), st, sc, cst, e_vec.part[q]);
+                    load_geom<FirstOrder, RealBatch>(gr, c + w), kk + w, sc.at(s, lr + c + w), st, sc, cst,
+                    e_vec.part[q]);
               }
             } else {
               for (std::size_t l = 0; l < L; ++l) scalar.template operator()<SC>(bb + l, s, bb + l + off);
@@ -661,12 +683,13 @@ template <bool Rotation, bool Energy> void RingBonds::edge_pass(core::Simulation
   const std::size_t e = kOutComponents * kSlots * cols;
   const OutView first = out_view(edge_.data() + (2 * blk) * e, cols);
   const OutView below = blk > 0 ? out_view(edge_.data() + (2 * blk - 1) * e, cols) : first;
-  const Applied ap{ps.ax.data(),  ps.ay.data(),  ps.az.data(),  ps.atx.data(), ps.aty.data(), ps.atz.data(),
+  const Applied ap{ps.ax.data(),   ps.ay.data(),   ps.az.data(),   ps.atx.data(),  ps.aty.data(),  ps.atz.data(),
                    res_.fx.data(), res_.fy.data(), res_.fz.data(), res_.tx.data(), res_.ty.data(), res_.tz.data()};
   gather_row<Rotation, Energy>(row, grid_, begin_, bond_r.data(), first, 0, below, 0, ap, apply);
 }
 
-template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut> void RingBonds::compute_impl(core::Simulation& sim, Apply apply) {
+template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut>
+void RingBonds::compute_impl(core::Simulation& sim, Apply apply) {
   const std::size_t nblk = n_blocks();
   blk_broken_.resize(nblk);
   if (keep_overlap && overlap.size() != kSlots * nb_)
@@ -678,7 +701,8 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut> v
     for (auto* v : {&res_.fx, &res_.fy, &res_.fz, &res_.tx, &res_.ty, &res_.tz}) v->resize(nb_);
   // Blocks: slot forces, breakage, resultants of all rows but the first, edge buffers.
   k::for_each_block(nblk, 1, [&](k::BlockRange br) {
-    for (std::size_t blk = br.begin; blk < br.end; ++blk) block_pass<Rotation, Energy, Tension, FirstOrder, Cut>(sim, blk, apply);
+    for (std::size_t blk = br.begin; blk < br.end; ++blk)
+      block_pass<Rotation, Energy, Tension, FirstOrder, Cut>(sim, blk, apply);
   });
   // Breakage log and counters in block order, energy partials in row order.
   for (const auto& broken : blk_broken_) {
@@ -735,7 +759,8 @@ std::vector<Real> RingBonds::axial_force_profile(const core::Simulation& sim) co
         if (!(d > 0)) continue;
         Real u_n = bond_r[bb] + bond_r[pb] - d;
         if (latex_interrow) {  // as geom_lanes
-          const Real dr = std::sqrt(ps.x[q] * ps.x[q] + ps.y[q] * ps.y[q]) - std::sqrt(ps.x[a] * ps.x[a] + ps.y[a] * ps.y[a]);
+          const Real dr =
+              std::sqrt(ps.x[q] * ps.x[q] + ps.y[q] * ps.y[q]) - std::sqrt(ps.x[a] * ps.x[a] + ps.y[a] * ps.y[a]);
           const Real c2 = std::max(Real(0), ex * ex + ey * ey - dr * dr);
           u_n = std::sqrt(c2 + interrow_dz[row] * interrow_dz[row]) - d;
         }
@@ -839,7 +864,8 @@ void RingBonds::load_state(core::InArchive& ar) {
     throw core::ArchiveError(ar.origin() + ": ring bonds: row spacings of the wrong size");
   const std::size_t m = kSlots * nb_;
   if (bond_r.size() != nb_ || !(interrow_compression_ratio >= 0 && interrow_compression_ratio <= 1))
-    throw core::ArchiveError(ar.origin() + ": ring bonds: bond radii of the wrong size or a compression ratio out of [0, 1]");
+    throw core::ArchiveError(ar.origin() +
+                             ": ring bonds: bond radii of the wrong size or a compression ratio out of [0, 1]");
   for (const auto* v : {&fs_x, &fs_y, &fs_z})
     if (v->size() != m) throw core::ArchiveError(ar.origin() + ": ring bonds: slot arrays of the wrong size");
   if (is_intact.size() != m || n_intact > size())

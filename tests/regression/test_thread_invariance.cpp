@@ -51,7 +51,8 @@ TEST_CASE("thread invariance: 1, 2 and 4 threads give bitwise identical results"
   CHECK(r1 == r4);
 }
 
-TEST_CASE("thread invariance with Hertz-Mindlin and rolling resistance: 1, 2 and 4 threads", "[regression][threads][hertz]") {
+TEST_CASE("thread invariance with Hertz-Mindlin and rolling resistance: 1, 2 and 4 threads",
+          "[regression][threads][hertz]") {
   const auto r1 = run_with_threads(1, true);
   const auto r2 = run_with_threads(2, true);
   const auto r4 = run_with_threads(4, true);

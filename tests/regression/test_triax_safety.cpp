@@ -111,7 +111,8 @@ struct Result {
 };
 
 std::string command(const std::string& args, const fs::path& err, const std::string& prefix, int seconds) {
-  return prefix + "timeout -k 5 " + std::to_string(seconds) + " '" + exe() + "' " + args + " 2>" + q(err) + " </dev/null";
+  return prefix + "timeout -k 5 " + std::to_string(seconds) + " '" + exe() + "' " + args + " 2>" + q(err) +
+         " </dev/null";
 }
 
 /// triax in the foreground, after `prefix` (shell: a ulimit, environment variables).
@@ -168,7 +169,8 @@ std::map<std::string, std::string> contents(const fs::path& dir) {
   std::map<std::string, std::string> m;
   if (!fs::exists(dir)) return m;
   for (const auto& e : fs::recursive_directory_iterator(dir))
-    m[fs::relative(e.path(), dir).string() + (e.is_directory() ? "/" : "")] = e.is_regular_file() ? slurp(e.path()) : "";
+    m[fs::relative(e.path(), dir).string() + (e.is_directory() ? "/" : "")] =
+        e.is_regular_file() ? slurp(e.path()) : "";
   return m;
 }
 
@@ -253,7 +255,8 @@ TEST_CASE("issue 16 cases 1, 3, 17: a directory holding a run is refused before 
   // history.csv and replaced config.toml first, and the result was lost.
   for (const char* extra : {"", " --overwrite"}) {
     INFO(extra);
-    const auto r = triax("run '" + scenario() + "' --set seed=8 " + sf() + " --out " + q(d) + " --quiet --no-plots" + extra);
+    const auto r =
+        triax("run '" + scenario() + "' --set seed=8 " + sf() + " --out " + q(d) + " --quiet --no-plots" + extra);
     INFO(r.err);
     CHECK(r.rc == 2);
     CHECK_THAT(r.err, Contains("other sample settings"));
@@ -297,8 +300,10 @@ TEST_CASE("issue 16 case 3: --overwrite replaces a run only once the new one has
   CHECK_FALSE(fs::exists(d / "sample.bin"));  // the old run's (this one read the shared sample)
   // While a new run is under way, the old run's summary.json no longer sits beside the new config.
   const fs::path e = copy_of(reference_run(), "c3_during");
-  Background b = start("run '" + scenario() + "' --set loading.confining_pressure=2e6 --set "
-                       "loading.target_axial_strain=0.3 " + sf() + " --out " + q(e) + " --overwrite --no-plots",
+  Background b = start("run '" + scenario() +
+                           "' --set loading.confining_pressure=2e6 --set "
+                           "loading.target_axial_strain=0.3 " +
+                           sf() + " --out " + q(e) + " --overwrite --no-plots",
                        work_dir() / "c3_during.txt");
   REQUIRE(wait_for(b, "[shear] start", 60));
   CHECK_FALSE(fs::exists(e / "summary.json"));
@@ -329,9 +334,9 @@ TEST_CASE("issue 16 case 4: a lock keeps a second run or resume off a directory 
           "[safety][issue16]") {
   reference_run();
   const fs::path d = work_dir() / "c4";
-  Background first = start("run '" + scenario() + "' " + sf() + " --set loading.target_axial_strain=0.3 --out " + q(d) +
-                               " --no-plots",
-                           work_dir() / "c4_first.txt");
+  Background first =
+      start("run '" + scenario() + "' " + sf() + " --set loading.target_axial_strain=0.3 --out " + q(d) + " --no-plots",
+            work_dir() / "c4_first.txt");
   REQUIRE(wait_for(first, "[shear] start", 60));
   auto r = triax("run --resume " + q(d) + " --quiet --no-plots", "", 30);
   INFO(r.err);
@@ -354,18 +359,19 @@ TEST_CASE("issue 16 case 4: a lock keeps a second run or resume off a directory 
   CHECK_FALSE(fs::exists(d / ".triax.lock"));
 }
 
-TEST_CASE("issue 16 case 16: a forged checkpoint (checksum recomputed) is refused, nothing changed", "[safety][issue16]") {
+TEST_CASE("issue 16 case 16: a forged checkpoint (checksum recomputed) is refused, nothing changed",
+          "[safety][issue16]") {
   reference_run();
   // A checkpoint in the shear: interrupted right after the shear started.
   const fs::path mid = work_dir() / "c16";
-  Background b = start("run '" + scenario() + "' " + sf() + " --set loading.target_axial_strain=0.3 --out " + q(mid) +
-                           " --no-plots",
-                       work_dir() / "c16_run.txt");
+  Background b = start(
+      "run '" + scenario() + "' " + sf() + " --set loading.target_axial_strain=0.3 --out " + q(mid) + " --no-plots",
+      work_dir() / "c16_run.txt");
   REQUIRE(wait_for(b, "[shear] start", 60));
   REQUIRE(stop(b, SIGINT) == 130);
   {
     const Checkpoint c = open_checkpoint(mid / "checkpoint/state.bin");  // the layout this test assumes:
-    REQUIRE(c.get<std::int32_t>(0) == 3);                                 // stage shear
+    REQUIRE(c.get<std::int32_t>(0) == 3);                                // stage shear
     REQUIRE(c.get<std::uint64_t>(136) == fs::file_size(mid / "history.csv"));
     const std::string js = slurp(mid / "summary.json");
     const auto k = js.find("\"dt_shear\": ");

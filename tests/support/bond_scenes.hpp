@@ -60,5 +60,4 @@ struct BondedCluster {
   }
 };
 
-
 }  // namespace dem::test

@@ -56,10 +56,7 @@ void unmark(FILE* f) {
   }
 }
 
-template <class Fn>
-Fn next(const char* name) {
-  return reinterpret_cast<Fn>(dlsym(RTLD_NEXT, name));
-}
+template <class Fn> Fn next(const char* name) { return reinterpret_cast<Fn>(dlsym(RTLD_NEXT, name)); }
 
 }  // namespace
 

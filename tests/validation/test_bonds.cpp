@@ -20,8 +20,7 @@ Real norm3(Real x, Real y, Real z) { return std::sqrt(x * x + y * y + z * z); }
 struct Pair {
   Simulation sim;
   BondStore bonds;
-  Pair(Real dt, Real r, Real gap, Real kn_ball = 1e7, Real mu = 0.5)
-      : sim(exact_params(dt)), bonds(sim) {
+  Pair(Real dt, Real r, Real gap, Real kn_ball = 1e7, Real mu = 0.5) : sim(exact_params(dt)), bonds(sim) {
     std::vector<ParticleSpec> v{sphere(-r - 0.5 * gap, 0, 0, r, kn_ball, kn_ball, mu),
                                 sphere(r + 0.5 * gap, 0, 0, r, kn_ball, kn_ball, mu)};
     v[0].flags = v[1].flags = kFixedTranslation | kFixedRotation;
@@ -90,9 +89,9 @@ TEST_CASE("bonds case 7: rigid rotation of a bonded pair keeps |F| and |M| (1e-6
   for (BondKind kind : {BondKind::contact, BondKind::parallel}) {
     for (int axis : {2, 0}) {
       const auto o = rotate_bonded_pair(kind, axis);
-      INFO((kind == BondKind::contact ? "contact" : "parallel") << " bond, axis " << axis << ": |F0| " << o.f0
-                                                                  << " |M0| " << o.m0 << " dF " << o.d_force
-                                                                  << " dM " << o.d_moment);
+      INFO((kind == BondKind::contact ? "contact" : "parallel")
+           << " bond, axis " << axis << ": |F0| " << o.f0 << " |M0| " << o.m0 << " dF " << o.d_force << " dM "
+           << o.d_moment);
       REQUIRE(o.f0 > 0);
       REQUIRE(o.m0 > 0);
       // 1e-6 relative (docs/model.md §6 case 7): rotate_shear is exact up to round-off and the kinematics
@@ -138,9 +137,9 @@ TEST_CASE("bonds case 8: contact bond in tension: F = K_n gap up to F_n^c, then 
   // Absolute (total) normal force, exact up to the round-off of the positions (~1e-15 m after 1000
   // leap-frog updates, times K_n = 5e6 N/m): 1e-8 N, i.e. 1e-9 of the strength.
   CHECK(max_err < 1e-8);
-  CHECK(last_intact < Fc);          // held below the strength ...
-  CHECK(last_intact > Fc - K_n * v * dt * 1.0001);  // ... and broke within one step's increment (0.05 N)
-  CHECK(std::fabs(rec.x) < 1e-5);   // contact point near the origin (mid-gap)
+  CHECK(last_intact < Fc);                                         // held below the strength ...
+  CHECK(last_intact > Fc - K_n * v * dt * 1.0001);                 // ... and broke within one step's increment (0.05 N)
+  CHECK(std::fabs(rec.x) < 1e-5);                                  // contact point near the origin (mid-gap)
   CHECK(rec.energy == Approx(0.5 * Fc * Fc / K_n).epsilon(0.02));  // released spring energy
 }
 
@@ -368,8 +367,7 @@ TEST_CASE("bonds case 9: shear F = k̄_s A u, break at 50 N", "[validation][bond
   CHECK(last > F_c - 1e7 * v * dt * 1.01);
 }
 
-TEST_CASE("bonds case 9: tension + bending interaction line T/A + M R/I = sigma_c at 3 points",
-          "[validation][bonds]") {
+TEST_CASE("bonds case 9: tension + bending interaction line T/A + M R/I = sigma_c at 3 points", "[validation][bonds]") {
   const Real sigma_c = 15.915e6, R = 1e-3;
   for (Real frac : {0.25, 0.5, 0.75}) {
     const Real T = frac * sigma_c * kA;
@@ -409,7 +407,7 @@ TEST_CASE("bonds case 9: cantilever chain tip deflection (discrete 1 %, Euler-Be
   BondStore bonds(sim);
   std::vector<ParticleSpec> v;
   for (int b = 0; b < n_balls; ++b) v.push_back(sphere(2 * r * b, 0, 0, r, 0.0, 0.0, 0.5));  // linear springs off
-  v[0].flags = kFixedTranslation | kFixedRotation;  // clamped base
+  v[0].flags = kFixedTranslation | kFixedRotation;                                           // clamped base
   sim.add_particles(v);
   const auto bp = case9_bond();
   REQUIRE(bonds.install_parallel_bonds(0, 0, 1e-9, bp) == static_cast<std::size_t>(m));
@@ -438,8 +436,8 @@ TEST_CASE("bonds case 9: cantilever chain tip deflection (discrete 1 %, Euler-Be
     prev = tip;
   }
   const Real err_d = std::fabs(tip - d_discrete) / d_discrete, err_eb = std::fabs(tip - d_eb) / d_eb;
-  INFO("tip " << tip << " m, discrete " << d_discrete << " (err " << err_d << "), Euler-Bernoulli " << d_eb
-              << " (err " << err_eb << "), steps " << steps);
+  INFO("tip " << tip << " m, discrete " << d_discrete << " (err " << err_d << "), Euler-Bernoulli " << d_eb << " (err "
+              << err_eb << "), steps " << steps);
   CHECK(err_d < 0.01);   // exact to linear order; residual: geometric nonlinearity (delta/L)^2 and convergence
   CHECK(err_eb < 0.05);  // midpoint-rule discretisation: 1 - 1/(4 m^2) = 0.25 % for m = 10
   CHECK(bonds.n_intact() == static_cast<std::size_t>(m));

@@ -190,7 +190,7 @@ TEST_CASE("case 6: elastic shear spring F = K_s u, slip plateau exactly mu F_n, 
   sim.run(n_elastic);
   CHECK(ps.fx[0] == Approx(Ks * v * dt * n_elastic).epsilon(1e-12));
   CHECK(ps.fz[0] == Approx(fn).epsilon(1e-9));  // wall moves in its own plane: overlap constant
-  sim.run(200);                                  // u = 2e-6 m: far past slip
+  sim.run(200);                                 // u = 2e-6 m: far past slip
   CHECK(ps.fx[0] == Approx(mu * fn).epsilon(1e-12));
   sim.set_wall_velocity(0, {-v, 0, 0});
   sim.run(10);  // unloading: elastic again, slope K_s
@@ -349,7 +349,7 @@ TEST_CASE("set_wall_material: a wall's friction and stiffness take effect at the
 
 // --- Hertz-Mindlin (docs/model.md §4.14) and rolling resistance (§4.15) ----------------------------
 namespace {
-constexpr Real kE = 70e9, kNu = 0.3;  // glass-like
+constexpr Real kE = 70e9, kNu = 0.3;                  // glass-like
 Real e_star() { return kE / (2 * (1 - kNu * kNu)); }  // two bodies of the scene's material
 SimParams hertz_params(Real dt, Real restitution = 1) {
   SimParams p = exact_params(dt);
@@ -427,7 +427,8 @@ TEST_CASE("case 20: Hertz impact: duration t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5)
   for (const Case& c : {Case{"equal spheres", 1.5e-3, 1.5e-3, 0.1}, Case{"unequal spheres (R*, m*)", 1e-3, 2e-3, 0.5},
                         Case{"sphere on a plane (R* = R, m* = m)", 1.5e-3, 0, 0.2}}) {
     const Real m_a = sphere_mass(c.r_a), m_b = c.r_b > 0 ? sphere_mass(c.r_b) : 0;
-    const Real m_eff = c.r_b > 0 ? m_a * m_b / (m_a + m_b) : m_a, r_eff = c.r_b > 0 ? c.r_a * c.r_b / (c.r_a + c.r_b) : c.r_a;
+    const Real m_eff = c.r_b > 0 ? m_a * m_b / (m_a + m_b) : m_a,
+               r_eff = c.r_b > 0 ? c.r_a * c.r_b / (c.r_a + c.r_b) : c.r_a;
     const HertzTheory th = hertz_theory(m_eff, r_eff, c.v);
     CHECK(th.t_c == Approx(coeff * std::pow(m_eff * m_eff / (r_eff * e_star() * e_star() * c.v), 0.2)).epsilon(1e-12));
     const HertzImpact res = hertz_impact(c.r_a, c.r_b, c.v, th.t_c / 2000);
@@ -515,8 +516,8 @@ TEST_CASE("case 22: rolling resistance (Ai et al. type C): a rolling sphere dece
     INFO(contact_law_name(law) << ": deceleration " << res.decel << " m/s^2 (theory " << res.decel_theory
                                << ", 5/7 mu_r g = " << 5.0 / 7.0 * 0.05 * 100 << "), error " << 100 * err_a
                                << " %; stop at " << res.t_stop << " s (theory " << res.t_stop_theory << "), error "
-                               << 100 * err_t << " %; at 2 t_stop |v| = " << res.v_end << " m/s, |w| R = "
-                               << res.w_end << " m/s; energy ledger error " << res.energy_error);
+                               << 100 * err_t << " %; at 2 t_stop |v| = " << res.v_end << " m/s, |w| R = " << res.w_end
+                               << " m/s; energy ledger error " << res.energy_error);
     // 1 %: the plastic torque is exactly mu_r R F_n; what moves the deceleration is the normal force's
     // oscillation about m g and the shear spring's (both undamped here), and the one-step resolution.
     CHECK(std::fabs(err_a) < 0.01);
@@ -546,7 +547,8 @@ TEST_CASE("rolling resistance between two balls: torque limit mu_r R* F_n on bot
     auto& ps = sim.particles();
     ps.wz[1] = 50;  // B rolls about z over A
     sim.run(2000);
-    const Real f_n = law == ContactLawKind::linear ? 0.5e7 * u_n : 4.0 / 3.0 * e_star() * std::sqrt(r_eff) * std::pow(u_n, 1.5);
+    const Real f_n =
+        law == ContactLawKind::linear ? 0.5e7 * u_n : 4.0 / 3.0 * e_star() * std::sqrt(r_eff) * std::pow(u_n, 1.5);
     INFO(contact_law_name(law));
     CHECK(ps.fx[1] == Approx(f_n).epsilon(1e-9));
     CHECK(ps.tz[1] == Approx(-mu_r * r_eff * f_n).epsilon(1e-12));

@@ -207,11 +207,13 @@ TEST_CASE("measure: sign conventions of pair, wall and bond forces (closed forms
     s.flags = kFixedTranslation | kFixedRotation;
     return s;
   };
-  std::vector<ParticleSpec> v{
-      fixed(sphere(0, 0, 0.01, kR, kKn, kKn)),          fixed(sphere(kD - u1, 0, 0.01, kR, kKn, kKn)),      // (1) ids 0, 1
-      fixed(sphere(0, 0.01, 0.01, kR, kKn, kKn)),       fixed(sphere(0, 0.01 + kD + g2, 0.01, kR, kKn, kKn)),  // (2) 2, 3
-      fixed(sphere(0.01, 0.01, kR - u3, kR, kKn, kKn)),                                                     // (3) 4
-      fixed(sphere(-0.01, 0, 0.01, kR, kKn, kKn)),      fixed(sphere(-0.01 + kD, 0, 0.01, kR, kKn, kKn))};    // (4) 5, 6
+  std::vector<ParticleSpec> v{fixed(sphere(0, 0, 0.01, kR, kKn, kKn)),
+                              fixed(sphere(kD - u1, 0, 0.01, kR, kKn, kKn)),  // (1) ids 0, 1
+                              fixed(sphere(0, 0.01, 0.01, kR, kKn, kKn)),
+                              fixed(sphere(0, 0.01 + kD + g2, 0.01, kR, kKn, kKn)),  // (2) 2, 3
+                              fixed(sphere(0.01, 0.01, kR - u3, kR, kKn, kKn)),      // (3) 4
+                              fixed(sphere(-0.01, 0, 0.01, kR, kKn, kKn)),
+                              fixed(sphere(-0.01 + kD, 0, 0.01, kR, kKn, kKn))};  // (4) 5, 6
   sim.add_particles(v);
   sim.add_plane({0, 0, 0}, {0, 0, 1}, kKn, kKn, 0.5, "floor");
   BondStore bonds(sim);

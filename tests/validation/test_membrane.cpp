@@ -58,14 +58,16 @@ TEST_CASE("case 15: membrane on a rigid core transmits p Rc/R0 (centre) or p (in
     const Real dz0 = (rows.back().geom.z_mean - rows.front().geom.z_mean) / static_cast<Real>(rows.size() - 1);
     Real max_drift = 0;
     for (std::size_t k = 0; k < rows.size(); ++k)
-      max_drift = std::max(max_drift, std::fabs(rows[k].geom.z_mean - (rows.front().geom.z_mean + static_cast<Real>(k) * dz0)));
+      max_drift =
+          std::max(max_drift, std::fabs(rows[k].geom.z_mean - (rows.front().geom.z_mean + static_cast<Real>(k) * dz0)));
     INFO("max row drift " << max_drift << " m, row spacing " << dz0 << " m");
     CHECK(max_drift < 0.01 * dz0);
     CHECK(s.mem->check_health().empty());
   }
 }
 
-TEST_CASE("case 17: hoop relief under 5 % inflation; without relief hoop tension obeys Laplace", "[validation][membrane]") {
+TEST_CASE("case 17: hoop relief under 5 % inflation; without relief hoop tension obeys Laplace",
+          "[validation][membrane]") {
   // A smaller membrane (R0 = 10 mm, H = 40 mm: 51 x 43 balls) keeps this test fast; nothing here
   // depends on the size.
   const Real p = 1e5, r0 = 0.010, h = 0.04;
@@ -93,11 +95,11 @@ TEST_CASE("case 17: hoop relief under 5 % inflation; without relief hoop tension
     const auto& mid = rows[rows.size() / 2];
     if (relief) {
       INFO("max mean gap / r = " << max_gap_ratio << " (rows next to the platens " << max_gap_edge
-                                   << "), growth events " << mid.n_growth);
+                                 << "), growth events " << mid.n_growth);
       // The rule fires when the gap exceeds 1 %, so the gap can pass the threshold by what it grows in
       // the one step before the event (here 2e-5 r); 1.01 % bounds that and nothing more.
       CHECK(max_gap_ratio < 0.0101);
-      CHECK(max_gap_edge < 0.03);   // no runaway next to the platens either
+      CHECK(max_gap_edge < 0.03);  // no runaway next to the platens either
       const Real growth = mid.geom.r_mean / s.mem->ball_radius0() - 1;
       CHECK(growth == Approx(0.05).margin(0.0101));  // radii track the circumference: ~5 %
       CHECK(mid.n_growth >= 8);                      // in 0.5 % steps: about 10 events

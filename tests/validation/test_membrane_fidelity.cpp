@@ -25,20 +25,20 @@ TEST_CASE("D13 damping frame: no damping force on a sphere moving with the frame
   auto step = [&](Real vz0, Real dvz, Real v_in, Real z_in) {
     std::vector<Real> x{0}, y{0}, z{z_in}, vx{0}, vy{0}, vz{v_in}, w{0}, rot{0}, fx{0}, fy{0}, fz{f}, t{0};
     std::vector<Real> im{1 / m}, ii{1}, one{1}, x0{0};
-    k::IntegrateView v{x.data(), y.data(), z.data(), vx.data(), vy.data(), vz.data(), w.data(), w.data(),
-                       w.data(), rot.data(), rot.data(), rot.data(), fx.data(), fy.data(), fz.data(), t.data(),
-                       t.data(), t.data(), im.data(), ii.data(), one.data(), one.data(), x0.data(), x0.data(),
-                       x0.data()};
+    k::IntegrateView v{x.data(),   y.data(),  z.data(),   vx.data(),  vy.data(),  vz.data(), w.data(),
+                       w.data(),   w.data(),  rot.data(), rot.data(), rot.data(), fx.data(), fy.data(),
+                       fz.data(),  t.data(),  t.data(),   t.data(),   im.data(),  ii.data(), one.data(),
+                       one.data(), x0.data(), x0.data(),  x0.data()};
     v.frame_vz0 = vz0, v.frame_dvz_dz = dvz;
     k::integrate<false, false, k::ScalarTag>(k::BlockRange{0, 1}, v, dt, alpha);
     return vz[0];
   };
   // a sphere at z = 0.08 m in the field of a top platen at 0.1 m moving down at 0.05 m/s over a fixed bottom
   const Real dvz = -0.05 / 0.1, z = 0.08, v_ref = dvz * z;
-  CHECK(step(0, dvz, v_ref, z) == v_ref + f / m * dt);                         // no drag with the frame
-  CHECK(step(0, 0, v_ref, z) == v_ref + (f - alpha * f * -1.0) / m * dt);       // PFC: drag against the motion
+  CHECK(step(0, dvz, v_ref, z) == v_ref + f / m * dt);                     // no drag with the frame
+  CHECK(step(0, 0, v_ref, z) == v_ref + (f - alpha * f * -1.0) / m * dt);  // PFC: drag against the motion
   CHECK(step(0, 0, v_ref, z) != step(0, dvz, v_ref, z));
-  CHECK(step(0, 0, 0.01, z) == 0.01 + (f - alpha * f) / m * dt);                 // zero frame: absolute damping
+  CHECK(step(0, 0, 0.01, z) == 0.01 + (f - alpha * f) / m * dt);  // zero frame: absolute damping
 }
 
 TEST_CASE("D15 lattice: complete layers, the surplus removed from the whole column, equal platen clearance",
@@ -52,11 +52,17 @@ TEST_CASE("D15 lattice: complete layers, the surplus removed from the whole colu
   const Real a = s0 * sp.d_max * std::max(1.0, spacing / (s0 * sp.d_max));
   Real z_min = 1e9, z_max = -1e9;
   for (const auto& q : lat.specs) z_min = std::min(z_min, q.z), z_max = std::max(z_max, q.z);
-  CHECK(z_min == Approx(0.5 * a));                     // bottom layer half a pitch above the bottom platen
-  CHECK(lat.z_top - z_max == Approx(0.5 * a));         // and the top platen half a pitch above the top layer
+  CHECK(z_min == Approx(0.5 * a));              // bottom layer half a pitch above the bottom platen
+  CHECK(lat.z_top - z_max == Approx(0.5 * a));  // and the top platen half a pitch above the top layer
   // the removed spheres come from every layer: no layer holds fewer than per_layer - 3 sigma of the
   // binomial removal (and the top layer is not the partial one)
-  const auto full = core::cylinder_lattice([&] { auto q = sp; q.n_particles = 1u << 20; return q; }(), mat, spacing, s0);
+  const auto full = core::cylinder_lattice(
+      [&] {
+        auto q = sp;
+        q.n_particles = 1u << 20;
+        return q;
+      }(),
+      mat, spacing, s0);
   std::map<long, int> per_layer;
   for (const auto& q : lat.specs) ++per_layer[std::lround(q.z / a - 0.5)];
   const std::size_t layers = per_layer.size();
@@ -155,7 +161,8 @@ TEST_CASE("D14 latex bonds between rows: a 5 % inflation does not load them; the
     axial[latex] = max_axial(s, 0.2 * h, 0.8 * h);
   }
   const Real pa = p * std::numbers::pi * r0 * r0;  // the axial load scale p A
-  INFO("largest axial force in the central rows: linear " << axial[0] << " N, latex " << axial[1] << " N; p A = " << pa << " N");
+  INFO("largest axial force in the central rows: linear " << axial[0] << " N, latex " << axial[1] << " N; p A = " << pa
+                                                          << " N");
   // Linear bonds between rows are stretched by the inflation's growth of the horizontal chord between
   // the rows' balls (+ 5 % of the half pitch); latex bonds are at rest whatever the radius. Both feel
   // the clamped sleeve's path over the cones between the inflated core and the clamped end rings
@@ -183,7 +190,8 @@ TEST_CASE("D14 latex bonds between rows: 5 % axial shortening of the sleeve carr
     axial[latex] = max_axial(s, 0.2 * h, 0.8 * h);
   }
   const Real pa = p * std::numbers::pi * r0 * r0;
-  INFO("axial force after 5 % shortening: linear " << axial[0] << " N, latex " << axial[1] << " N; p A = " << pa << " N");
-  CHECK(axial[1] < 0.01 * pa);     // slack: the latex sleeve takes up the shortening
-  CHECK(axial[0] > 0.5 * pa);      // the linear sleeve stands as a column
+  INFO("axial force after 5 % shortening: linear " << axial[0] << " N, latex " << axial[1] << " N; p A = " << pa
+                                                   << " N");
+  CHECK(axial[1] < 0.01 * pa);  // slack: the latex sleeve takes up the shortening
+  CHECK(axial[0] > 0.5 * pa);   // the linear sleeve stands as a column
 }

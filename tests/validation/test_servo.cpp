@@ -13,8 +13,8 @@ using namespace dem::test;
 
 namespace {
 constexpr Real kR = 1e-3, kKn = 1e7, kDt = 1e-7;
-constexpr Real kArea = 1e-4;       // 5 x 5 balls of 2 mm: the platen's reference area [m^2]
-constexpr Real kTarget = 1.23e5;   // [Pa]; not a multiple of the clamped step's 12.5 kPa
+constexpr Real kArea = 1e-4;          // 5 x 5 balls of 2 mm: the platen's reference area [m^2]
+constexpr Real kTarget = 1.23e5;      // [Pa]; not a multiple of the clamped step's 12.5 kPa
 constexpr Real kSumK = 25 * kKn / 2;  // 25 contacts, series K = kn / 2 (wall kn = ball kn)
 
 struct Platen {
@@ -145,8 +145,7 @@ TEST_CASE("servo: alpha > 1 oscillates (warning test)", "[servo]") {
   CAPTURE(max_of(t.sigma) / kTarget);
   CHECK(max_of(t.sigma) > 1.5 * kTarget);  // measured 1.90
   int alternations = 0;
-  for (int k = 2; k < 30; ++k)
-    alternations += (t.sigma[k] - kTarget) * (t.sigma[k - 1] - kTarget) < 0;
+  for (int k = 2; k < 30; ++k) alternations += (t.sigma[k] - kTarget) * (t.sigma[k - 1] - kTarget) < 0;
   CHECK(alternations >= 25);  // every step (28 pairs)
   // alpha = 2.5: |1 - alpha| > 1, the error grows until the velocity clamp bounds it: it never settles.
   sp.gain_factor = 2.5, sp.v_max = 0.1;

@@ -56,8 +56,8 @@ TEST_CASE("health check names step, particle and quantity", "[unit][api]") {
   Simulation::HealthLimits lim;
   CHECK_NOTHROW(sim.check_health(lim));  // overlap 1e-4 m / 1.5e-3 m = 0.067 < 0.5
   lim.max_overlap_ratio = 0.05;
-  CHECK_THROWS_WITH(sim.check_health(lim), Catch::Contains("overlap") && Catch::Contains("step 1") &&
-                                               Catch::Contains("particle id"));
+  CHECK_THROWS_WITH(sim.check_health(lim),
+                    Catch::Contains("overlap") && Catch::Contains("step 1") && Catch::Contains("particle id"));
   lim = Simulation::HealthLimits{};
   auto& ps = sim.particles();
   ps.vx[1] = 50;
@@ -76,6 +76,6 @@ TEST_CASE("a particle flown off to an absurd distance stops the run with a diagn
   std::vector<ParticleSpec> v{sphere(0, 0, 0, 0.0015), sphere(0.0029, 0, 0, 0.0015), sphere(1e15, 0, 0, 0.0015)};
   sim.add_particles(v);
   CHECK_THROWS_AS(sim.step(), core::NumericalError);
-  CHECK_THROWS_WITH(sim.step(), Catch::Contains("left the scene") && Catch::Contains("particle id 2") &&
-                                    Catch::Contains("step 0"));
+  CHECK_THROWS_WITH(sim.step(),
+                    Catch::Contains("left the scene") && Catch::Contains("particle id 2") && Catch::Contains("step 0"));
 }

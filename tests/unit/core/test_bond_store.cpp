@@ -90,7 +90,8 @@ TEST_CASE("bond store: bonds follow their particles through re-sorts and rebuild
 TEST_CASE("bond store: contact-bonded pairs leave the pair list, parallel-bonded pairs stay", "[unit][bonds]") {
   Simulation sim(exact_params(1e-7));
   BondStore bonds(sim);
-  sim.add_particles(std::vector<ParticleSpec>{sphere(0, 0, 0, 1e-3), sphere(2e-3, 0, 0, 1e-3), sphere(4e-3, 0, 0, 1e-3)});
+  sim.add_particles(
+      std::vector<ParticleSpec>{sphere(0, 0, 0, 1e-3), sphere(2e-3, 0, 0, 1e-3), sphere(4e-3, 0, 0, 1e-3)});
   bonds.add_contact_bond(0, 1);
   bonds.add_parallel_bond(1, 2, pbond());
   sim.step();

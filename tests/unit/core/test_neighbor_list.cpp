@@ -15,8 +15,8 @@ TEST_CASE("pair list equals brute force for polydisperse radii 1:4", "[unit][nei
   std::vector<ParticleSpec> specs;
   for (std::uint64_t i = 0; i < 1500; ++i) {
     const Real r = 0.0005 + 0.0015 * core::uniform01(3, 0, i);  // 0.5 .. 2 mm
-    specs.push_back(sphere(0.05 * core::uniform01(3, 1, i), 0.05 * core::uniform01(3, 2, i),
-                           0.05 * core::uniform01(3, 3, i), r));
+    specs.push_back(
+        sphere(0.05 * core::uniform01(3, 1, i), 0.05 * core::uniform01(3, 2, i), 0.05 * core::uniform01(3, 3, i), r));
   }
   sim.add_particles(specs);
   sim.step();
@@ -107,7 +107,8 @@ std::vector<Real> run_sheared(bool rebuild_every_step, std::uint64_t& rebuilds, 
     const std::size_t n = 3 * ps.size();
     f.resize(2 * n);
     for (std::size_t i = 0; i < ps.size(); ++i)
-      f[n + 3 * ps.id[i]] = 1e3 * ps.tx[i], f[n + 3 * ps.id[i] + 1] = 1e3 * ps.ty[i], f[n + 3 * ps.id[i] + 2] = 1e3 * ps.tz[i];
+      f[n + 3 * ps.id[i]] = 1e3 * ps.tx[i], f[n + 3 * ps.id[i] + 1] = 1e3 * ps.ty[i],
+                f[n + 3 * ps.id[i] + 2] = 1e3 * ps.tz[i];
   }
   return f;
 }

@@ -35,13 +35,14 @@ TEST_CASE("sample preparation: stopped after any step, checkpointed and continue
   const CylinderSample whole = prepare_cylinder_sample(ref, spec);
   REQUIRE(whole.steps > 20000);
   // growth (first step, inside and at the end of an increment), consolidation, final relaxation
-  for (const std::uint64_t stop_after : {std::uint64_t(1), std::uint64_t(400), std::uint64_t(7123), std::uint64_t(20001),
-                                         std::uint64_t(whole.steps - 50)}) {
+  for (const std::uint64_t stop_after : {std::uint64_t(1), std::uint64_t(400), std::uint64_t(7123),
+                                         std::uint64_t(20001), std::uint64_t(whole.steps - 50)}) {
     INFO("stopped after step " << stop_after);
     Simulation a(params());
     CylinderSampleState st = begin_cylinder_sample(a, spec);
     std::uint64_t calls = 0;
-    REQUIRE_FALSE(continue_cylinder_sample(a, spec, st, [&](const CylinderSampleState&) { return ++calls < stop_after; }));
+    REQUIRE_FALSE(
+        continue_cylinder_sample(a, spec, st, [&](const CylinderSampleState&) { return ++calls < stop_after; }));
     CHECK(a.step_count() == stop_after);
     OutArchive out;
     a.save_state(out);

@@ -24,11 +24,13 @@ struct OneBond {
   explicit OneBond(BondKind k) : kind(k) {
     if (k == BondKind::contact) k_n = 5e6, k_s = 4e6;
   }
-  BodyView body() const { return {x.data(), y.data(), z.data(), vx.data(), vy.data(), vz.data(), wx.data(), wy.data(), wz.data(), r.data()}; }
+  BodyView body() const {
+    return {x.data(), y.data(), z.data(), vx.data(), vy.data(), vz.data(), wx.data(), wy.data(), wz.data(), r.data()};
+  }
   BondView view() {
-    return {1,     &i,    &j,    &kind, &intact, &k_n,  &k_s,  &mu,   &r_bar, &s_n, &s_s,  &fn,
-            fs,    fs + 1, fs + 2, &mn, ms,      ms + 1, ms + 2, n,    n + 1, n + 2, f,    f + 1,
-            f + 2, ti,   ti + 1, ti + 2, tj,   tj + 1, tj + 2, &overlap, &e_el, &e_slip, &mode};
+    return {1,     &i,     &j,     &kind,  &intact, &k_n,   &k_s,   &mu,      &r_bar, &s_n,    &s_s, &fn,
+            fs,    fs + 1, fs + 2, &mn,    ms,      ms + 1, ms + 2, n,        n + 1,  n + 2,   f,    f + 1,
+            f + 2, ti,     ti + 1, ti + 2, tj,      tj + 1, tj + 2, &overlap, &e_el,  &e_slip, &mode};
   }
 };
 }  // namespace
@@ -121,11 +123,11 @@ TEST_CASE("bond kernel: the SIMD path of intact parallel bonds equals the scalar
         tiz, tjx, tjy, tjz, ov, el, sl;
     std::vector<BreakMode> mode;
     BondView view() {
-      return {i.size(), i.data(),  j.data(),  kind.data(), intact.data(), kn.data(),  ks.data(),  mu.data(),
-              rb.data(), sn.data(), ss.data(), fn.data(),   fsx.data(),    fsy.data(), fsz.data(), mn.data(),
-              msx.data(), msy.data(), msz.data(), nx.data(), ny.data(),    nz.data(),  fx.data(),  fy.data(),
-              fz.data(), tix.data(), tiy.data(), tiz.data(), tjx.data(),   tjy.data(), tjz.data(), ov.data(),
-              el.data(), sl.data(),  mode.data()};
+      return {i.size(),   i.data(),   j.data(),   kind.data(), intact.data(), kn.data(),  ks.data(),
+              mu.data(),  rb.data(),  sn.data(),  ss.data(),   fn.data(),     fsx.data(), fsy.data(),
+              fsz.data(), mn.data(),  msx.data(), msy.data(),  msz.data(),    nx.data(),  ny.data(),
+              nz.data(),  fx.data(),  fy.data(),  fz.data(),   tix.data(),    tiy.data(), tiz.data(),
+              tjx.data(), tjy.data(), tjz.data(), ov.data(),   el.data(),     sl.data(),  mode.data()};
     }
   } a;
   for (std::size_t k = 0; k < nb; ++k) {
@@ -133,12 +135,13 @@ TEST_CASE("bond kernel: the SIMD path of intact parallel bonds equals the scalar
     a.kind.push_back(BondKind::parallel), a.intact.push_back(1), a.mode.push_back(BreakMode::none);
     a.kn.push_back(3.2e12), a.ks.push_back(2.1e12), a.mu.push_back(0.5), a.rb.push_back(1e-3 * (1 + 0.2 * rnd()));
     a.sn.push_back(1e100), a.ss.push_back(1e100), a.fn.push_back(5 * rnd()), a.mn.push_back(1e-3 * rnd());
-    for (auto* v : {&a.fsx, &a.fsy, &a.fsz, &a.msx, &a.msy, &a.msz, &a.nx, &a.ny, &a.nz, &a.fx, &a.fy, &a.fz, &a.tix,
-                    &a.tiy, &a.tiz, &a.tjx, &a.tjy, &a.tjz, &a.ov, &a.el, &a.sl})
+    for (auto* v : {&a.fsx, &a.fsy, &a.fsz, &a.msx, &a.msy, &a.msz, &a.nx,  &a.ny, &a.nz, &a.fx, &a.fy,
+                    &a.fz,  &a.tix, &a.tiy, &a.tiz, &a.tjx, &a.tjy, &a.tjz, &a.ov, &a.el, &a.sl})
       v->push_back(0);
   }
   Bonds b = a;
-  const BodyView body{x.data(), y.data(), z.data(), vx.data(), vy.data(), vz.data(), wx.data(), wy.data(), wz.data(), r.data()};
+  const BodyView body{x.data(),  y.data(),  z.data(),  vx.data(), vy.data(),
+                      vz.data(), wx.data(), wy.data(), wz.data(), r.data()};
   for (int step = 0; step < 5; ++step) {
     compute_bond_forces<true>(BlockRange{0, nb}, body, a.view(), 1e-6);
     compute_bond_forces_simd<true>(BlockRange{0, nb}, body, b.view(), 1e-6);

@@ -51,7 +51,7 @@ TEST_CASE("coulomb_limit: slip plateau is exactly mu Fn, dissipation = force x s
   const Real ks = 2.0;
   const Real e = coulomb_limit(fs, Real(2.5), ks);
   CHECK(std::sqrt(dot(fs, fs)) == Approx(2.5).epsilon(1e-15));
-  CHECK(fs.x / fs.y == Approx(0.75).epsilon(1e-15));           // direction kept
+  CHECK(fs.x / fs.y == Approx(0.75).epsilon(1e-15));          // direction kept
   CHECK(e == Approx(2.5 * (5.0 - 2.5) / ks).epsilon(1e-15));  // friction force x slip
   Vec3<Real> stick{0.1, 0, 0};
   CHECK(coulomb_limit(stick, Real(1.0), ks) == 0);
@@ -169,7 +169,8 @@ TEST_CASE("hertz_mindlin: damping ratio beta = ln e / sqrt(ln^2 e + pi^2), none 
   const auto k = HertzMindlin::pair_constants(glass(), q, true);
   const Real delta = 2e-6, e_star = 70e9 / (2 * 0.91), beta = HertzMindlin::damping_ratio(0.5);
   const Real s_n = 2 * e_star * std::sqrt(0.5e-3 * delta);
-  CHECK_THAT(HertzMindlin::dashpots(k, delta).c_n, WithinRel(-2 * std::sqrt(5.0 / 6.0) * beta * std::sqrt(s_n * q.m_eff), 1e-14));
+  CHECK_THAT(HertzMindlin::dashpots(k, delta).c_n,
+             WithinRel(-2 * std::sqrt(5.0 / 6.0) * beta * std::sqrt(s_n * q.m_eff), 1e-14));
 }
 
 TEST_CASE("rolling resistance (Ai et al. type C): elastic -k_r theta, plastic limit mu_r R* F_n, dashpot below it",
@@ -218,7 +219,8 @@ TEMPLATE_TEST_CASE("contact models: scalar == every batch lane (force update, en
     RollingResistance::Constants<Real> rk[L];
     for (std::size_t l = 0; l < L; ++l) {
       const Real q = static_cast<Real>(trial * 7 + static_cast<int>(l));
-      const ContactPair pr = pair_of(ball_body(1e-3 * (1 + 0.1 * std::sin(q))), ball_body(1.5e-3 * (1 + 0.1 * std::cos(q))));
+      const ContactPair pr =
+          pair_of(ball_body(1e-3 * (1 + 0.1 * std::sin(q))), ball_body(1.5e-3 * (1 + 0.1 * std::cos(q))));
       ks[l] = M::pair_constants(prm, pr, true);
       rk[l] = RollingResistance::pair_constants(rprm, pr);
       u[l] = 1e-6 * std::sin(0.7 * q) + (l == 0 ? 0.0 : 2e-7);  // some lanes apart (U_n < 0), one at 0 on trial 0
@@ -237,7 +239,9 @@ TEMPLATE_TEST_CASE("contact models: scalar == every batch lane (force update, en
         alignas(64) Real lane[L];
         for (std::size_t l = 0; l < L; ++l) {
           std::size_t c = 0;
-          K::members(ks[l], [&](const Real& x) { if (c++ == col) lane[l] = x; });
+          K::members(ks[l], [&](const Real& x) {
+            if (c++ == col) lane[l] = x;
+          });
         }
         v = load<B>(lane);
         ++col;
@@ -261,10 +265,13 @@ TEMPLATE_TEST_CASE("contact models: scalar == every batch lane (force update, en
     store<B>(out[8], tb.e_elastic), store<B>(out[9], tb.e_slip), store<B>(out[10], tb.e_visc), store<B>(out[11], mrb.y);
     for (std::size_t l = 0; l < L; ++l) {
       Vec3<Real> f1{fs[0][l], fs[1][l], fs[2][l]}, m1{mr[0][l], mr[1][l], mr[2][l]};
-      const auto c1 = contact_force<M, true>(ks[l], u[l], vn[l], Vec3<Real>{vs[0][l], vs[1][l], vs[2][l]}, f1, 1e-6, no_tension);
+      const auto c1 =
+          contact_force<M, true>(ks[l], u[l], vn[l], Vec3<Real>{vs[0][l], vs[1][l], vs[2][l]}, f1, 1e-6, no_tension);
       const Real e1 = M::elastic_energy(ks[l], c1.spring, u[l], f1);
-      const auto t1 = RollingResistance::torque(rk[l], c1.spring.k_t, c1.spring.f_n, Vec3<Real>{w[0][l], w[1][l], w[2][l]}, m1, 1e-6);
-      const Real want[12] = {c1.f_n, f1.x, f1.z, c1.f_visc.y, c1.e_slip, c1.e_visc, e1, t1.m.x, t1.e_elastic, t1.e_slip, t1.e_visc, m1.y};
+      const auto t1 = RollingResistance::torque(rk[l], c1.spring.k_t, c1.spring.f_n,
+                                                Vec3<Real>{w[0][l], w[1][l], w[2][l]}, m1, 1e-6);
+      const Real want[12] = {c1.f_n, f1.x,   f1.z,         c1.f_visc.y, c1.e_slip, c1.e_visc,
+                             e1,     t1.m.x, t1.e_elastic, t1.e_slip,   t1.e_visc, m1.y};
       for (int q = 0; q < 12; ++q) {
         INFO("trial " << trial << " lane " << l << " output " << q << ": " << out[q][l] << " vs " << want[q]);
         REQUIRE(std::memcmp(&out[q][l], &want[q], sizeof(Real)) == 0);

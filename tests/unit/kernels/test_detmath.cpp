@@ -41,12 +41,14 @@ TEST_CASE("det::pseudo_angle orders points as atan2 does", "[unit][detmath]") {
   std::vector<std::pair<double, double>> pts;
   for (int q = 0; q < 720; ++q) {
     const double th = -std::numbers::pi + 2 * std::numbers::pi * (q + 0.37) / 720.0;
-    pts.emplace_back(0.03 * std::cos(th) * (1 + 0.1 * std::sin(5 * q)), 0.03 * std::sin(th) * (1 + 0.1 * std::sin(5 * q)));
+    pts.emplace_back(0.03 * std::cos(th) * (1 + 0.1 * std::sin(5 * q)),
+                     0.03 * std::sin(th) * (1 + 0.1 * std::sin(5 * q)));
   }
   for (std::size_t a = 0; a < pts.size(); ++a)
     for (std::size_t b = a + 1; b < pts.size(); b += 7) {
       const double ta = std::atan2(pts[a].second, pts[a].first), tb = std::atan2(pts[b].second, pts[b].first);
-      const double pa = det::pseudo_angle(pts[a].second, pts[a].first), pb = det::pseudo_angle(pts[b].second, pts[b].first);
+      const double pa = det::pseudo_angle(pts[a].second, pts[a].first),
+                   pb = det::pseudo_angle(pts[b].second, pts[b].first);
       REQUIRE((ta < tb) == (pa < pb));
     }
   CHECK(det::pseudo_angle(0.0, 0.0) == 0.0);
@@ -68,7 +70,8 @@ TEST_CASE("det::cbrt, det::nth_root, det::pow_int within 2 ulp of libm", "[unit]
   CHECK(det::cbrt(27.0) == 3.0);
   double worst_root = 0;
   for (int n : {2, 3, 7, 50, 100})
-    for (double x : {1e-9, 0.3, 1.0 / 0.7, 2.0, 1e6}) worst_root = std::max(worst_root, ulps(det::nth_root(x, n), std::pow(x, 1.0 / n)));
+    for (double x : {1e-9, 0.3, 1.0 / 0.7, 2.0, 1e6})
+      worst_root = std::max(worst_root, ulps(det::nth_root(x, n), std::pow(x, 1.0 / n)));
   INFO("nth_root worst " << worst_root << " ulp");
   CHECK(worst_root <= 2);
   CHECK(det::pow_int(0.003, 4) == 0.003 * 0.003 * 0.003 * 0.003);

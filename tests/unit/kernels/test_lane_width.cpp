@@ -19,19 +19,24 @@ using Widths = std::tuple<Real>;
 #else
 using Widths = std::tuple<Real
 #if XSIMD_WITH_SSE2
-                          , xsimd::batch<Real, xsimd::sse2>
+                          ,
+                          xsimd::batch<Real, xsimd::sse2>
 #endif
 #if XSIMD_WITH_AVX
-                          , xsimd::batch<Real, xsimd::avx>
+                          ,
+                          xsimd::batch<Real, xsimd::avx>
 #endif
 #if XSIMD_WITH_AVX2
-                          , xsimd::batch<Real, xsimd::avx2>
+                          ,
+                          xsimd::batch<Real, xsimd::avx2>
 #endif
 #if XSIMD_WITH_AVX512F
-                          , xsimd::batch<Real, xsimd::avx512f>
+                          ,
+                          xsimd::batch<Real, xsimd::avx512f>
 #endif
 #if XSIMD_WITH_NEON64
-                          , xsimd::batch<Real, xsimd::neon64>
+                          ,
+                          xsimd::batch<Real, xsimd::neon64>
 #endif
                           >;
 #endif
@@ -87,7 +92,8 @@ TEMPLATE_LIST_TEST_CASE("LaneSums: the fixed 8-lane order for every width", "[un
   CHECK(serial != reference_sum(v));
 }
 
-TEMPLATE_LIST_TEST_CASE("integrate: state and energy sums bitwise equal for every width", "[unit][simd][lanes]", Widths) {
+TEMPLATE_LIST_TEST_CASE("integrate: state and energy sums bitwise equal for every width", "[unit][simd][lanes]",
+                        Widths) {
   INFO("width " << k::lanes_of<TestType>);
   const std::size_t n = 1027;  // 128 lane blocks and a tail of 3
   std::vector<Real> x(n), y(n), z(n), vx(n), vy(n), vz(n), wx(n), wy(n), wz(n), rx(n), ry(n), rz(n), fx(n), fy(n),
@@ -97,17 +103,18 @@ TEMPLATE_LIST_TEST_CASE("integrate: state and energy sums bitwise equal for ever
     x[i] = 0.01 * s, y[i] = -0.02 * s, z[i] = 0.003 * s;
     vx[i] = std::sin(s), vy[i] = std::cos(s) * 1e-3, vz[i] = (i % 3 == 0) ? 0.0 : -0.5;
     wx[i] = 0.1 * s, wy[i] = -0.2, wz[i] = std::sin(3 * s);
-    fx[i] = std::cos(2 * s), fy[i] = -1e-3 * s, fz[i] = 0.5 * std::sin(s * s), tx[i] = 1e-4, ty[i] = -2e-4 * s, tz[i] = 0;
+    fx[i] = std::cos(2 * s), fy[i] = -1e-3 * s, fz[i] = 0.5 * std::sin(s * s), tx[i] = 1e-4, ty[i] = -2e-4 * s,
+    tz[i] = 0;
     m[i] = 1e-5 * s, im[i] = 1 / m[i], ii[i] = 1e8 / s, ft[i] = (i % 5 == 0) ? 0 : 1, fr[i] = (i % 7 == 0) ? 0 : 1;
     ax[i] = 1e-3 * std::cos(5 * s), bx[i] = 0.5 * ax[i];
   }
   auto run = [&](auto tag) {
     using T = decltype(tag);
     auto X = x, VY = vy, WZ = wz, RX = rx, Y = y, Z = z, VX = vx, VZ = vz, WX = wx, WY = wy, RY = ry, RZ = rz;
-    k::IntegrateView v{X.data(), Y.data(), Z.data(), VX.data(), VY.data(), VZ.data(), WX.data(), WY.data(),
-                       WZ.data(), RX.data(), RY.data(), RZ.data(), fx.data(), fy.data(), fz.data(), tx.data(),
-                       ty.data(), tz.data(), im.data(), ii.data(), ft.data(), fr.data(), x0.data(), y0.data(),
-                       z0.data()};
+    k::IntegrateView v{X.data(),  Y.data(),  Z.data(),  VX.data(), VY.data(), VZ.data(), WX.data(),
+                       WY.data(), WZ.data(), RX.data(), RY.data(), RZ.data(), fx.data(), fy.data(),
+                       fz.data(), tx.data(), ty.data(), tz.data(), im.data(), ii.data(), ft.data(),
+                       fr.data(), x0.data(), y0.data(), z0.data()};
     v.mass = m.data();
     v.ax = ax.data(), v.ix = bx.data();
     v.gz = -9.81;
@@ -170,6 +177,7 @@ TEMPLATE_LIST_TEST_CASE("reduce_row: every field bitwise equal for every width",
       for (std::size_t l = 0; l < 8; ++l) lane[l] += seg[j + l];
     Real tail = 0;
     for (; j < n; ++j) tail += seg[j];
-    CHECK(a.perimeter == ((lane[0] + lane[4]) + (lane[2] + lane[6])) + ((lane[1] + lane[5]) + (lane[3] + lane[7])) + tail);
+    CHECK(a.perimeter ==
+          ((lane[0] + lane[4]) + (lane[2] + lane[6])) + ((lane[1] + lane[5]) + (lane[3] + lane[7])) + tail);
   }
 }

@@ -27,7 +27,8 @@ void check_close_vec(const std::vector<Real>& ax, const std::vector<Real>& ay, c
                      const std::vector<Real>& bx, const std::vector<Real>& by, const std::vector<Real>& bz,
                      const char* what) {
   Real field = 0;
-  for (std::size_t c = 0; c < ax.size(); ++c) field = std::max({field, std::fabs(ax[c]), std::fabs(ay[c]), std::fabs(az[c])});
+  for (std::size_t c = 0; c < ax.size(); ++c)
+    field = std::max({field, std::fabs(ax[c]), std::fabs(ay[c]), std::fabs(az[c])});
   CHECK(field > 0);
   check_close(ax, bx, what);
   check_close(ay, by, what);
@@ -99,8 +100,8 @@ TEST_CASE("compute_contact_forces with Hertz-Mindlin and rolling resistance: sca
 
 TEST_CASE("integrate: scalar == SIMD bitwise", "[unit][simd]") {
   const std::size_t n = 37;  // not a multiple of the batch width: exercises the tail
-  std::vector<Real> x(n), y(n), z(n), vx(n), vy(n), vz(n), wx(n), wy(n), wz(n), rx(n), ry(n), rz(n), fx(n),
-      fy(n), fz(n), tx(n), ty(n), tz(n), im(n), ii(n), ft(n), fr(n), x0(n, 0), y0(n, 0), z0(n, 0), m(n);
+  std::vector<Real> x(n), y(n), z(n), vx(n), vy(n), vz(n), wx(n), wy(n), wz(n), rx(n), ry(n), rz(n), fx(n), fy(n),
+      fz(n), tx(n), ty(n), tz(n), im(n), ii(n), ft(n), fr(n), x0(n, 0), y0(n, 0), z0(n, 0), m(n);
   for (std::size_t i = 0; i < n; ++i) {
     const Real s = static_cast<Real>(i) + 1;
     x[i] = 0.01 * s, y[i] = -0.02 * s, z[i] = 0.003 * s;
@@ -111,10 +112,10 @@ TEST_CASE("integrate: scalar == SIMD bitwise", "[unit][simd]") {
   }
   auto run = [&](auto path) {
     auto X = x, Y = y, Z = z, VX = vx, VY = vy, VZ = vz, WX = wx, WY = wy, WZ = wz, RX = rx, RY = ry, RZ = rz;
-    k::IntegrateView v{X.data(), Y.data(), Z.data(), VX.data(), VY.data(), VZ.data(), WX.data(), WY.data(),
-                       WZ.data(), RX.data(), RY.data(), RZ.data(), fx.data(), fy.data(), fz.data(), tx.data(),
-                       ty.data(), tz.data(), im.data(), ii.data(), ft.data(), fr.data(), x0.data(), y0.data(),
-                       z0.data()};
+    k::IntegrateView v{X.data(),  Y.data(),  Z.data(),  VX.data(), VY.data(), VZ.data(), WX.data(),
+                       WY.data(), WZ.data(), RX.data(), RY.data(), RZ.data(), fx.data(), fy.data(),
+                       fz.data(), tx.data(), ty.data(), tz.data(), im.data(), ii.data(), ft.data(),
+                       fr.data(), x0.data(), y0.data(), z0.data()};
     v.mass = m.data();
     v.gz = -9.81;
     const auto st = k::integrate<true, true, decltype(path)>(k::BlockRange{0, n}, v, 1e-4, 0.7);
@@ -143,7 +144,7 @@ TEST_CASE("vsincos: small-angle polynomial within 2 ulp of libm, full range with
   };
   for (int q = -3000; q <= 3000; ++q) {
     const Real a = 0.03 * q / 3000.0 * (1 + 1e-3 * std::sin(q));  // dense, irregular sample of [-0.03, 0.03]
-    const Real big = 40.0 * q / 3000.0 + 1e-3 * std::cos(q);       // and of [-40, 40] rad
+    const Real big = 40.0 * q / 3000.0 + 1e-3 * std::cos(q);      // and of [-40, 40] rad
     Real s = 0, c = 0;
     k::vsincos(a, s, c);
     if (a != 0) worst_s = std::max(worst_s, ulp_err(s, std::sin(a)));

@@ -137,7 +137,8 @@ TEST_CASE("pressure: equal split, row total p L t exactly, radial directions on 
       CHECK(f == Approx(f0).epsilon(1e-12));
       total += f;
       // Direction: opposite to the radial unit vector.
-      const Real cosang = -(ps.ax[o + j] * ps.x[o + j] + ps.ay[o + j] * ps.y[o + j]) / (f * std::hypot(ps.x[o + j], ps.y[o + j]));
+      const Real cosang =
+          -(ps.ax[o + j] * ps.x[o + j] + ps.ay[o + j] * ps.y[o + j]) / (f * std::hypot(ps.x[o + j], ps.y[o + j]));
       max_angle = std::max(max_angle, std::acos(std::min(Real(1), cosang)));
       CHECK(ps.az[o + j] == Approx(0).margin(1e-12 * f0));
     }
@@ -193,8 +194,10 @@ TEST_CASE("self-intersecting row: detected, fallback polygon keeps the area sane
   CHECK(flagged);
 }
 
-TEST_CASE("load_overhang (D3 alternative): rows beyond the platens pressed over their whole band, "
-          "the rows on the sample and the volume unchanged", "[unit][membrane]") {
+TEST_CASE(
+    "load_overhang (D3 alternative): rows beyond the platens pressed over their whole band, "
+    "the rows on the sample and the volume unchanged",
+    "[unit][membrane]") {
   // On the perfect cylinder every row's band is the row pitch dz. Reference: only rows whose clipped
   // band is > 0 are loaded. With load_overhang every row wholly beyond a platen face (but the two end
   // rings) gets p L dz (to 1e-12, round-off of the band from the rows' mean heights), without a
@@ -220,7 +223,7 @@ TEST_CASE("load_overhang (D3 alternative): rows beyond the platens pressed over 
       continue;
     }
     CHECK(rb[k].f_z == ra[k].f_z);  // the vertical component only from the band on the sample
-    if (ra[k].thickness > 0) {  // a row on the sample (straddling a face included): bitwise the same
+    if (ra[k].thickness > 0) {      // a row on the sample (straddling a face included): bitwise the same
       CHECK(rb[k].f_h == ra[k].f_h);
       continue;
     }
@@ -240,8 +243,7 @@ TEST_CASE("load_overhang (D3 alternative): rows beyond the platens pressed over 
   CHECK_THROWS_WITH(make_membrane_scene(bad, false), Catch::Contains("load_overhang needs the platen skirts"));
 }
 
-TEST_CASE("end rings (D10): the top ring moves with the top platen, or stays fixed in space",
-          "[unit][membrane]") {
+TEST_CASE("end rings (D10): the top ring moves with the top platen, or stays fixed in space", "[unit][membrane]") {
   // The top platen moves down at v; after update() the top ring's balls have exactly the platen's
   // velocity (reference) or zero (top_ring_follows_platen = false); the bottom ring has the bottom
   // platen's (here 0) either way, and no ball moves sideways.

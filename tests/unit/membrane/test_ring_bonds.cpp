@@ -76,9 +76,8 @@ void perturb(Simulation& sim, std::size_t begin, std::size_t n, std::uint64_t se
 
 /// max_i |a_i - b_i| / max_i |b_i| over the membrane balls (ball i of a at a0 + i, of b at i) for
 /// the vectors (x, y, z)[i] of three applied arrays.
-template <class V>
-Real rel_diff(const V& ax, const V& ay, const V& az, std::size_t a0, const V& bx, const V& by, const V& bz,
-              std::size_t n) {
+template <class V> Real rel_diff(const V& ax, const V& ay, const V& az, std::size_t a0, const V& bx, const V& by,
+                                 const V& bz, std::size_t n) {
   Real d = 0, s = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const Real ex = ax[a0 + i] - bx[i], ey = ay[a0 + i] - by[i], ez = az[a0 + i] - bz[i];
@@ -165,7 +164,8 @@ TEST_CASE("ring bonds: same forces, moments, energy and timestep as the BondStor
       const auto m = rb.lever_moment(b, s);
       // The bond list stores the moment on B, -l_B (n x F_s).
       const Real l_b = pr.radius[r.bonds->j[c]] - 0.5 * r.bonds->overlap[c];
-      df = std::max({df, std::fabs(f.x - r.bonds->f_x[c]), std::fabs(f.y - r.bonds->f_y[c]), std::fabs(f.z - r.bonds->f_z[c])});
+      df = std::max(
+          {df, std::fabs(f.x - r.bonds->f_x[c]), std::fabs(f.y - r.bonds->f_y[c]), std::fabs(f.z - r.bonds->f_z[c])});
       f_ref = std::max({f_ref, std::fabs(r.bonds->f_x[c]), std::fabs(r.bonds->f_y[c]), std::fabs(r.bonds->f_z[c])});
       dm = std::max(dm, std::fabs(-l_b * m.z - r.bonds->tj_z[c]));
       m_ref = std::max(m_ref, std::fabs(r.bonds->tj_z[c]));
@@ -191,7 +191,7 @@ TEST_CASE("ring bonds: breakage (tension and shear), frictional contact after br
   const auto& la = a.mem->ring_bonds().breakage_log();
   const auto& lr = r.bonds->breakage_log();
   INFO("broken " << la.size() << " of " << a.mem->ring_bonds().size() << ", first at step "
-                  << (la.empty() ? 0 : la.front().step) << ", last at step " << (la.empty() ? 0 : la.back().step));
+                 << (la.empty() ? 0 : la.front().step) << ", last at step " << (la.empty() ? 0 : la.back().step));
   REQUIRE(la.size() == lr.size());
   CHECK(la.size() > 100);
   CHECK(la.size() < a.mem->ring_bonds().size() / 2);
@@ -231,7 +231,7 @@ TEST_CASE("ring bonds: bitwise identical at 1, 2 and 4 threads (with breakage)",
     p.grain_particles = 256;
     s.sim->set_params(p);
     s.mem->ring_bonds().grain_rows = grain_rows;  // 2: many blocks
-    s.mem->ring_bonds().keep_overlap = true;       // the output normals n_x, n_z are compared too
+    s.mem->ring_bonds().keep_overlap = true;      // the output normals n_x, n_z are compared too
     perturb(*s.sim, s.mem->begin(), s.mem->n_balls(), 5, 2e-5, 0.2, 200.0);
     s.sim->run(60);
     const auto& ps = s.sim->particles();
@@ -306,9 +306,9 @@ TEST_CASE("ring bonds: checkpoint state round trip", "[unit][membrane][bonds]") 
 // With theta = 1e-3 and N = 1000 (1 rad in all) the prediction is up to 5e-4 and the neglected
 // terms ~1e-6: checked to 2 % of N theta^2 / 2 (1e-5). The exact rotation keeps |F_s| to round-off:
 // its floor here is the shear increment's, K_s dt V_s with V_s = 0 computed from velocities of
-// omega R ~ 300 m/s, i.e. N K_s dt eps omega R ~ 4e-12 N after 1000 steps (checked: 1e-10 N). Both follow the rigid rotation's direction to O(theta^2) per step (the
-// exact one too: it splits the turn into n_old -> n and the twist), checked to N theta^2 = 1e-3 rad;
-// a scheme without the twist would be off by N theta cos g ~ 1 rad.
+// omega R ~ 300 m/s, i.e. N K_s dt eps omega R ~ 4e-12 N after 1000 steps (checked: 1e-10 N). Both follow the rigid
+// rotation's direction to O(theta^2) per step (the exact one too: it splits the turn into n_old -> n and the twist),
+// checked to N theta^2 = 1e-3 rad; a scheme without the twist would be off by N theta cos g ~ 1 rad.
 TEST_CASE("ring bonds: first-order shear rotation, |F_s| under a rigid rotation as predicted; exact keeps it",
           "[unit][membrane][bonds]") {
   using Rot = membrane::RingBonds::ShearRotation;
@@ -380,8 +380,8 @@ TEST_CASE("ring bonds: first-order shear rotation, |F_s| under a rigid rotation 
       ++checked;
     }
   INFO("slots checked " << checked << ", largest predicted change " << largest_pred << ", worst |change - predicted| "
-                        << worst_mag << ", worst ||F_s,N| - |F_s,0|| " << worst_abs << " N (largest |F_s| "
-                        << largest_f << " N), worst direction error " << worst_dir << " rad");
+                        << worst_mag << ", worst ||F_s,N| - |F_s,0|| " << worst_abs << " N (largest |F_s| " << largest_f
+                        << " N), worst direction error " << worst_dir << " rad");
   REQUIRE(checked > 1000);
   if (rot == Rot::exact) {
     CHECK(worst_abs < 1e-10);

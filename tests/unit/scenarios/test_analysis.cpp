@@ -58,9 +58,10 @@ TEST_CASE("detect_band: a rotation field concentrated in a 60 deg slab through m
     w[i] = std::fabs(s) < 0.0075 ? 1.0 : 0.1;
   }
   const auto b = scenarios::detect_band(*sim, 0, w, 0.0, H, 0.015, 0.006, R - 0.006);
-  INFO("dip " << b.dip_deg << " direction " << b.dip_direction_deg << " axis height " << b.z_axis << " contrast " << b.contrast);
+  INFO("dip " << b.dip_deg << " direction " << b.dip_direction_deg << " axis height " << b.z_axis << " contrast "
+              << b.contrast);
   REQUIRE(b.found);
-  CHECK(std::fabs(b.dip_deg - 60) <= 5);                // the 5 deg grid
+  CHECK(std::fabs(b.dip_deg - 60) <= 5);  // the 5 deg grid
   CHECK(std::fabs(b.z_axis - 0.5) < 0.05);
   // the ideal slab's contrast: 1 / the mean of w over the interior spheres the detector sees
   double sum = 0, n = 0;

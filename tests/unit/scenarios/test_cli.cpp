@@ -71,14 +71,14 @@ std::map<std::string, std::string> contents(const fs::path& dir) {
   std::map<std::string, std::string> m;
   if (!fs::exists(dir)) return m;
   for (const auto& e : fs::recursive_directory_iterator(dir))
-    m[fs::relative(e.path(), dir).string() + (e.is_directory() ? "/" : "")] = e.is_regular_file() ? slurp(e.path()) : "";
+    m[fs::relative(e.path(), dir).string() + (e.is_directory() ? "/" : "")] =
+        e.is_regular_file() ? slurp(e.path()) : "";
   return m;
 }
 
 Result triax(const std::string& args) {
   const fs::path out = work_dir() / "stdout.txt", err = work_dir() / "stderr.txt";
-  const std::string cmd = "'" + exe() + "' " + args + " >'" + out.string() + "' 2>'" + err.string() +
-                          "' </dev/null";
+  const std::string cmd = "'" + exe() + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "' </dev/null";
   const int st = std::system(cmd.c_str());
   Result r;
   r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
@@ -209,7 +209,8 @@ TEST_CASE("triax run: invalid --set and --preset values exit 2 before anything i
 
 // ---- issue 16: bad input refused up front, before anything is written; no crash, no hang ----------
 
-TEST_CASE("issue 16: absurd, denormal and infeasible settings exit 2 in check and run, naming the keys", "[cli][issue16]") {
+TEST_CASE("issue 16: absurd, denormal and infeasible settings exit 2 in check and run, naming the keys",
+          "[cli][issue16]") {
   struct Bad {
     const char* name;  // the issue's case
     std::string sets;
@@ -218,16 +219,22 @@ TEST_CASE("issue 16: absurd, denormal and infeasible settings exit 2 in check an
   };
   const std::vector<Bad> cases = {
       // 5: 200 spheres in a 30 mm high sample fill 4 mm of it
-      {"5_height_mismatch", "--set sample.n_particles=200 --set sample.height=0.03",
-       {"sample.n_particles", "sample.height", "10 %"}, ""},
-      {"5_height_mismatch_4000", "--set sample.n_particles=4000 --set sample.height=0.03",
-       {"sample.n_particles", "sample.height"}, ""},
+      {"5_height_mismatch",
+       "--set sample.n_particles=200 --set sample.height=0.03",
+       {"sample.n_particles", "sample.height", "10 %"},
+       ""},
+      {"5_height_mismatch_4000",
+       "--set sample.n_particles=4000 --set sample.height=0.03",
+       {"sample.n_particles", "sample.height"},
+       ""},
       // 7: std::length_error one step into confinement
       {"7_pressure_1e12", "--set loading.confining_pressure=1e12", {"loading.confining_pressure", "<= 1e+09"}, ""},
       {"7_pressure_1e308", "--set loading.confining_pressure=1e308", {"loading.confining_pressure"}, ""},
       // 10: N from the porosity without the 1e8 cap; a membrane of 1e9 balls
-      {"10_n_from_porosity", "--set sample.n_particles=0 --set sample.d_min=1e-5 --set sample.d_max=1e-5",
-       {"sample.n_particles", "sample.porosity", "1e8"}, ""},
+      {"10_n_from_porosity",
+       "--set sample.n_particles=0 --set sample.d_min=1e-5 --set sample.d_max=1e-5",
+       {"sample.n_particles", "sample.porosity", "1e8"},
+       ""},
       {"10_membrane_ratio", "--set membrane.diameter_ratio=1e-3", {"membrane.diameter_ratio", "1e8"}, ""},
       // 11: the lattice loop never ends
       {"11_diameter_1e308", "--set sample.diameter=1e308 --set sample.height=1e308", {"sample.diameter", "<= 10"}, ""},
@@ -237,7 +244,9 @@ TEST_CASE("issue 16: absurd, denormal and infeasible settings exit 2 in check an
       {"21_density_denormal", "--set sample.density=4.9e-324", {"sample.density", "denormal"}, ""},
       {"21_density_tiny", "--set sample.density=1e-300", {"sample.density", ">= 1"}, ""},
       // 22: a section given as a key was answered with "did you mean sample.damping?"
-      {"22_section_as_key", "--set loading=4e6", {"loading is a section", "loading.confining_pressure"},
+      {"22_section_as_key",
+       "--set loading=4e6",
+       {"loading is a section", "loading.confining_pressure"},
        "sample.damping"},
   };
   const auto empty = write_file("i16_empty.toml", "");
@@ -260,8 +269,9 @@ TEST_CASE("issue 16: absurd, denormal and infeasible settings exit 2 in check an
 TEST_CASE("issue 16 case 13: triax check prints the derived sizes, memory and time per step", "[cli][issue16]") {
   const auto empty = write_file("i16_empty.toml", "");
   // 3.7 million spheres of 1-2 mm in a 0.2 x 0.4 m sample (N from the porosity)
-  const auto r = triax_limited("check '" + empty + "' --set sample.n_particles=0 --set sample.diameter=0.2 "
-                               "--set sample.height=0.4 --set sample.d_min=0.001 --set sample.d_max=0.002",
+  const auto r = triax_limited("check '" + empty +
+                                   "' --set sample.n_particles=0 --set sample.diameter=0.2 "
+                                   "--set sample.height=0.4 --set sample.d_min=0.001 --set sample.d_max=0.002",
                                20);
   INFO(r.err);
   CHECK(r.rc == 0);
@@ -276,9 +286,9 @@ TEST_CASE("issue 16 cases 6, 19: --out \"\", ., .., the current directory and na
   const fs::path cwd = work_dir() / "i16_cwd";
   fs::create_directories(cwd);
   const auto empty = write_file("i16_empty.toml", "");
-  const std::vector<std::string> outs = {"--out ''",      "--out .",        "--out ..",
-                                         "--out ./",      "--out '" + cwd.string() + "'", "--set name=..",
-                                         "--set name=.", "--out out/..",   "--out /"};
+  const std::vector<std::string> outs = {
+      "--out ''",      "--out .",      "--out ..",     "--out ./", "--out '" + cwd.string() + "'",
+      "--set name=..", "--set name=.", "--out out/..", "--out /"};
   for (const std::string& out : outs) {
     INFO(out);
     const auto r = triax_limited("run '" + empty + "' " + out + " --quiet", 20, cwd);
@@ -306,7 +316,8 @@ TEST_CASE("issue 16 cases 9, 15: only regular files are read (a FIFO, /dev/zero,
   const std::string limit = std::string(TRIAX_SANITIZER) == "none" ? "ulimit -v 4000000; " : "";
   const auto empty = write_file("i16_empty.toml", "");
   const fs::path out = work_dir() / "i16_zero_out";
-  r = triax_limited("run '" + empty + "' --set sample.file=/dev/zero --out '" + out.string() + "' --quiet", 20, {}, limit);
+  r = triax_limited("run '" + empty + "' --set sample.file=/dev/zero --out '" + out.string() + "' --quiet", 20, {},
+                    limit);
   INFO(r.err);
   CHECK(r.rc == 2);
   CHECK_THAT(r.err, Contains("sample.file") && Contains("/dev/zero") && Contains("not a regular file"));
@@ -326,7 +337,8 @@ TEST_CASE("issue 16 cases 9, 15: only regular files are read (a FIFO, /dev/zero,
   // 22: a sample.file that is a directory said "truncated (0 bytes)"
   const fs::path dir = work_dir() / "i16_sample_dir";
   fs::create_directories(dir);
-  r = triax_limited("run '" + empty + "' --set 'sample.file=" + dir.string() + "' --out '" + out.string() + "' --quiet", 20);
+  r = triax_limited("run '" + empty + "' --set 'sample.file=" + dir.string() + "' --out '" + out.string() + "' --quiet",
+                    20);
   CHECK(r.rc == 2);
   CHECK_THAT(r.err, Contains(dir.string()) && Contains("is a directory"));
   CHECK_THAT(r.err, !Contains("truncated"));
@@ -346,9 +358,8 @@ TEST_CASE("issue 16 case 17: a bad saved sample leaves nothing behind", "[cli][i
     const fs::path f = work_dir() / ("i16_sample_" + name + ".bin");
     std::ofstream(f, std::ios::binary | std::ios::trunc) << bytes;
     const fs::path out = work_dir() / ("i16_bad_sample_" + name);
-    const auto r = triax_limited("run '" + empty + "' --set 'sample.file=" + f.string() + "' --out '" + out.string() +
-                                     "' --quiet",
-                                 20);
+    const auto r = triax_limited(
+        "run '" + empty + "' --set 'sample.file=" + f.string() + "' --out '" + out.string() + "' --quiet", 20);
     INFO(r.err);
     CHECK(r.rc == 2);
     CHECK_THAT(r.err, Contains("sample.file"));

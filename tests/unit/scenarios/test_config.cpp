@@ -114,7 +114,8 @@ TEST_CASE("to_toml round-trips, including non-default values", "[config]") {
 }
 
 TEST_CASE("real-valued keys accept integers; a partial file keeps the other defaults", "[config]") {
-  const Scenario s = parse_scenario("name = \"x\"\n[sample]\nkn = 20000000\n[loading]\nconfining_pressure = 4e6\n", "p.toml");
+  const Scenario s =
+      parse_scenario("name = \"x\"\n[sample]\nkn = 20000000\n[loading]\nconfining_pressure = 4e6\n", "p.toml");
   CHECK(s.sample.kn == 2e7);
   CHECK(s.loading.confining_pressure == 4e6);
   CHECK(s.sample.ks == 1e7);
@@ -204,8 +205,10 @@ TEST_CASE("malformed: negative and zero sizes", "[config][malformed]") {
   CHECK_THAT(parse_fail("[sample]\nheight = 0\n").message, Contains("sample.height = 0") && Contains("> 0"));
   CHECK_THAT(parse_fail("[sample]\nd_min = 0.0\n").message, Contains("sample.d_min = 0"));
   CHECK_THAT(parse_fail("[bonds]\nradius = -1e-3\n").message, Contains("bonds.radius = -0.001"));
-  CHECK_THAT(parse_fail("[sample]\nn_particles = -5\n").message, Contains("sample.n_particles = -5") && Contains("[0, 100000000]"));
-  CHECK_THAT(parse_fail("[output]\nhistory_every = 0\n").message, Contains("output.history_every = 0") && Contains(">= 1"));
+  CHECK_THAT(parse_fail("[sample]\nn_particles = -5\n").message,
+             Contains("sample.n_particles = -5") && Contains("[0, 100000000]"));
+  CHECK_THAT(parse_fail("[output]\nhistory_every = 0\n").message,
+             Contains("output.history_every = 0") && Contains(">= 1"));
   CHECK_THAT(parse_fail("[loading]\nramp_steps = 0\n").message, Contains("loading.ramp_steps = 0"));
 }
 
@@ -232,7 +235,10 @@ TEST_CASE("malformed: NaN and infinities", "[config][malformed]") {
 }
 
 TEST_CASE("malformed: binary garbage gives a parse error with line and column", "[config][malformed]") {
-  const std::string garbage("\x7f" "ELF\x02\x01\x01\x00\x00\xff\xfe\x89PNG\r\n\x1a\n", 18);
+  const std::string garbage(
+      "\x7f"
+      "ELF\x02\x01\x01\x00\x00\xff\xfe\x89PNG\r\n\x1a\n",
+      18);
   const auto c = parse_fail(garbage);
   CHECK_THAT(c.message, Contains("t.toml:1:") && Contains("TOML syntax error"));
   CHECK_THAT(parse_fail(std::string("name = \"a\"\n\xff\xfe\xfd = 1\n")).message,
@@ -251,7 +257,8 @@ TEST_CASE("malformed: bad enumerations and out-of-range fractions", "[config][ma
   CHECK_THAT(parse_fail("[membrane]\nshear_rotation = \"second_order\"\n").message,
              Contains("membrane.shear_rotation = \"second_order\"") && Contains("\"first_order\", \"exact\""));
   CHECK_THAT(parse_fail("[membrane]\nshear_rotation = 1\n").message, Contains("membrane.shear_rotation = 1"));
-  CHECK_THAT(parse_fail("[sample]\ndamping = 1.0\n").message, Contains("sample.damping = 1 is invalid: must be in [0, 1)"));
+  CHECK_THAT(parse_fail("[sample]\ndamping = 1.0\n").message,
+             Contains("sample.damping = 1 is invalid: must be in [0, 1)"));
   CHECK_THAT(parse_fail("[membrane]\ntension_ratio = 0\n").message,
              Contains("membrane.tension_ratio = 0 is invalid: must be in (0, 1]"));
   CHECK_THAT(parse_fail("[membrane]\ntension_ratio = 1.5\n").message,
@@ -262,7 +269,8 @@ TEST_CASE("malformed: bad enumerations and out-of-range fractions", "[config][ma
   CHECK_THAT(parse_fail("[numerics]\ntimestep_safety = 1.5\n").message,
              Contains("numerics.timestep_safety = 1.5") && Contains("(0, 1]"));
   CHECK_THAT(parse_fail("[numerics]\ndensity_scaling = 0.5\n").message, Contains("numerics.density_scaling = 0.5"));
-  CHECK_THAT(parse_fail("[numerics]\nthreads = 2000\n").message, Contains("numerics.threads = 2000") && Contains("[0, 1024]"));
+  CHECK_THAT(parse_fail("[numerics]\nthreads = 2000\n").message,
+             Contains("numerics.threads = 2000") && Contains("[0, 1024]"));
   CHECK_THAT(parse_fail("name = \"../etc\"\n").message, Contains("name = \"../etc\""));
   CHECK_THAT(parse_fail("name = \"\"\n").message, Contains("name"));
 }
@@ -286,8 +294,8 @@ TEST_CASE("malformed override: no '='", "[config][malformed]") {
 
 TEST_CASE("malformed override: unknown key and section, with suggestions", "[config][malformed]") {
   const auto c = override_fail("loading.confining_presure=4e6");
-  CHECK_THAT(c.message, Contains("unknown key loading.confining_presure") &&
-                            Contains("did you mean loading.confining_pressure?"));
+  CHECK_THAT(c.message,
+             Contains("unknown key loading.confining_presure") && Contains("did you mean loading.confining_pressure?"));
   CHECK(c.key == "loading.confining_presure");
   CHECK_THAT(override_fail("sampel.kn=1e7").message, Contains("unknown section sampel") && Contains("sample.kn"));
   CHECK_THAT(override_fail("confining_pressure=4e6").message, Contains("loading.confining_pressure"));
@@ -313,7 +321,8 @@ TEST_CASE("issue 16: absurd magnitudes, denormals and dot-only names are refused
   CHECK_THAT(parse_fail("[sample]\ndensity = 4.9e-324\n").message, Contains("sample.density") && Contains("denormal"));
   CHECK_THAT(parse_fail("[sample]\nks = 5e-324\n").message, Contains("sample.ks") && Contains("denormal"));
   CHECK_THAT(parse_fail("[sample]\nd_min = 5e-324\n").message, Contains("sample.d_min"));
-  CHECK_THAT(parse_fail("[sample]\ndiameter = 1e308\n").message, Contains("sample.diameter = 1e+308") && Contains("<= 10"));
+  CHECK_THAT(parse_fail("[sample]\ndiameter = 1e308\n").message,
+             Contains("sample.diameter = 1e+308") && Contains("<= 10"));
   CHECK_THAT(parse_fail("[loading]\nconfining_pressure = 1e12\n").message,
              Contains("loading.confining_pressure = 1e+12") && Contains("> 0 and <= 1e+09"));
   CHECK_THAT(parse_fail("[numerics]\ntimestep_safety = 1e-300\n").message,
@@ -346,8 +355,8 @@ TEST_CASE("issue 16: derived sizes are computed and checked before anything is a
   // N at odds with the height: 3000 spheres fill 41 mm of the 100 mm sample
   Scenario s;
   s.sample.n_particles = 3000;
-  CHECK_THROWS_WITH(check_feasible(s, 64e9), Contains("sample.n_particles = 3000") && Contains("sample.height") &&
-                                                 Contains("about 7250"));
+  CHECK_THROWS_WITH(check_feasible(s, 64e9),
+                    Contains("sample.n_particles = 3000") && Contains("sample.height") && Contains("about 7250"));
   s.sample.n_particles = 7000;  // 3.4 % short: within the tolerance
   CHECK_NOTHROW(check_feasible(s, 64e9));
   // N from the porosity: the 1e8 cap applies to it too

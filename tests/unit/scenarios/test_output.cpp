@@ -125,10 +125,11 @@ TEST_CASE("write_vtp: all particles, all arrays, the right number of values", "[
     const char* name;
     const char* type;
     std::size_t components;
-  } expected[] = {{"radius", "Float64", 1},  {"velocity", "Float64", 3},     {"rotation", "Float64", 3},
-                  {"rotation_magnitude", "Float64", 1}, {"id", "Int64", 1}, {"kind", "Int32", 1},
-                  {"bonds_intact", "Int32", 1}, {"Points", "Float64", 3},  {"connectivity", "Int64", 1},
-                  {"offsets", "Int64", 1}};
+  } expected[] = {{"radius", "Float64", 1},     {"velocity", "Float64", 3},
+                  {"rotation", "Float64", 3},   {"rotation_magnitude", "Float64", 1},
+                  {"id", "Int64", 1},           {"kind", "Int32", 1},
+                  {"bonds_intact", "Int32", 1}, {"Points", "Float64", 3},
+                  {"connectivity", "Int64", 1}, {"offsets", "Int64", 1}};
   for (const auto& e : expected) {
     INFO(e.name);
     const Array a = data_array(xml, e.name);
@@ -144,8 +145,8 @@ TEST_CASE("write_vtp: all particles, all arrays, the right number of values", "[
     CHECK(std::strtod(p.values[3 * i + 0].c_str(), nullptr) == ps.x[i]);
     CHECK(std::strtod(p.values[3 * i + 2].c_str(), nullptr) == ps.z[i]);
   }
-  const Array mag = data_array(xml, "rotation_magnitude"), kind = data_array(xml, "kind"),
-              ids = data_array(xml, "id"), bi = data_array(xml, "bonds_intact"), off = data_array(xml, "offsets");
+  const Array mag = data_array(xml, "rotation_magnitude"), kind = data_array(xml, "kind"), ids = data_array(xml, "id"),
+              bi = data_array(xml, "bonds_intact"), off = data_array(xml, "offsets");
   for (std::size_t i = 0; i < 5; ++i) {
     CHECK(mag.values[i] == "5");
     CHECK(kind.values[i] == std::to_string(ps.group[i]));
@@ -229,8 +230,8 @@ TEST_CASE("PvdIndex: add rewrites the collection; load_existing round-trips it",
   CHECK(resumed.entries()[2].time == 1.0 / 3.0);
   CHECK(resumed.entries()[1].file == "snapshots/snap_000100.vtp");
   CHECK(resumed.entries()[2].file == "snapshots/a&b <\"x\">.vtp");
-  resumed.add(0.5, "snapshots/snap_000200.vtp");       // appends
-  resumed.add(0.15, "snapshots/snap_000100.vtp");      // same file: replaced in place
+  resumed.add(0.5, "snapshots/snap_000200.vtp");   // appends
+  resumed.add(0.15, "snapshots/snap_000100.vtp");  // same file: replaced in place
   PvdIndex again(path);
   again.load_existing();
   REQUIRE(again.entries().size() == 4);
@@ -427,8 +428,8 @@ TEST_CASE("run_plots: four PNGs from a synthetic history.csv", "[unit][output][p
     for (int k = 0; k < 5; ++k) h << k * 100 << ',' << k * 1e-4 << ",confine,0,0,0,1e6,1e6,0.99e6,0\n";
     for (int k = 0; k <= 50; ++k) {
       const double e = 0.002 * k;
-      h << 500 + k * 100 << ',' << 5e-4 + k * 1e-4 << ",shear," << e << ',' << 0.004 * std::sin(30 * e) - 0.1 * e
-        << ',' << 3e6 * (1 - std::exp(-40 * e)) << ',' << 1e6 + 3e6 * (1 - std::exp(-40 * e)) << ",1e6,"
+      h << 500 + k * 100 << ',' << 5e-4 + k * 1e-4 << ",shear," << e << ',' << 0.004 * std::sin(30 * e) - 0.1 * e << ','
+        << 3e6 * (1 - std::exp(-40 * e)) << ',' << 1e6 + 3e6 * (1 - std::exp(-40 * e)) << ",1e6,"
         << 1e6 + 1e4 * std::sin(50 * e) << ',' << 10 * k << '\n';
     }
   }

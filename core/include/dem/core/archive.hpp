@@ -26,20 +26,17 @@ class ArchiveError : public std::runtime_error {
 
 class OutArchive {
  public:
-  template <class T>
-  void io(const T& v) {
+  template <class T> void io(const T& v) {
     static_assert(std::is_trivially_copyable_v<T>);
     const auto* p = reinterpret_cast<const char*>(&v);
     buf_.append(p, sizeof(T));
   }
-  template <class T, class A>
-  void io(const std::vector<T, A>& v) {
+  template <class T, class A> void io(const std::vector<T, A>& v) {
     static_assert(std::is_trivially_copyable_v<T>);
     io(static_cast<std::uint64_t>(v.size()));
     if (!v.empty()) buf_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
   }
-  template <class A>
-  void io(const std::vector<bool, A>& v) {
+  template <class A> void io(const std::vector<bool, A>& v) {
     io(static_cast<std::uint64_t>(v.size()));
     for (bool b : v) io(static_cast<std::uint8_t>(b));
   }
@@ -60,23 +57,20 @@ class InArchive {
   explicit InArchive(std::string_view bytes, std::string origin = "archive")
       : p_(bytes.data()), end_(bytes.data() + bytes.size()), origin_(std::move(origin)) {}
 
-  template <class T>
-  void io(T& v) {
+  template <class T> void io(T& v) {
     static_assert(std::is_trivially_copyable_v<T>);
     need(sizeof(T));
     std::memcpy(&v, p_, sizeof(T));
     p_ += sizeof(T);
   }
-  template <class T, class A>
-  void io(std::vector<T, A>& v) {
+  template <class T, class A> void io(std::vector<T, A>& v) {
     static_assert(std::is_trivially_copyable_v<T>);
     const std::uint64_t n = size_prefix(sizeof(T));
     v.resize(n);
     if (n) std::memcpy(v.data(), p_, n * sizeof(T));
     p_ += n * sizeof(T);
   }
-  template <class A>
-  void io(std::vector<bool, A>& v) {
+  template <class A> void io(std::vector<bool, A>& v) {
     const std::uint64_t n = size_prefix(1);
     v.assign(n, false);
     for (std::uint64_t k = 0; k < n; ++k) {

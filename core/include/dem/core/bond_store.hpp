@@ -13,12 +13,12 @@ using kernels::BreakMode;
 
 /// Parallel-bond material (§4.5), SI. R̄ = r_bar if > 0, else lambda_bar * min(R_A, R_B).
 struct ParallelBondParams {
-  Real r_bar = 1e-3;        ///< bond radius [m]
-  Real lambda_bar = 0;      ///< radius multiplier (used when r_bar <= 0)
-  Real k_n_bar = 0;         ///< normal stiffness per area [Pa/m]
-  Real k_s_bar = 0;         ///< shear stiffness per area [Pa/m]
-  Real sigma_c = 1e100;     ///< tensile strength [Pa]
-  Real tau_c = 1e100;       ///< shear strength [Pa]
+  Real r_bar = 1e-3;     ///< bond radius [m]
+  Real lambda_bar = 0;   ///< radius multiplier (used when r_bar <= 0)
+  Real k_n_bar = 0;      ///< normal stiffness per area [Pa/m]
+  Real k_s_bar = 0;      ///< shear stiffness per area [Pa/m]
+  Real sigma_c = 1e100;  ///< tensile strength [Pa]
+  Real tau_c = 1e100;    ///< shear strength [Pa]
 };
 /// Contact-bond strengths (§4.4), forces [N]. The membrane uses 1e100 (never breaks).
 struct ContactBondStrength {
@@ -86,7 +86,7 @@ class BondStore final : public ForceModule {
   void add_stiffness(const Simulation&, std::span<Real> k_tr, std::span<Real> k_rot) const override {
     add_stiffness(k_tr, k_rot);
   }
-  std::size_t grain_bonds = 512;    ///< fixed block size of the bond loops (results never depend on threads)
+  std::size_t grain_bonds = 512;  ///< fixed block size of the bond loops (results never depend on threads)
 
   std::size_t size() const noexcept { return id_a.size(); }
   std::size_t n_intact() const noexcept { return n_intact_; }

@@ -32,8 +32,8 @@ struct PairList {
   kernels::MutableConstantColumns constant_columns();
   kernels::PairAdjacency adjacency() const { return {row.data(), tr_row.data(), tr_idx.data()}; }
   kernels::PairForces forces() const {
-    return {f_x.data(), f_y.data(), f_z.data(), ti_x.data(), ti_y.data(), ti_z.data(),
-            tj_x.data(), tj_y.data(), tj_z.data()};
+    return {f_x.data(),  f_y.data(),  f_z.data(),  ti_x.data(), ti_y.data(),
+            ti_z.data(), tj_x.data(), tj_y.data(), tj_z.data()};
   }
 };
 

@@ -75,14 +75,14 @@ class ParticleStore {
 
   // --- SoA components (public spans by design: kernels take views of them) ---
   AlignedVector<Real> x, y, z, vx, vy, vz, wx, wy, wz;
-  AlignedVector<Real> fx, fy, fz, tx, ty, tz;        // resultant force / moment of the last step
-  AlignedVector<Real> ax, ay, az;                    // applied external force (membrane, bonds) [N]
-  AlignedVector<Real> atx, aty, atz;                 // applied external moment (bonds) [N m]
-  AlignedVector<Real> rot_x, rot_y, rot_z;           // accumulated rotation vector [rad]
+  AlignedVector<Real> fx, fy, fz, tx, ty, tz;  // resultant force / moment of the last step
+  AlignedVector<Real> ax, ay, az;              // applied external force (membrane, bonds) [N]
+  AlignedVector<Real> atx, aty, atz;           // applied external moment (bonds) [N m]
+  AlignedVector<Real> rot_x, rot_y, rot_z;     // accumulated rotation vector [rad]
   AlignedVector<Real> radius, density, mass, inv_mass, inv_inertia;
   AlignedVector<Real> k_n, k_s, mu;
-  AlignedVector<Real> free_t, free_r;                // 1 free, 0 fixed (from flags)
-  AlignedVector<Real> x0, y0, z0;                    // positions at the last neighbour rebuild
+  AlignedVector<Real> free_t, free_r;  // 1 free, 0 fixed (from flags)
+  AlignedVector<Real> x0, y0, z0;      // positions at the last neighbour rebuild
   std::vector<Index> id;
   std::vector<std::uint8_t> group, flags;
   std::vector<std::uint16_t> material;

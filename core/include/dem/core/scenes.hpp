@@ -13,8 +13,8 @@ std::vector<ParticleSpec> lattice_spheres(std::size_t n, Real d_min, Real d_max,
                                           const ParticleSpec& material);
 
 /// Same, restricted to a cylinder of radius r_cyl about the z axis (centres at r <= r_cyl - d_max/2).
-std::vector<ParticleSpec> lattice_spheres_in_cylinder(std::size_t n, Real d_min, Real d_max, Real r_cyl,
-                                                      Real z_lo, Real z_hi, Real gap, std::uint64_t seed,
+std::vector<ParticleSpec> lattice_spheres_in_cylinder(std::size_t n, Real d_min, Real d_max, Real r_cyl, Real z_lo,
+                                                      Real z_hi, Real gap, std::uint64_t seed,
                                                       const ParticleSpec& material);
 
 /// A cylindrical sample between two platen discs inside a rigid cylinder (docs/model.md §4.13 stage 1).
@@ -24,9 +24,9 @@ struct CylinderSampleSpec {
   Real radius = 0.025;                ///< cylinder / sample radius R0 [m]
   Real porosity = 0.4;                ///< target porosity used to size the initial height
   Real density = 2650, k_n = 1e7, k_s = 1e7, mu = 0.5;
-  Real mu_generation = 0.1;           ///< friction while packing (docs/model.md §4.13: 0.1)
-  Real wall_k = 1e8;                  ///< platen and cylinder stiffness [N/m], frictionless
-  Real target_stress = 5e4;           ///< isotropic consolidation stress [Pa]
+  Real mu_generation = 0.1;                        ///< friction while packing (docs/model.md §4.13: 0.1)
+  Real wall_k = 1e8;                               ///< platen and cylinder stiffness [N/m], frictionless
+  Real target_stress = 5e4;                        ///< isotropic consolidation stress [Pa]
   std::uint64_t max_consolidation_steps = 300000;  ///< cap on the servo stage (a loose packing creeps)
   /// Mass scaling during generation only (docs/model.md §4.8: allowed for static equilibration): the
   /// packing rearranges and the platen travels sqrt(f) times further per step. Masses are restored
@@ -43,8 +43,8 @@ struct CylinderSampleSpec {
 };
 struct CylinderSample {
   std::size_t bottom = 0, top = 0, cylinder = 0;  ///< wall indices
-  Real height = 0;                                 ///< platen separation at the end [m]
-  std::uint64_t steps = 0;                         ///< steps the preparation took
+  Real height = 0;                                ///< platen separation at the end [m]
+  std::uint64_t steps = 0;                        ///< steps the preparation took
 };
 /// The generation's starting lattice at s0 x the final radii (see CylinderSampleSpec::complete_layers)
 /// and the top platen's starting height. spacing: the lattice pitch for the target porosity at full size.

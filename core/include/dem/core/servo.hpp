@@ -32,15 +32,15 @@ struct ServoParams {
 /// [-v_max, v_max]. sum_kn <= 0 (no contacts) uses p.fallback_k. Stresses [Pa], compression positive;
 /// a_ref [m^2]; sum_kn [N/m]; dt [s]. Throws InvalidInput on a non-positive a_ref, dt, v_max, or on
 /// sum_kn <= 0 with fallback_k <= 0; NumericalError on a non-finite result.
-inline Real servo_velocity(Real sigma_target, Real sigma_meas, Real a_ref, Real sum_kn, Real dt,
-                           const ServoParams& p) {
+inline Real servo_velocity(Real sigma_target, Real sigma_meas, Real a_ref, Real sum_kn, Real dt, const ServoParams& p) {
   if (!(a_ref > 0) || !(dt > 0) || !(p.v_max > 0) || !(p.gain_factor > 0))
     throw InvalidInput("servo_velocity: a_ref, dt, v_max and gain_factor must be > 0");
   const Real k = std::max(sum_kn > 0 ? sum_kn : p.fallback_k, p.min_k);
   if (!(k > 0)) throw InvalidInput("servo_velocity: the wall has no contacts and ServoParams::fallback_k, min_k <= 0");
   const Real v = p.gain_factor * a_ref * (sigma_target - sigma_meas) / (k * dt);
   // A non-finite stress or stiffness is numerical trouble, not bad input (exit code 3, not 2).
-  if (!std::isfinite(v)) throw NumericalError("servo_velocity: non-finite platen velocity (a NaN or infinite wall stress)");
+  if (!std::isfinite(v))
+    throw NumericalError("servo_velocity: non-finite platen velocity (a NaN or infinite wall stress)");
   return std::clamp(v, -p.v_max, p.v_max);
 }
 

@@ -20,10 +20,10 @@ namespace dem::core {
 /// Engine settings, SI. Chosen once at set-up; `configure()` turns the feature switches into a
 /// compiled kernel variant (a scene pays only for the physics it uses).
 struct SimParams {
-  Real dt = 1e-7;                   ///< timestep [s], > 0
-  Real skin = 1e-4;                 ///< Verlet skin [m], >= 0; rebuild when max displacement > skin/2
+  Real dt = 1e-7;                        ///< timestep [s], > 0
+  Real skin = 1e-4;                      ///< Verlet skin [m], >= 0; rebuild when max displacement > skin/2
   std::array<Real, 3> gravity{0, 0, 0};  ///< [m/s^2]
-  Real local_damping = 0.7;         ///< PFC local damping alpha in [0, 1)
+  Real local_damping = 0.7;              ///< PFC local damping alpha in [0, 1)
   /// Damping frame (docs/model.md D13): local damping acts against v_z - (damping_vz0 + damping_dvz_dz z),
   /// the axial velocity field imposed by moving platens; 0, 0 (default) = absolute velocity (PFC).
   Real damping_vz0 = 0, damping_dvz_dz = 0;
@@ -39,12 +39,12 @@ struct SimParams {
   /// Rolling resistance (§4.15) when rolling.mu_r > 0 (a compiled variant; needs has_rotation).
   kernels::RollingResistance::Params rolling{};
   bool has_rolling() const noexcept { return rolling.mu_r > 0; }
-  bool has_applied_forces = false;  ///< add the store's applied force/moment arrays (ax.., atx..)
-  bool track_energy = false;        ///< keep the energy ledger (costs a few reductions per step)
-  int sort_every_rebuilds = 4;      ///< spatial re-sort of sortable blocks every k rebuilds (0 = never)
-  bool check_timestep = true;       ///< throw if dt exceeds the critical estimate (§4.7)
-  int timestep_check_interval = 100;///< steps between timestep checks
-  std::size_t grain_pairs = 4096;   ///< fixed block sizes (results never depend on thread count)
+  bool has_applied_forces = false;    ///< add the store's applied force/moment arrays (ax.., atx..)
+  bool track_energy = false;          ///< keep the energy ledger (costs a few reductions per step)
+  int sort_every_rebuilds = 4;        ///< spatial re-sort of sortable blocks every k rebuilds (0 = never)
+  bool check_timestep = true;         ///< throw if dt exceeds the critical estimate (§4.7)
+  int timestep_check_interval = 100;  ///< steps between timestep checks
+  std::size_t grain_pairs = 4096;     ///< fixed block sizes (results never depend on thread count)
   std::size_t grain_particles = 1024;
 };
 
@@ -68,11 +68,11 @@ struct EnergyLedger {
 /// Properties of a rigid wall beyond its geometry.
 struct WallProps {
   std::string name;
-  Real k_n = 0, k_s = 0, mu = 0;  ///< wall stiffness [N/m] (series rule with the ball), friction
-  Real moved = 0;                 ///< distance moved since the last neighbour rebuild [m]
+  Real k_n = 0, k_s = 0, mu = 0;       ///< wall stiffness [N/m] (series rule with the ball), friction
+  Real moved = 0;                      ///< distance moved since the last neighbour rebuild [m]
   std::array<Real, 3> force{0, 0, 0};  ///< total force exerted on the wall by the balls [N]
-  int n_contacts = 0;             ///< active contacts at the last step
-  Real sum_k_n = 0;               ///< sum of the active contacts' normal tangent stiffness (servo gain, §4.9)
+  int n_contacts = 0;                  ///< active contacts at the last step
+  Real sum_k_n = 0;                    ///< sum of the active contacts' normal tangent stiffness (servo gain, §4.9)
 };
 
 /// Numerical trouble detected by the engine (timestep above the stability limit, NaN, ...).
@@ -111,10 +111,10 @@ class Simulation {
   // --- walls (geometry as in kernels::WallGeom; normals are normalised here) ---
   std::size_t add_plane(std::array<Real, 3> point, std::array<Real, 3> normal, Real k_n, Real k_s, Real mu,
                         std::string name = "plane");
-  std::size_t add_disc(std::array<Real, 3> centre, std::array<Real, 3> normal, Real radius, Real k_n,
-                       Real k_s, Real mu, std::string name = "disc");
-  std::size_t add_cylinder(std::array<Real, 3> point, std::array<Real, 3> axis, Real radius, Real k_n,
-                           Real k_s, Real mu, std::string name = "cylinder");
+  std::size_t add_disc(std::array<Real, 3> centre, std::array<Real, 3> normal, Real radius, Real k_n, Real k_s, Real mu,
+                       std::string name = "disc");
+  std::size_t add_cylinder(std::array<Real, 3> point, std::array<Real, 3> axis, Real radius, Real k_n, Real k_s,
+                           Real mu, std::string name = "cylinder");
   /// Outer surface of a cylinder (platen skirt, rigid core), covering axial heights [0, length]
   /// from `point` along `axis` (length <= 0: infinite). Balls outside it are pushed outward.
   std::size_t add_cylinder_outer(std::array<Real, 3> point, std::array<Real, 3> axis, Real radius, Real length,
@@ -207,12 +207,12 @@ class Simulation {
   PairList pairs_;
   WallContactList wall_contacts_;
   std::vector<HistoryRecord> pair_history_, wall_history_;
-  std::array<std::uint16_t, 256> exclude_{};  // bit b of exclude_[a]: no pairs between groups a, b (a, b < 16)
-  std::vector<std::uint64_t> excluded_pairs_;  // sorted id-pair keys (exclude_pairs)
+  std::array<std::uint16_t, 256> exclude_{};      // bit b of exclude_[a]: no pairs between groups a, b (a, b < 16)
+  std::vector<std::uint64_t> excluded_pairs_;     // sorted id-pair keys (exclude_pairs)
   std::vector<std::uint8_t> has_pair_exclusion_;  // by particle id: 1 if it appears in excluded_pairs_
   EnergyLedger ledger_;
   StepFn step_fn_ = nullptr;
-  std::vector<ForceModule*> modules_;  // in ForceOrder
+  std::vector<ForceModule*> modules_;          // in ForceOrder
   std::array<std::vector<Real>, 6> internal_;  // the modules' internal forces (track_energy only)
   void run_force_modules();
   static constexpr std::size_t kMaxAssigningModules = 8;

@@ -27,20 +27,20 @@ struct BondView {
   std::size_t n_bonds = 0;
   const Index *i, *j;
   const BondKind* kind;
-  std::uint8_t* is_intact;       // 1 intact, 0 broken (contact bond: now a frictional contact)
+  std::uint8_t* is_intact;  // 1 intact, 0 broken (contact bond: now a frictional contact)
   const Real *k_n, *k_s, *mu, *r_bar, *strength_n, *strength_s;
-  Real* fn_bar;                  // history: parallel bond normal force F̄_n [N] (compression > 0)
-  Real *fs_x, *fs_y, *fs_z;      // history: shear force on j [N] (contact bond F_s, or F̄_s)
-  Real* mn_bar;                  // history: twisting moment M̄_n on j [N m]
-  Real *ms_x, *ms_y, *ms_z;      // history: bending moment M̄_s on j [N m]
-  Real *n_x, *n_y, *n_z;         // history: normal of the previous step (0 before the first step)
-  Real *f_x, *f_y, *f_z;         // output: force on j [N]
-  Real *ti_x, *ti_y, *ti_z;      // output: moment on i [N m]
-  Real *tj_x, *tj_y, *tj_z;      // output: moment on j [N m]
-  Real* overlap;                 // output: U_n [m]
-  Real* e_elastic;               // output: strain energy [J]
-  Real* e_slip;                  // output: friction dissipation of this step [J] (broken contact bonds)
-  BreakMode* mode;               // output of check_bond_breakage (none if it holds)
+  Real* fn_bar;              // history: parallel bond normal force F̄_n [N] (compression > 0)
+  Real *fs_x, *fs_y, *fs_z;  // history: shear force on j [N] (contact bond F_s, or F̄_s)
+  Real* mn_bar;              // history: twisting moment M̄_n on j [N m]
+  Real *ms_x, *ms_y, *ms_z;  // history: bending moment M̄_s on j [N m]
+  Real *n_x, *n_y, *n_z;     // history: normal of the previous step (0 before the first step)
+  Real *f_x, *f_y, *f_z;     // output: force on j [N]
+  Real *ti_x, *ti_y, *ti_z;  // output: moment on i [N m]
+  Real *tj_x, *tj_y, *tj_z;  // output: moment on j [N m]
+  Real* overlap;             // output: U_n [m]
+  Real* e_elastic;           // output: strain energy [J]
+  Real* e_slip;              // output: friction dissipation of this step [J] (broken contact bonds)
+  BreakMode* mode;           // output of check_bond_breakage (none if it holds)
 };
 
 /// Disc-section properties of a parallel bond of radius r_bar: A = pi r², I = pi r⁴/4, J = pi r⁴/2.
@@ -62,9 +62,9 @@ inline Real safe_half_sq_over(Real f2, Real k) noexcept { return k > 0 ? 0.5 * f
 /// -K_s V_s dt), no Coulomb limit, no moment beyond the lever arm of F at x_c. Broken: the linear
 /// contact of §4.1 (kernels::LinearSpring with the bond's K_n, K_s, mu: compression only, Coulomb
 /// slip at mu F_n, nothing when U_n < 0), whatever the scene's contact law.
-/// Parallel bond, intact: ΔF̄_n = -k̄_n A V_n dt (V_n on the mid-step normal, see below), ΔF̄_s = -k̄_s A V_s dt, ΔM̄_n = -k̄_s J Δθ_n,
-/// ΔM̄_s = -k̄_n I Δθ_s after rotating F̄_s and M̄_s into the new plane. Broken: carries nothing.
-/// Cost per bond: ~14 loads, ~250 flops, 2-3 sqrt, 1-2 sincos.
+/// Parallel bond, intact: ΔF̄_n = -k̄_n A V_n dt (V_n on the mid-step normal, see below), ΔF̄_s = -k̄_s A V_s dt, ΔM̄_n =
+/// -k̄_s J Δθ_n, ΔM̄_s = -k̄_n I Δθ_s after rotating F̄_s and M̄_s into the new plane. Broken: carries nothing. Cost per
+/// bond: ~14 loads, ~250 flops, 2-3 sqrt, 1-2 sincos.
 namespace detail {
 /// SIMD lanes [c, c + lanes) of intact contact bonds (the membrane's): the same arithmetic as the
 /// scalar intact-contact branch below, so a bond gives the same result on either path up to the
@@ -118,8 +118,7 @@ template <bool Rotation, class T>
   store<T>(p.e_slip + c, zero);
 }
 
-template <class T>
-inline T safe_half_sq_over_v(const T& f2, const T& k) noexcept {
+template <class T> inline T safe_half_sq_over_v(const T& f2, const T& k) noexcept {
   const auto pos = k > T(0);
   return select(pos, T(0.5) * f2 / select(pos, k, T(1)), T(0));
 }
@@ -370,9 +369,8 @@ struct BondResultantView {
 
 /// Sums per-bond outputs per particle for particles [r.begin, r.end) in a fixed order and writes
 /// them to `out` (assign). Thread-safe for disjoint ranges.
-template <bool Rotation>
-inline void gather_bond_forces(BlockRange r, const BondAdjacency& a, const BondView& p,
-                               const BondResultantView& out) noexcept {
+template <bool Rotation> inline void gather_bond_forces(BlockRange r, const BondAdjacency& a, const BondView& p,
+                                                        const BondResultantView& out) noexcept {
   for (std::size_t k = r.begin; k < r.end; ++k) {
     Real fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
     for (Index e = a.row[k]; e < a.row[k + 1]; ++e) {

@@ -14,7 +14,7 @@ struct BodyView {
   const Real *x, *y, *z;     // position [m]
   const Real *vx, *vy, *vz;  // velocity at t - dt/2 [m/s]
   const Real *wx, *wy, *wz;  // spin at t - dt/2 [rad/s]
-  const Real* r;             // radius [m]
+  const Real *r;             // radius [m]
 };
 
 /// The half pair list (i < j, store indices) with per-pair constants, shear history and outputs.
@@ -22,16 +22,16 @@ struct BodyView {
 struct PairView {
   std::size_t n_pairs = 0;
   const Index *i, *j;
-  ConstantColumns constants;    // the law's per-pair constants (set at rebuild), ContactLaw::load
-  Real *fs_x, *fs_y, *fs_z;     // history: elastic shear force on j [N]
-  Real *n_x, *n_y, *n_z;        // history: contact normal of the previous step (0 if new)
-  Real *f_x, *f_y, *f_z;        // output: total force on j [N]
-  Real *ti_x, *ti_y, *ti_z;     // output: moment on i [N m]
-  Real *tj_x, *tj_y, *tj_z;     // output: moment on j [N m]
-  Real* overlap;                // output: U_n [m] (< 0 means not touching)
-  Real* e_elastic;              // output: spring energy [J] (only if energy)
-  Real* e_slip;                 // output: friction dissipation this step [J] (only if energy)
-  Real* e_visc;                 // output: dashpot dissipation this step [J] (only if energy+viscous or rolling)
+  ConstantColumns constants;  // the law's per-pair constants (set at rebuild), ContactLaw::load
+  Real *fs_x, *fs_y, *fs_z;   // history: elastic shear force on j [N]
+  Real *n_x, *n_y, *n_z;      // history: contact normal of the previous step (0 if new)
+  Real *f_x, *f_y, *f_z;      // output: total force on j [N]
+  Real *ti_x, *ti_y, *ti_z;   // output: moment on i [N m]
+  Real *tj_x, *tj_y, *tj_z;   // output: moment on j [N m]
+  Real *overlap;              // output: U_n [m] (< 0 means not touching)
+  Real *e_elastic;            // output: spring energy [J] (only if energy)
+  Real *e_slip;               // output: friction dissipation this step [J] (only if energy)
+  Real *e_visc;               // output: dashpot dissipation this step [J] (only if energy+viscous or rolling)
   Real *mr_x = nullptr, *mr_y = nullptr, *mr_z = nullptr;  // history: rolling spring torque on j [N m] (rolling)
 };
 
@@ -46,9 +46,9 @@ namespace detail {
 
 /// Evaluates lanes [c, c + lanes(T)) of the pair list with the contact law `Law`.
 /// Cost (linear): 20 gathers, ~150 flops, 4 sqrt, 1 sincos; rolling adds 6 loads, ~80 flops, 2 sqrt.
-template <class Law, class Features, class T>
-[[gnu::flatten]] inline void pair_lanes(std::size_t c, const BodyView& b, const PairView& p, Real dt,
-                                        bool no_tension) noexcept {
+template <class Law, class Features, class T> [[gnu::flatten]] inline void pair_lanes(std::size_t c, const BodyView &b,
+                                                                                      const PairView &p, Real dt,
+                                                                                      bool no_tension) noexcept {
   static_assert(Features::has_rotation || !Law::has_rolling, "rolling resistance needs rotation");
   const auto ii = load_index<T>(p.i + c);  // widened once, reused by all 20 gathers
   const auto jj = load_index<T>(p.j + c);
@@ -154,10 +154,8 @@ template <class Law, class Features, class T>
     store<T>(p.e_slip + c, select(active, e_slip, zero));
     if constexpr (Features::has_viscous && Law::has_rolling)
       store<T>(p.e_visc + c, select(active, cf.e_visc + e_roll_visc, zero));
-    else if constexpr (Features::has_viscous)
-      store<T>(p.e_visc + c, select(active, cf.e_visc, zero));
-    else if constexpr (Law::has_rolling)
-      store<T>(p.e_visc + c, select(active, e_roll_visc, zero));
+    else if constexpr (Features::has_viscous) store<T>(p.e_visc + c, select(active, cf.e_visc, zero));
+    else if constexpr (Law::has_rolling) store<T>(p.e_visc + c, select(active, e_roll_visc, zero));
   }
 }
 
@@ -167,12 +165,11 @@ template <class Law, class Features, class T>
 /// batches plus a scalar tail. `Path` is SimdTag or ScalarTag. dt [s]. no_tension: clip the viscous
 /// normal force (viscous only).
 template <class Law, class Features, class Path = SimdTag>
-inline void compute_contact_forces(BlockRange r, const BodyView& b, const PairView& p, Real dt,
+inline void compute_contact_forces(BlockRange r, const BodyView &b, const PairView &p, Real dt,
                                    bool no_tension = false) noexcept {
   std::size_t c = r.begin;
   if constexpr (std::is_same_v<Path, SimdTag>) {
-    for (; c + kBatch <= r.end; c += kBatch)
-      detail::pair_lanes<Law, Features, RealBatch>(c, b, p, dt, no_tension);
+    for (; c + kBatch <= r.end; c += kBatch) detail::pair_lanes<Law, Features, RealBatch>(c, b, p, dt, no_tension);
   }
   for (; c < r.end; ++c) detail::pair_lanes<Law, Features, Real>(c, b, p, dt, no_tension);
 }

@@ -25,8 +25,8 @@ inline Real series_stiffness(Real ka, Real kb) noexcept {
 /// steps 1-3): the exact rotation taking n_old to n_new (Rodrigues without trigonometry), then a
 /// rotation about n_new by angle phi (mean spin of the pair times dt), then removal of any
 /// residual normal component with the pre-projection magnitude restored.
-/// Costs ~45 flops, usually no division or sqrt (see the two fast paths), 1 sincos. The overload below takes sin(phi), cos(phi) precomputed (bonds
-/// rotate two vectors with the same phi); both give bitwise the same result.
+/// Costs ~45 flops, usually no division or sqrt (see the two fast paths), 1 sincos. The overload below takes sin(phi),
+/// cos(phi) precomputed (bonds rotate two vectors with the same phi); both give bitwise the same result.
 template <class T>
 inline void rotate_shear(Vec3<T>& fs, const Vec3<T>& n_old, const Vec3<T>& n, const T& s_phi, const T& c_phi) noexcept;
 template <class T>
@@ -84,8 +84,7 @@ inline void rotate_shear(Vec3<T>& fs, const Vec3<T>& n_old, const Vec3<T>& n, co
 
 /// Coulomb limit: if |fs| > fmax (fmax >= 0) scale fs to fmax. Returns the frictional dissipation of
 /// this step [J]: the friction force times the slip, fmax (|fs_trial| - fmax) / ks (PFC's slip work).
-template <class T>
-inline T coulomb_limit(Vec3<T>& fs, const T& fmax, const T& ks) noexcept {
+template <class T> inline T coulomb_limit(Vec3<T>& fs, const T& fmax, const T& ks) noexcept {
   const T f2 = dot(fs, fs);
   const auto slip = f2 > fmax * fmax;
   const T mag = vsqrt(f2);
@@ -124,13 +123,9 @@ struct ContactPair {
 /// The springs of a contact at overlap U_n: the elastic normal force on B along n [N] (> 0 in
 /// compression; any value for U_n < 0, where the contact is inactive) and the tangent stiffness of
 /// the shear spring for this step's increment [N/m].
-template <class T> struct Springs {
-  T f_n, k_t;
-};
+template <class T> struct Springs { T f_n, k_t; };
 /// Dashpot coefficients at overlap U_n [N s/m] (the viscous variant).
-template <class T> struct Dashpots {
-  T c_n, c_t;
-};
+template <class T> struct Dashpots { T c_n, c_t; };
 /// Tangent stiffnesses of an active contact at its overlap, for the critical timestep (§4.7) and the
 /// servo gain (§4.9): normal dF_n/dU_n [N/m], shear [N/m], rolling [N m/rad] (0 without rolling).
 struct Stiffness {
@@ -181,10 +176,9 @@ concept RollingModel = requires(const typename R::Params& prm, const ContactPair
   { R::enabled } -> std::convertible_to<bool>;
   { R::name } -> std::convertible_to<const char*>;
   { R::pair_constants(prm, q) } -> std::same_as<typename R::template Constants<Real>>;
-} && (!R::enabled || requires(const typename R::template Constants<RealBatch>& kb, RealBatch ub,
-                              const Vec3<RealBatch>& wb, Vec3<RealBatch>& mb) {
-  { R::torque(kb, ub, ub, wb, mb, Real(1)) };
-});
+}
+&&(!R::enabled || requires(const typename R::template Constants<RealBatch>& kb, RealBatch ub, const Vec3<RealBatch>& wb,
+                           Vec3<RealBatch>& mb) { {R::torque(kb, ub, ub, wb, mb, Real(1))}; });
 
 /// What a model's force update gives for one contact (or lanes of contacts).
 template <class T> struct ContactForce {
@@ -201,9 +195,9 @@ template <class T> struct ContactForce {
 /// U_n [m], V_n = V.n [m/s], V_s [m/s] the tangential velocity of B's surface point, dt [s].
 /// Cost (linear): ~20 flops, 1 sqrt (the Coulomb test), ~10 more with dashpots.
 template <class Model, bool Viscous, class T>
-[[gnu::always_inline]] inline ContactForce<T> contact_force(const typename Model::template Constants<T>& k, const T& u_n,
-                                                            const T& v_n, const Vec3<T>& v_s, Vec3<T>& fs, Real dt,
-                                                            bool no_tension) noexcept {
+[[gnu::always_inline]] inline ContactForce<T> contact_force(const typename Model::template Constants<T>& k,
+                                                            const T& u_n, const T& v_n, const Vec3<T>& v_s, Vec3<T>& fs,
+                                                            Real dt, bool no_tension) noexcept {
   ContactForce<T> out;
   out.spring = Model::springs(k, u_n);
   const T kdt = out.spring.k_t * T(dt);
@@ -250,7 +244,9 @@ struct LinearSpring {
     T k_n, k_s;  ///< series stiffnesses K_n, K_s [N/m]
     T mu;        ///< friction coefficient
     T c_n, c_s;  ///< dashpot coefficients [N s/m] (0 unless viscous)
-    template <class S, class F> static constexpr void members(S& s, F&& f) { f(s.k_n), f(s.k_s), f(s.mu), f(s.c_n), f(s.c_s); }
+    template <class S, class F> static constexpr void members(S& s, F&& f) {
+      f(s.k_n), f(s.k_s), f(s.mu), f(s.c_n), f(s.c_s);
+    }
   };
   static Constants<Real> pair_constants(const Params& p, const ContactPair& q, bool viscous) noexcept {
     Constants<Real> k{series_stiffness(q.a.k_n, q.b.k_n), series_stiffness(q.a.k_s, q.b.k_s),
@@ -261,7 +257,9 @@ struct LinearSpring {
     }
     return k;
   }
-  template <class T> static Springs<T> springs(const Constants<T>& k, const T& u_n) noexcept { return {k.k_n * u_n, k.k_s}; }
+  template <class T> static Springs<T> springs(const Constants<T>& k, const T& u_n) noexcept {
+    return {k.k_n * u_n, k.k_s};
+  }
   template <class T> static Dashpots<T> dashpots(const Constants<T>& k, const T&) noexcept { return {k.c_n, k.c_s}; }
   template <class T>
   static T elastic_energy(const Constants<T>& k, const Springs<T>& s, const T&, const Vec3<T>& fs) noexcept {
@@ -297,7 +295,9 @@ struct HertzMindlin {
     T k_t;       ///< 8 G* sqrt(R*) [N/m^1.5]: k_t(U_n) = k_t sqrt(U_n)
     T mu;        ///< friction coefficient
     T c_n, c_t;  ///< gamma_n / U_n^{1/4}, gamma_t / U_n^{1/4} [N s/m^{5/4}] (0 unless viscous)
-    template <class S, class F> static constexpr void members(S& s, F&& f) { f(s.k_n), f(s.k_t), f(s.mu), f(s.c_n), f(s.c_t); }
+    template <class S, class F> static constexpr void members(S& s, F&& f) {
+      f(s.k_n), f(s.k_t), f(s.mu), f(s.c_n), f(s.c_t);
+    }
   };
   /// E* and G* of two bodies of the scene's material.
   static Real e_star(const Params& p) noexcept {
@@ -405,9 +405,8 @@ struct RollingResistance {
   /// Updates the spring torque m_k (history, already in the current plane) from the rolling spin
   /// omega_r [rad/s], the shear spring's tangent stiffness k_t [N/m] and the elastic normal force f_n.
   /// Cost: ~35 flops, 2 sqrt.
-  template <class T>
-  static Torque<T> torque(const Constants<T>& k, const T& k_t, const T& f_n, const Vec3<T>& w_r, Vec3<T>& m_k,
-                          Real dt) noexcept {
+  template <class T> static Torque<T> torque(const Constants<T>& k, const T& k_t, const T& f_n, const Vec3<T>& w_r,
+                                             Vec3<T>& m_k, Real dt) noexcept {
     const T k_r = k_t * k.r_eff2;
     const T krdt = k_r * T(dt);
     m_k = Vec3<T>{m_k.x - krdt * w_r.x, m_k.y - krdt * w_r.y, m_k.z - krdt * w_r.z};

@@ -145,7 +145,7 @@ inline Real log(Real x) noexcept {
   if (!(x > 0)) return std::numeric_limits<Real>::quiet_NaN();
   if (!std::isfinite(x)) return x;
   int e = 0;
-  Real m = std::frexp(x, &e);  // m in [0.5, 1)
+  Real m = std::frexp(x, &e);                    // m in [0.5, 1)
   if (m < 0x1.6a09e667f3bcdp-1) m *= 2, e -= 1;  // sqrt(1/2)
   const Real s = (m - 1) / (m + 1), t = s * s;
   Real p = 1.0 / 23;

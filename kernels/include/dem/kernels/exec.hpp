@@ -52,8 +52,7 @@ template <class Fn> void for_each_block(std::size_t n, std::size_t grain, Fn&& f
   tbb::parallel_for(
       tbb::blocked_range<std::size_t>(0, n_blocks, 1),
       [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t b = r.begin(); b != r.end(); ++b)
-          fn(BlockRange{b * grain, std::min(n, (b + 1) * grain)});
+        for (std::size_t b = r.begin(); b != r.end(); ++b) fn(BlockRange{b * grain, std::min(n, (b + 1) * grain)});
       },
       tbb::simple_partitioner{});
 }

@@ -29,9 +29,8 @@ struct ResultantView {
 /// Sums, for particles [r.begin, r.end): m g + applied + sum over pairs (as i: -F, as j: +F) +
 /// wall contacts. Order per particle is fixed: own CSR row, transposed row, walls. Thread-safe
 /// for disjoint ranges.
-template <bool Rotation>
-inline void gather_forces(BlockRange r, const PairAdjacency& a, const PairForces& pf,
-                          const WallAdjacency& wa, const ResultantView& out) noexcept {
+template <bool Rotation> inline void gather_forces(BlockRange r, const PairAdjacency& a, const PairForces& pf,
+                                                   const WallAdjacency& wa, const ResultantView& out) noexcept {
   for (std::size_t i = r.begin; i < r.end; ++i) {
     Real fx = out.mass[i] * out.gx, fy = out.mass[i] * out.gy, fz = out.mass[i] * out.gz;
     if (out.ax) fx += out.ax[i], fy += out.ay[i], fz += out.az[i];

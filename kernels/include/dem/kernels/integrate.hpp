@@ -8,13 +8,13 @@ namespace dem::kernels {
 /// State advanced by the integrator. Velocities are at half steps: v(t - dt/2) in, v(t + dt/2) out.
 struct IntegrateView {
   Real *x, *y, *z, *vx, *vy, *vz;
-  Real *wx, *wy, *wz;            // spin [rad/s]
-  Real *rot_x, *rot_y, *rot_z;   // accumulated rotation vector sum(omega dt) [rad]
-  const Real *fx, *fy, *fz;      // resultant force F(t) [N] (gravity and applied included)
-  const Real *tx, *ty, *tz;      // resultant moment [N m]
-  const Real *inv_m, *inv_i;     // 1/m [1/kg], 1/I [1/(kg m^2)]
-  const Real *free_t, *free_r;   // 1 = free, 0 = fixed (velocity kept as prescribed)
-  const Real *x0, *y0, *z0;      // positions at the last neighbour rebuild
+  Real *wx, *wy, *wz;           // spin [rad/s]
+  Real *rot_x, *rot_y, *rot_z;  // accumulated rotation vector sum(omega dt) [rad]
+  const Real *fx, *fy, *fz;     // resultant force F(t) [N] (gravity and applied included)
+  const Real *tx, *ty, *tz;     // resultant moment [N m]
+  const Real *inv_m, *inv_i;    // 1/m [1/kg], 1/I [1/(kg m^2)]
+  const Real *free_t, *free_r;  // 1 = free, 0 = fixed (velocity kept as prescribed)
+  const Real *x0, *y0, *z0;     // positions at the last neighbour rebuild
   // Body forces, read only for the energy ledger: gravity m g and applied forces (may be null).
   const Real* mass = nullptr;
   const Real *ax = nullptr, *ay = nullptr, *az = nullptr;
@@ -32,22 +32,22 @@ struct IntegrateView {
 
 /// Per-block outputs, combined serially in block order by the caller.
 struct IntegrateStats {
-  Real max_disp2 = 0;       // max squared displacement since the last rebuild [m^2]
-  Real work_damping = 0;    // work done by local damping forces this step [J] (<= 0), if Energy
-  Real kinetic = 0;         // kinetic energy at t from mid-step velocities [J], if Energy
-  Real work_body = 0;       // work of gravity and applied forces/moments this step [J], if Energy
-  Real work_internal = 0;   // the part of work_body done by internal (bond) applied loads [J], if Energy
+  Real max_disp2 = 0;      // max squared displacement since the last rebuild [m^2]
+  Real work_damping = 0;   // work done by local damping forces this step [J] (<= 0), if Energy
+  Real kinetic = 0;        // kinetic energy at t from mid-step velocities [J], if Energy
+  Real work_body = 0;      // work of gravity and applied forces/moments this step [J], if Energy
+  Real work_internal = 0;  // the part of work_body done by internal (bond) applied loads [J], if Energy
 };
 
 namespace detail {
-template <bool Rotation, bool Energy, class T>
-inline void integrate_lanes(std::size_t i, const IntegrateView& s, Real dt, Real alpha, T& max_d2,
-                            T& w_damp, T& ke, T& w_body, T& w_int) noexcept {
+template <bool Rotation, bool Energy, class T> inline void integrate_lanes(std::size_t i, const IntegrateView& s,
+                                                                           Real dt, Real alpha, T& max_d2, T& w_damp,
+                                                                           T& ke, T& w_body, T& w_int) noexcept {
   const T h(dt), a(alpha), half(0.5);
   const T ft = load<T>(s.free_t + i);
   const T im = load<T>(s.inv_m + i);
-  auto step_axis = [&](Real* xp, Real* vp, const Real* fp, const Real* x0p, const Real* ap, const Real* ip,
-                       Real g, const T& v_ref) {
+  auto step_axis = [&](Real* xp, Real* vp, const Real* fp, const Real* x0p, const Real* ap, const Real* ip, Real g,
+                       const T& v_ref) {
     const T v_old = load<T>(vp + i);
     const T f = load<T>(fp + i);
     const T f_damp = -a * vabs(f) * vsign(v_old - v_ref);  // Eq. local damping, sign of v(t - dt/2) - v_ref
@@ -119,10 +119,12 @@ inline IntegrateStats integrate(BlockRange r, const IntegrateView& s, Real dt, R
                                                   w_body.part[q], w_int.part[q]);
   }
   out.max_disp2 = lane_max(max_d2);
-  out.work_damping = w_damp.sum(), out.kinetic = ke.sum(), out.work_body = w_body.sum(), out.work_internal = w_int.sum();
+  out.work_damping = w_damp.sum(), out.kinetic = ke.sum(), out.work_body = w_body.sum(),
+  out.work_internal = w_int.sum();
   Real max_d2_tail = 0, w_damp_tail = 0, ke_tail = 0, w_body_tail = 0, w_int_tail = 0;
   for (; i < r.end; ++i)
-    detail::integrate_lanes<Rotation, Energy>(i, s, dt, alpha, max_d2_tail, w_damp_tail, ke_tail, w_body_tail, w_int_tail);
+    detail::integrate_lanes<Rotation, Energy>(i, s, dt, alpha, max_d2_tail, w_damp_tail, ke_tail, w_body_tail,
+                                              w_int_tail);
   out.max_disp2 = vmax(out.max_disp2, max_d2_tail);
   out.work_damping += w_damp_tail;
   out.kinetic += ke_tail;

@@ -56,9 +56,9 @@ template <class A> struct Mask<xsimd::batch<Real, A>> { using type = xsimd::batc
 template <class T> using mask_t = typename Mask<T>::type;
 
 inline Real select(bool c, Real a, Real b) noexcept { return c ? a : b; }
-template <class A>
-inline xsimd::batch<Real, A> select(const xsimd::batch_bool<Real, A>& c, const xsimd::batch<Real, A>& a,
-                                    const xsimd::batch<Real, A>& b) noexcept {
+template <class A> inline xsimd::batch<Real, A> select(const xsimd::batch_bool<Real, A>& c,
+                                                       const xsimd::batch<Real, A>& a,
+                                                       const xsimd::batch<Real, A>& b) noexcept {
   return xsimd::select(c, a, b);
 }
 inline Real vsqrt(Real a) noexcept { return std::sqrt(a); }
@@ -66,9 +66,7 @@ template <class A> inline xsimd::batch<Real, A> vsqrt(const xsimd::batch<Real, A
   return xsimd::sqrt(a);
 }
 inline Real vabs(Real a) noexcept { return std::fabs(a); }
-template <class A> inline xsimd::batch<Real, A> vabs(const xsimd::batch<Real, A>& a) noexcept {
-  return xsimd::abs(a);
-}
+template <class A> inline xsimd::batch<Real, A> vabs(const xsimd::batch<Real, A>& a) noexcept { return xsimd::abs(a); }
 inline Real vmax(Real a, Real b) noexcept { return a > b ? a : b; }
 template <class A>
 inline xsimd::batch<Real, A> vmax(const xsimd::batch<Real, A>& a, const xsimd::batch<Real, A>& b) noexcept {
@@ -139,12 +137,8 @@ template <class T> inline void store(Real* p, const T& v) noexcept {
 /// Lane indices for gathers, loaded once per lane block and reused for every field: on AVX-512
 /// and AVX2 the 32-bit indices go straight into the hardware gather (vpgatherdpd); elsewhere they
 /// are widened for xsimd's generic gather. For a scalar, the index itself.
-template <class T, class Enable = void> struct LaneIndex {
-  using type = Index;
-};
-template <class A> struct LaneIndex<xsimd::batch<Real, A>> {
-  using type = xsimd::batch<std::int64_t, A>;
-};
+template <class T, class Enable = void> struct LaneIndex { using type = Index; };
+template <class A> struct LaneIndex<xsimd::batch<Real, A>> { using type = xsimd::batch<std::int64_t, A>; };
 // Wrappers keep the vector types' alignment attributes out of template arguments.
 #if !defined(DEM_SIMD_SCALAR) && XSIMD_WITH_AVX512F
 #define DEM_HAS_INDEX8 1
@@ -263,11 +257,13 @@ inline bool any_lane(bool m) noexcept { return m; }
 template <class A> inline bool any_lane(const xsimd::batch_bool<Real, A>& m) noexcept { return xsimd::any(m); }
 
 /// Minimal 3-vector over T for contact maths (SIMD-friendly, no Eigen in hot loops).
-template <class T> struct Vec3 {
-  T x, y, z;
-};
-template <class T> inline Vec3<T> operator+(const Vec3<T>& a, const Vec3<T>& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-template <class T> inline Vec3<T> operator-(const Vec3<T>& a, const Vec3<T>& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+template <class T> struct Vec3 { T x, y, z; };
+template <class T> inline Vec3<T> operator+(const Vec3<T>& a, const Vec3<T>& b) {
+  return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+template <class T> inline Vec3<T> operator-(const Vec3<T>& a, const Vec3<T>& b) {
+  return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
 template <class T> inline Vec3<T> operator*(const T& s, const Vec3<T>& a) { return {s * a.x, s * a.y, s * a.z}; }
 template <class T> inline T dot(const Vec3<T>& a, const Vec3<T>& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 template <class T> inline Vec3<T> cross(const Vec3<T>& a, const Vec3<T>& b) {

@@ -84,8 +84,8 @@ inline bool wall_closest(const WallGeom& w, int group, Real x, Real y, Real z, R
 /// Ball-wall contact list (CSR by particle, built at neighbour rebuilds) with history and outputs.
 struct WallContactView {
   std::size_t n_entries = 0;
-  const Index* p;        // particle index
-  const Index* w;        // wall index
+  const Index* p;                              // particle index
+  const Index* w;                              // wall index
   ConstantColumns constants;                   // the law's per-contact constants (set at rebuild)
   Real *fs_x, *fs_y, *fs_z, *n_x, *n_y, *n_z;  // history (force on the ball)
   Real *f_x, *f_y, *f_z;                       // output: force on the ball [N]
@@ -98,9 +98,9 @@ struct WallContactView {
 
 /// Computes entries [r.begin, r.end) with contact law `Law`, the wall as body A (no spin, zero
 /// curvature). Scalar: wall contacts are few and branchy.
-template <class Law, class Features>
-inline void compute_wall_forces(BlockRange r, const BodyView& b, const WallGeom* walls,
-                                const WallContactView& q, Real dt, bool no_tension = false) noexcept {
+template <class Law, class Features> inline void compute_wall_forces(BlockRange r, const BodyView& b,
+                                                                     const WallGeom* walls, const WallContactView& q,
+                                                                     Real dt, bool no_tension = false) noexcept {
   static_assert(Features::has_rotation || !Law::has_rolling, "rolling resistance needs rotation");
   for (std::size_t c = r.begin; c < r.end; ++c) {
     const Index i = q.p[c];

@@ -18,8 +18,8 @@
 
 namespace dem::membrane {
 
-using dem::Index;
 using core::Simulation;
+using dem::Index;
 
 enum class AreaConvention : std::uint8_t {
   centre,  ///< polygon through the ball centres (the paper's)
@@ -41,14 +41,14 @@ struct MembraneParams {
   /// ~10 % less membrane work per step; README "Membrane bonds: first-order shear rotation" has the
   /// speed against the error) or exact (BondStore's rotate_shear).
   RingBonds::ShearRotation shear_rotation = RingBonds::ShearRotation::first_order;
-  bool vertical_pressure = true;    ///< D8: apply F_z = p [A(z+) - A(z-)]
+  bool vertical_pressure = true;                            ///< D8: apply F_z = p [A(z+) - A(z-)]
   AreaConvention area_convention = AreaConvention::centre;  ///< D2 (both are always reported)
-  bool tributary_split = false;     ///< D11: split a row's force by tributary length, not equally
-  bool hoop_relief = true;          ///< grow a row's radii when its mean extension exceeds the threshold
-  Real hoop_threshold = 0.01;       ///< fraction of the row's mean radius
-  Real hoop_growth = 0.005;         ///< relative radius increment per event
-  int hoop_interval = 100;          ///< at most one event per row per this many steps
-  bool hoop_shrink = false;         ///< D7: shrink a row when its mean gap is below -hoop_shrink_threshold (off)
+  bool tributary_split = false;       ///< D11: split a row's force by tributary length, not equally
+  bool hoop_relief = true;            ///< grow a row's radii when its mean extension exceeds the threshold
+  Real hoop_threshold = 0.01;         ///< fraction of the row's mean radius
+  Real hoop_growth = 0.005;           ///< relative radius increment per event
+  int hoop_interval = 100;            ///< at most one event per row per this many steps
+  bool hoop_shrink = false;           ///< D7: shrink a row when its mean gap is below -hoop_shrink_threshold (off)
   Real hoop_shrink_threshold = 0.01;  ///< D7 shrink trigger, fraction of the row's mean radius
   Real hoop_shrink_step = 0.005;      ///< D7 relative radius decrement per shrink event
   /// What hoop relief changes (docs/model.md D14). radius: the paper's scheme, every radius of the row
@@ -71,22 +71,22 @@ struct MembraneParams {
   /// slack); false: the paper's linear contact bonds.
   bool latex_interrow = false;
   Real interrow_compression_ratio = 0;
-  bool meridional_relief = false;  ///< latex bonds: a gap's rest spacing takes up its mean axial stretch
+  bool meridional_relief = false;       ///< latex bonds: a gap's rest spacing takes up its mean axial stretch
   bool top_ring_follows_platen = true;  ///< D10: top O-ring moves with the top platen
-  bool has_skirts = true;           ///< platen skirts (outer cylinders moving with the platens)
+  bool has_skirts = true;               ///< platen skirts (outer cylinders moving with the platens)
   /// D3 alternative: also press the rows wholly beyond the platen faces (but the end rings, over
   /// their whole band 0.5 (|z_{k+1} - z_k| + |z_k - z_{k-1}|)) onto the skirts, as the cell pressure
   /// presses a sleeve onto the loading caps. Off (the reference): those rows are unloaded, and the
   /// sleeve above the moving top platen can balloon, letting sample spheres squeeze out past the
   /// platen rim (docs/results.md). Needs has_skirts.
   bool load_overhang = false;
-  Real skirt_length = 0;            ///< [m]; 0 = membrane overhang + 20 % of H (travel)
+  Real skirt_length = 0;  ///< [m]; 0 = membrane overhang + 20 % of H (travel)
 };
 
 /// Where the membrane goes: the sample's outer radius and the current platen walls.
 struct MembraneGeometry {
-  Real r_sample = 0.025;   ///< R0 [m]
-  Real d_min = 0.002;      ///< smallest sample diameter [m]
+  Real r_sample = 0.025;                      ///< R0 [m]
+  Real d_min = 0.002;                         ///< smallest sample diameter [m]
   std::size_t bottom_wall = 0, top_wall = 1;  ///< Simulation wall indices of the platen discs
 };
 
@@ -94,9 +94,9 @@ struct MembraneGeometry {
 struct RowState {
   RowGeom geom;
   Real area_inner = 0, perimeter_inner = 0;
-  Real z_lo = 0, z_hi = 0, thickness = 0;   ///< clipped band (volume, vertical pressure)
-  Real load_thickness = 0;                  ///< band the radial pressure acts on: = thickness, or the whole band with load_overhang
-  Real f_h = 0, f_z = 0;                    ///< row totals applied this step [N]
+  Real z_lo = 0, z_hi = 0, thickness = 0;  ///< clipped band (volume, vertical pressure)
+  Real load_thickness = 0;  ///< band the radial pressure acts on: = thickness, or the whole band with load_overhang
+  Real f_h = 0, f_z = 0;    ///< row totals applied this step [N]
   std::uint64_t last_growth_step = 0;
   int n_growth = 0;
   bool uses_fallback = false;

@@ -139,8 +139,8 @@ class RingBonds {
   /// Force on B of a slot at the last compute() [N] (A receives the negative): K_n U_n n + F_s.
   /// Needs keep_overlap (else returns zero).
   kernels::Vec3<Real> force(std::size_t ball, std::size_t slot) const noexcept;
-  /// n x F_s of a slot at the last compute() (needs keep_overlap, else zero): the moment on A is -l_A (n x F_s), on B -l_B (n x F_s),
-  /// with l = R - U_n / 2.
+  /// n x F_s of a slot at the last compute() (needs keep_overlap, else zero): the moment on A is -l_A (n x F_s), on B
+  /// -l_B (n x F_s), with l = R - U_n / 2.
   kernels::Vec3<Real> lever_moment(std::size_t ball, std::size_t slot) const noexcept;
   /// Breakage log (BreakRecord::bond = slot_index(ball, slot), id_a = ball's id, id_b = partner's).
   const std::vector<core::BreakRecord>& breakage_log() const noexcept { return log_; }
@@ -171,17 +171,19 @@ class RingBonds {
   /// round-off; every ball, fixed or free, moved by v dt), which saves 2 x 0.9 MB of memory traffic
   /// per step on the reference membrane.
   std::vector<Real> n_x, n_y, n_z;
-  std::vector<std::uint8_t> is_intact; ///< state: 1 intact, 0 broken (a frictional contact now)
+  std::vector<std::uint8_t> is_intact;  ///< state: 1 intact, 0 broken (a frictional contact now)
   /// state: the bond radius of each ball (0-based in the block) [m]: a bond's rest length is
   /// bond_r_A + bond_r_B (U_n = bond_r_A + bond_r_B - d), and its lever arms bond_r - U_n / 2. init()
   /// sets it to the balls' radii; hoop relief in rest-length mode (docs/model.md D14) grows it and
   /// leaves the contact radius with the sample alone.
   std::vector<Real> bond_r;
-  std::vector<Real> overlap;           ///< output: U_n [m] of the last compute() (with keep_overlap)
+  std::vector<Real> overlap;  ///< output: U_n [m] of the last compute() (with keep_overlap)
 
  private:
-  template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut> void compute_impl(core::Simulation& sim, Apply apply);
-  template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut> void block_pass(core::Simulation& sim, std::size_t blk, Apply apply);
+  template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut>
+  void compute_impl(core::Simulation& sim, Apply apply);
+  template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool Cut>
+  void block_pass(core::Simulation& sim, std::size_t blk, Apply apply);
   template <bool Rotation, bool Energy> void edge_pass(core::Simulation& sim, std::size_t blk, Apply apply);
   std::size_t n_blocks() const noexcept { return (grid_.rows + grain_rows - 1) / grain_rows; }
 
@@ -192,9 +194,9 @@ class RingBonds {
   std::vector<core::BreakRecord> log_;
   Real elastic_ = 0, released_ = 0, slip_ = 0;
   // scratch (not state)
-  std::vector<std::uint8_t> mode_;   // per slot: BreakMode found by this step's test
+  std::vector<std::uint8_t> mode_;                          // per slot: BreakMode found by this step's test
   std::vector<std::vector<core::BreakRecord>> blk_broken_;  // per row block, merged in block order
-  std::vector<Real> row_el_, row_slip_, row_released_;     // per row energy partials, summed in row order
+  std::vector<Real> row_el_, row_slip_, row_released_;      // per row energy partials, summed in row order
   std::vector<Real> edge_;  // per block: F and n x F_s of its first row (3 slots) and top row (3 slots)
   Resultants res_;
 };

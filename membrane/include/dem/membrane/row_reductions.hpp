@@ -15,15 +15,15 @@ using dem::Real;
 
 /// Geometry of one row polygon through the ball centres (xy projection; z from 3-D).
 struct RowGeom {
-  Real z_mean = 0;        ///< mean z of the row's balls [m]
-  Real perimeter = 0;     ///< sum of |P_{j+1} - P_j| (cyclic) [m]
-  Real area = 0;          ///< signed shoelace area (> 0 counter-clockwise) [m^2]
-  Real r_mean = 0;        ///< mean ball radius [m]
-  Real cx = 0, cy = 0;    ///< centroid of the ball centres [m]
-  Real radial_scatter = 0;///< standard deviation of the centres' distance from (cx, cy) [m]
-  Real radial_min = 0;    ///< smallest distance of a centre from (cx, cy) [m]
-  Real max_gap = 0;       ///< max over neighbours of |x_{j+1} - x_j| - (r_j + r_{j+1}) (3-D) [m]
-  Real mean_gap = 0;      ///< mean of the same (hoop extension, §4.11 step 6) [m]
+  Real z_mean = 0;          ///< mean z of the row's balls [m]
+  Real perimeter = 0;       ///< sum of |P_{j+1} - P_j| (cyclic) [m]
+  Real area = 0;            ///< signed shoelace area (> 0 counter-clockwise) [m^2]
+  Real r_mean = 0;          ///< mean ball radius [m]
+  Real cx = 0, cy = 0;      ///< centroid of the ball centres [m]
+  Real radial_scatter = 0;  ///< standard deviation of the centres' distance from (cx, cy) [m]
+  Real radial_min = 0;      ///< smallest distance of a centre from (cx, cy) [m]
+  Real max_gap = 0;         ///< max over neighbours of |x_{j+1} - x_j| - (r_j + r_{j+1}) (3-D) [m]
+  Real mean_gap = 0;        ///< mean of the same (hoop extension, §4.11 step 6) [m]
   std::size_t max_gap_col = 0;
   bool is_convex = true;
   bool is_self_intersecting = false;
@@ -71,9 +71,9 @@ inline bool polygon_self_intersects(const Real* x, const Real* y, std::size_t n)
 template <class T = kernels::RealBatch>
 inline RowGeom reduce_row(const Real* x, const Real* y, const Real* z, const Real* r, std::size_t n) noexcept {
   namespace k = dem::kernels;
+  using k::LaneSums;
   using k::load;
   using k::store;
-  using k::LaneSums;
   constexpr std::size_t V = k::kLanes, W = k::lanes_of<T>, P = LaneSums<T>::kParts;
   RowGeom g;
   thread_local std::vector<Real> gap_buf;
