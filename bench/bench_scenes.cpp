@@ -25,12 +25,9 @@ namespace core = dem::core;
 
 const char* to_string(Damping d) noexcept {
   switch (d) {
-    case Damping::viscous:
-      return "viscous";
-    case Damping::local:
-      return "local";
-    case Damping::pfc:
-      return "pfc";
+    case Damping::viscous: return "viscous";
+    case Damping::local: return "local";
+    case Damping::pfc: return "pfc";
   }
   return "?";
 }

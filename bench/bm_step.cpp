@@ -48,27 +48,14 @@ void BM_step_mixed(benchmark::State& state) { run_steps(state, dem::bench::mixed
 // A peer-scene step costs ~2-4 ms here; 2 s per run gives ~500-1000 steps (a few rebuilds at most).
 constexpr double kMinTime = 2.0;
 
-BENCHMARK_CAPTURE(BM_step_peer, viscous, Damping::viscous)
-    ->ArgName("threads")
-    ->Arg(1)
-    ->Arg(2)
-    ->UseRealTime()
-    ->Unit(benchmark::kMillisecond)
-    ->MinTime(kMinTime);
-BENCHMARK_CAPTURE(BM_step_peer, local, Damping::local)
-    ->ArgName("threads")
-    ->Arg(1)
-    ->Arg(2)
-    ->UseRealTime()
-    ->Unit(benchmark::kMillisecond)
-    ->MinTime(kMinTime);
-BENCHMARK(BM_step_mixed)
-    ->ArgName("threads")
-    ->Arg(1)
-    ->Arg(2)
-    ->UseRealTime()
-    ->Unit(benchmark::kMillisecond)
-    ->MinTime(kMinTime);
+// 1 and 2 TBB threads, wall time, milliseconds, kMinTime per run (every benchmark of this file).
+void thread_runs(benchmark::internal::Benchmark* b) {
+  b->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond)->MinTime(kMinTime);
+}
+
+BENCHMARK_CAPTURE(BM_step_peer, viscous, Damping::viscous)->Apply(thread_runs);
+BENCHMARK_CAPTURE(BM_step_peer, local, Damping::local)->Apply(thread_runs);
+BENCHMARK(BM_step_mixed)->Apply(thread_runs);
 
 }  // namespace
 

@@ -312,17 +312,12 @@ std::string describe(const toml::node& n) {
 
 std::string kind_text(const Field& f) {
   switch (f.kind) {
-    case Kind::real:
-      return "a number";
+    case Kind::real: return "a number";
     case Kind::count:
-    case Kind::integer:
-      return "an integer";
-    case Kind::boolean:
-      return "true or false";
-    case Kind::text:
-      return "a string";
-    case Kind::path:
-      return "a string (file path)";
+    case Kind::integer: return "an integer";
+    case Kind::boolean: return "true or false";
+    case Kind::text: return "a string";
+    case Kind::path: return "a string (file path)";
     case Kind::choice: {
       std::string out = "one of ";
       for (std::size_t q = 0; q < f.names.size(); ++q) out += (q ? ", \"" : "\"") + std::string(f.names[q]) + "\"";
@@ -418,16 +413,11 @@ std::string toml_real(double v) {
 std::string value_text(const Scenario& s, const Field& f) {
   void* p = f.ptr(const_cast<Scenario&>(s));
   switch (f.kind) {
-    case Kind::real:
-      return toml_real(*static_cast<const double*>(p));
-    case Kind::count:
-      return std::to_string(*static_cast<const std::uint64_t*>(p));
-    case Kind::integer:
-      return std::to_string(*static_cast<const int*>(p));
-    case Kind::boolean:
-      return *static_cast<const bool*>(p) ? "true" : "false";
-    case Kind::text:
-      return "\"" + *static_cast<const std::string*>(p) + "\"";
+    case Kind::real: return toml_real(*static_cast<const double*>(p));
+    case Kind::count: return std::to_string(*static_cast<const std::uint64_t*>(p));
+    case Kind::integer: return std::to_string(*static_cast<const int*>(p));
+    case Kind::boolean: return *static_cast<const bool*>(p) ? "true" : "false";
+    case Kind::text: return "\"" + *static_cast<const std::string*>(p) + "\"";
     case Kind::path: {
       std::string out = "\"";
       for (char ch : *static_cast<const std::string*>(p)) {
@@ -463,18 +453,14 @@ void validate(const Scenario& s) {
   for (const Field& f : fields()) {
     void* p = f.ptr(const_cast<Scenario&>(s));
     switch (f.kind) {
-      case Kind::real:
-        check_real(f, *static_cast<const double*>(p));
-        break;
+      case Kind::real: check_real(f, *static_cast<const double*>(p)); break;
       case Kind::count: {
         const std::uint64_t v = *static_cast<const std::uint64_t*>(p);
         if (v > static_cast<std::uint64_t>(kIntMax)) invalid(f.path(), std::to_string(v), range_text(f));
         check_int(f, static_cast<std::int64_t>(v));
         break;
       }
-      case Kind::integer:
-        check_int(f, *static_cast<const int*>(p));
-        break;
+      case Kind::integer: check_int(f, *static_cast<const int*>(p)); break;
       case Kind::text:
         if (!valid_name(*static_cast<const std::string*>(p)))
           invalid(f.path(), "\"" + *static_cast<const std::string*>(p) + "\"", kNameRule);
@@ -489,8 +475,7 @@ void validate(const Scenario& s) {
           invalid(f.path(), "\"" + *static_cast<const std::string*>(p) + "\"",
                   "a file path of at most 4096 printable characters, or \"\"");
         break;
-      case Kind::boolean:
-        break;
+      case Kind::boolean: break;
     }
   }
   const auto& sm = s.sample;

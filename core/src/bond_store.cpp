@@ -18,16 +18,11 @@ void require(bool ok, const std::string& msg) {
 
 const char* to_string(BreakMode m) noexcept {
   switch (m) {
-    case BreakMode::tension:
-      return "tension";
-    case BreakMode::shear:
-      return "shear";
-    case BreakMode::bending:
-      return "bending";
-    case BreakMode::twisting:
-      return "twisting";
-    default:
-      return "none";
+    case BreakMode::tension: return "tension";
+    case BreakMode::shear: return "shear";
+    case BreakMode::bending: return "bending";
+    case BreakMode::twisting: return "twisting";
+    default: return "none";
   }
 }
 

@@ -54,9 +54,9 @@ void Membrane::attach() { sim_->add_force_module(*this); }
 
 Membrane::~Membrane() { sim_->remove_force_module(*this); }
 
-Membrane::Membrane(Simulation& sim, core::BondStore& bonds, const MembraneGeometry& geom, const MembraneParams& prm,
+Membrane::Membrane(Simulation& sim, core::BondStore& /*bonds*/, const MembraneGeometry& geom, const MembraneParams& prm,
                    std::uint8_t group)
-    : sim_(&sim), bonds_(&bonds), geom_(geom), prm_(prm) {
+    : sim_(&sim), geom_(geom), prm_(prm) {
   auto need = [](bool ok, const std::string& what) {
     if (!ok) throw InvalidInput("membrane: " + what);
   };

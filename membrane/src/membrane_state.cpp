@@ -19,8 +19,8 @@ void Membrane::save_state(core::OutArchive& ar) const {
   ring_.save_state(ar);
 }
 
-std::unique_ptr<Membrane> Membrane::restore(Simulation& sim, core::BondStore& bonds, core::InArchive& ar) {
-  std::unique_ptr<Membrane> m(new Membrane(sim, bonds));
+std::unique_ptr<Membrane> Membrane::restore(Simulation& sim, core::BondStore& /*bonds*/, core::InArchive& ar) {
+  std::unique_ptr<Membrane> m(new Membrane(sim));
   ar.tag("membrane.3");
   ar.io(m->geom_), ar.io(m->prm_), ar.io(m->grid_);
   std::uint64_t begin = 0, n_growth = 0;

@@ -186,7 +186,7 @@ class Membrane final : public core::ForceModule {
   static std::unique_ptr<Membrane> restore(Simulation& sim, core::BondStore& bonds, core::InArchive& ar);
 
  private:
-  Membrane(Simulation& sim, core::BondStore& bonds) : sim_(&sim), bonds_(&bonds) {}  // restore()
+  explicit Membrane(Simulation& sim) : sim_(&sim) {}  // restore()
   void attach();
   void apply_forces();
   /// Pressure forces of one row's balls into ax, ay, az[0, cols) (also sets the row's f_h, f_z).
@@ -196,7 +196,6 @@ class Membrane final : public core::ForceModule {
   Real area_at(Real z, AreaConvention c, std::size_t hint) const;
 
   Simulation* sim_;
-  core::BondStore* bonds_;
   MembraneGeometry geom_;
   MembraneParams prm_;
   RingGrid grid_;
