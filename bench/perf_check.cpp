@@ -1,9 +1,9 @@
 // Performance regression check (issue 18 item 6), run by .ci/run: times Simulation::step on a fixed
 // scene and, in the same process and interleaved with it, two reference kernels (a memory-bound
-// triad over arrays as large as the scene's, and a compute-bound chain of divisions and square
-// roots). The figure checked is the step time over the reference time, a ratio that moves much less
-// than the machine's speed does; it is compared with the baseline stored for this build's SIMD
-// architecture in bench/baselines/perf_check.json and fails (exit 1) when it is more than 25 % worse.
+// triad over arrays as large as the scene's, and a SIMD pair kernel shaped like the contact kernel:
+// gathers, square root, division). The figure checked is the step time over the reference time, a ratio that moves much
+// less than the machine's speed does; it is compared with the baseline stored for this build's SIMD architecture in
+// bench/baselines/perf_check.json and fails (exit 1) when it is more than 25 % worse.
 //
 // The scene needs no settling (so the check runs in a fresh clone in seconds): 20,000 spheres on a
 // jittered cubic lattice at 0.995 of their smallest diameter (6 overlapping contacts each), radii
@@ -72,12 +72,48 @@ double triad(std::vector<Real>& a, const std::vector<Real>& b, const std::vector
     for (std::size_t i = 0; i < a.size(); ++i) a[i] = b[i] + 1.0001 * c[i] + a[i] * 1e-9;
   return std::chrono::duration<double>(clk::now() - t0).count();
 }
-/// Compute-bound reference: a dependent chain of sqrt and division (the contact kernel's expensive ops).
-double chain(int n, Real& sink) {
+/// Throughput-bound reference shaped like the contact kernel: over a fixed pair list (each sphere with
+/// its +x, +y, +z lattice neighbours, as many pairs as the scene has contacts), gather both spheres'
+/// positions and radii in SIMD batches, take the distance (sqrt), the overlap and the force over the
+/// distance (division), and store the force per pair. Independent lanes, like the step, so it slows
+/// as the step does when the core's SIMD units are shared (a busy SMT sibling on a VM); a dependent
+/// latency chain does not, and made the ratio swing by 60 % between the two vCPUs of one machine.
+struct PairRef {
+  std::vector<dem::Index> i, j;
+  dem::core::AlignedVector<Real> x, y, z, r, fx, fy, fz;
+};
+PairRef make_pair_ref(const dem::core::Simulation& sim, int nx, int ny, int nz) {
+  PairRef p;
+  const auto& ps = sim.particles();
+  const std::size_t n = ps.size();
+  p.x.assign(ps.x.begin(), ps.x.begin() + n), p.y.assign(ps.y.begin(), ps.y.begin() + n);
+  p.z.assign(ps.z.begin(), ps.z.begin() + n), p.r.assign(ps.radius.begin(), ps.radius.begin() + n);
+  auto id = [&](int a, int b, int c) { return ps.index_of(static_cast<dem::Index>((c * ny + b) * nx + a)); };
+  for (int c = 0; c < nz; ++c)
+    for (int b = 0; b < ny; ++b)
+      for (int a = 0; a < nx; ++a) {
+        if (a + 1 < nx) p.i.push_back(id(a, b, c)), p.j.push_back(id(a + 1, b, c));
+        if (b + 1 < ny) p.i.push_back(id(a, b, c)), p.j.push_back(id(a, b + 1, c));
+        if (c + 1 < nz) p.i.push_back(id(a, b, c)), p.j.push_back(id(a, b, c + 1));
+      }
+  const std::size_t m = p.i.size() / dem::kernels::kBatch * dem::kernels::kBatch;
+  p.i.resize(m), p.j.resize(m), p.fx.assign(m, 0), p.fy.assign(m, 0), p.fz.assign(m, 0);
+  return p;
+}
+double pair_kernel(PairRef& p, int reps) {
+  using B = dem::kernels::RealBatch;
+  namespace k = dem::kernels;
   const auto t0 = clk::now();
-  Real x = 1.2345;
-  for (int i = 0; i < n; ++i) x = std::sqrt(x + 1.0) / (x + 0.5) + 0.75;
-  sink += x;
+  for (int rep = 0; rep < reps; ++rep)
+    for (std::size_t c = 0; c < p.i.size(); c += k::kBatch) {
+      const auto ii = k::load_index<B>(&p.i[c]), jj = k::load_index<B>(&p.j[c]);
+      const B dx = k::gather<B>(p.x.data(), jj) - k::gather<B>(p.x.data(), ii);
+      const B dy = k::gather<B>(p.y.data(), jj) - k::gather<B>(p.y.data(), ii);
+      const B dz = k::gather<B>(p.z.data(), jj) - k::gather<B>(p.z.data(), ii);
+      const B d = k::vsqrt(dx * dx + dy * dy + dz * dz);
+      const B f = B(2e6) * (k::gather<B>(p.r.data(), ii) + k::gather<B>(p.r.data(), jj) - d) / d;
+      k::store(&p.fx[c], f * dx), k::store(&p.fy[c], f * dy), k::store(&p.fz[c], f * dz);
+    }
   return std::chrono::duration<double>(clk::now() - t0).count();
 }
 
@@ -132,6 +168,27 @@ void write_baselines(const std::string& path, const std::map<std::string, double
 
 }  // namespace
 
+struct Measurement {
+  double step, ref, triad, pair, ratio;  // medians [s]; ratio = median of the per-repetition ratios
+};
+
+/// Fifteen repetitions of (triad, pair kernel, 40 steps), each step time over the reference time just
+/// before it: a host disturbance that lasts a few milliseconds moves one pair, not the median.
+Measurement measure(dem::core::Simulation& sim, std::vector<Real>& a, const std::vector<Real>& b,
+                    const std::vector<Real>& c, PairRef& pr) {
+  std::vector<double> t_step, t_ref, t_triad, t_pair, ratio;
+  const int steps = 40;
+  for (int rep = 0; rep < 15; ++rep) {
+    const double r_triad = triad(a, b, c, 4), r_pair = pair_kernel(pr, 8);
+    const auto t0 = clk::now();
+    sim.run(steps);
+    const double ts = std::chrono::duration<double>(clk::now() - t0).count() / steps;
+    t_step.push_back(ts), t_ref.push_back(r_triad + r_pair), t_triad.push_back(r_triad), t_pair.push_back(r_pair);
+    ratio.push_back(ts / (r_triad + r_pair));
+  }
+  return {median(t_step), median(t_ref), median(t_triad), median(t_pair), median(ratio)};
+}
+
 int main(int argc, char** argv) {
   if (argc < 2) {
     std::fprintf(stderr, "usage: perf_check BASELINE_JSON [--update]\n");
@@ -144,49 +201,45 @@ int main(int argc, char** argv) {
   sim->run(200);  // warm-up: first rebuild, contacts formed
   const std::size_t n = sim->particles().size();
   std::vector<Real> a(8 * n, 1.0), b(8 * n, 2.0), c(8 * n, 3.0);
-  Real sink = 0;
-  std::vector<double> t_step, t_ref;
-  const int steps = 40;
-  for (int rep = 0; rep < 9; ++rep) {  // interleaved: reference, step, reference, step, ...
-    const double r1 = triad(a, b, c, 4) + chain(400000, sink);
-    const auto t0 = clk::now();
-    sim->run(steps);
-    const double ts = std::chrono::duration<double>(clk::now() - t0).count() / steps;
-    t_step.push_back(ts);
-    t_ref.push_back(r1);
-  }
-  const double ms = median(t_step), mr = median(t_ref), ratio = ms / mr;
+  PairRef pr = make_pair_ref(*sim, 27, 27, 28);
   // Baselines per SIMD architecture and CPU model ("arch | cpu"): on the same CPU the check fails above
   // +25 %; on another CPU of the same architecture (arch only) above +50 %, since a different
   // microarchitecture moves the ratio by itself; with no baseline it reports and passes.
   const std::string arch = arch_key(), key = arch + " | " + cpu_model();
-  std::printf(
-      "perf_check: %zu particles, %zu contacts; step %.3f ms (median of 9 x %d steps), reference %.3f ms, "
-      "ratio %.4f [%s]%s\n",
-      n, sim->count_contacts(), 1e3 * ms, steps, 1e3 * mr, ratio, key.c_str(), sink == 0 ? " " : "");
   auto base = read_baselines(path);
-  if (update) {
-    base[key] = ratio;
-    base[arch] = ratio;
-    write_baselines(path, base);
-    std::printf("perf_check: baseline for %s set to %.4f in %s\n", key.c_str(), ratio, path.c_str());
-    return 0;
-  }
   double limit = 0.25;
   auto it = base.find(key);
   if (it == base.end()) it = base.find(arch), limit = 0.5;
-  if (it == base.end()) {
-    std::printf("perf_check: no baseline for %s in %s: not checked (add one with --update on an idle machine)\n",
-                arch.c_str(), path.c_str());
-    return 0;
+  // Up to three measurements (about 2 s each); the check fails only if every one is over the limit. A
+  // real slowdown of the step is in all three; a neighbour on the VM's host that takes the core's
+  // SIMD units or cache for a second or two is not (measured: the same binary's ratio over 12 runs
+  // 0.53-0.62 on an idle 2-vCPU VM, 0.61-0.62 with the other vCPU saturated).
+  for (int attempt = 1; attempt <= 3; ++attempt) {
+    const Measurement m = measure(*sim, a, b, c, pr);
+    std::printf(
+        "perf_check: %zu particles, %zu contacts; step %.3f ms (median of 15 x 40 steps), reference %.3f ms "
+        "(triad %.3f + pair kernel %.3f), ratio %.4f [%s]\n",
+        n, sim->count_contacts(), 1e3 * m.step, 1e3 * m.ref, 1e3 * m.triad, 1e3 * m.pair, m.ratio, key.c_str());
+    if (update) {
+      base[key] = m.ratio;
+      base[arch] = m.ratio;
+      write_baselines(path, base);
+      std::printf("perf_check: baseline for %s set to %.4f in %s\n", key.c_str(), m.ratio, path.c_str());
+      return 0;
+    }
+    if (it == base.end()) {
+      std::printf("perf_check: no baseline for %s in %s: not checked (add one with --update on an idle machine)\n",
+                  arch.c_str(), path.c_str());
+      return 0;
+    }
+    const double worse = m.ratio / it->second - 1;
+    std::printf("perf_check: baseline %.4f (%s), now %.4f: %+.1f %% (fails above %+.0f %%)\n", it->second,
+                it->first.c_str(), m.ratio, 100 * worse, 100 * limit);
+    if (worse <= limit) return 0;
+    std::printf("perf_check: measurement %d of 3 over the limit%s\n", attempt, attempt < 3 ? "; measuring again" : "");
   }
-  const double worse = ratio / it->second - 1;
-  std::printf("perf_check: baseline %.4f (%s), now %.4f: %+.1f %% (fails above %+.0f %%)\n", it->second,
-              it->first.c_str(), ratio, 100 * worse, 100 * limit);
-  if (worse > limit) {
-    std::printf("perf_check: FAILED: the step is %.0f %% slower against the reference kernels than the baseline\n",
-                100 * worse);
-    return 1;
-  }
-  return 0;
+  std::printf(
+      "perf_check: FAILED: the step is slower against the reference kernels than the baseline in all 3 "
+      "measurements\n");
+  return 1;
 }
