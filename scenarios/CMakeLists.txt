@@ -18,6 +18,6 @@ add_library(triax_analysis STATIC analysis.cpp)
 target_include_directories(triax_analysis PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(triax_analysis PUBLIC dem::membrane PRIVATE dem_warnings)
 
-add_executable(triax triax.cpp demo.cpp triaxial.cpp)
+add_executable(triax triax.cpp demo.cpp triaxial.cpp stages.cpp observers.cpp)
 target_link_libraries(triax PRIVATE dem::core dem::membrane triax_config triax_output triax_analysis CLI11::CLI11 dem_warnings)
 set_target_properties(triax PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -14,6 +14,7 @@ and %. Exit codes: 0 success, 1 matplotlib missing, 2 bad input (no history.csv,
 """
 import argparse
 import csv
+import json
 import math
 import os
 import sys
@@ -41,14 +42,28 @@ def to_float(s):
         return math.nan
 
 
+def read_sidecar(path):
+    """The column table triax writes beside history.csv (history.json: index, type, unit, description
+    per column), or {} for a history written before it existed."""
+    p = os.path.join(os.path.dirname(os.path.abspath(path)), "history.json")
+    try:
+        with open(p) as f:
+            return json.load(f).get("columns", {})
+    except (OSError, ValueError):
+        return {}
+
+
 class History:
-    """The columns of one history.csv: numeric columns as lists of floats, `stage` as strings."""
+    """The columns of one history.csv: numeric columns as lists of floats, text columns (`stage`) as
+    strings; units from the sidecar history.json when it is there."""
 
     def __init__(self, path):
         self.path = path
         self.columns = {}
+        self.text = {}
         self.stage = []
         self.n = 0
+        self.schema = read_sidecar(path)
         with open(path, newline="") as f:
             rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
         if not rows:
@@ -58,12 +73,15 @@ class History:
         self.n = len(data)
         for k, name in enumerate(header):
             raw = [r[k].strip() if k < len(r) else "" for r in data]
-            if name == "stage":
-                self.stage = raw
+            if self.schema.get(name, {}).get("type") == "text" or name == "stage":
+                self.text[name] = raw
             else:
                 self.columns[name] = [to_float(v) for v in raw]
-        if not self.stage:
-            self.stage = [""] * self.n
+        self.stage = self.text.get("stage", [""] * self.n)
+
+    def unit(self, name):
+        """The column's unit from history.json ("" if unknown)."""
+        return self.schema.get(name, {}).get("unit", "")
 
     def has(self, name):
         return name in self.columns

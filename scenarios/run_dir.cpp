@@ -108,9 +108,10 @@ bool same_file(const fs::path& a, const fs::path& b) {
 }  // namespace
 
 const std::vector<RunEntry>& run_entries() {
-  static const std::vector<RunEntry> e = {{"config.toml", false}, {"history.csv", false}, {"summary.json", false},
-                                          {"sample.bin", false},  {"checkpoint", true},   {"snapshots", true},
-                                          {"plots", true}};
+  static const std::vector<RunEntry> e = {
+      {"config.toml", false},  {"history.csv", false}, {"history.json", false},
+      {"summary.json", false}, {"sample.bin", false},  {"profile_start_of_shear.csv", false},
+      {"checkpoint", true},    {"snapshots", true},    {"plots", true}};
   return e;
 }
 

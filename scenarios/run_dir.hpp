@@ -15,7 +15,8 @@ struct RunEntry {
   const char* name;
   bool directory;
 };
-/// config.toml, history.csv, summary.json, sample.bin (files), checkpoint/, snapshots/, plots/.
+/// config.toml, history.csv, history.json, summary.json, sample.bin, profile_start_of_shear.csv (files),
+/// checkpoint/, snapshots/, plots/.
 const std::vector<RunEntry>& run_entries();
 inline constexpr const char* kLockFile = ".triax.lock";   ///< holds the PID of the process using the run
 inline constexpr const char* kPreviousDir = ".previous";  ///< the run moved aside by --overwrite

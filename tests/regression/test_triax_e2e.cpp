@@ -265,6 +265,18 @@ TEST_CASE("triax run: stages in order, compression-positive signs, every output 
                         "unbalanced_force_ratio",
                         "dt"})
     CHECK(col.count(c) == 1);
+  // history.json describes exactly these columns, in this order (one table writes both)
+  {
+    const std::string side = slurp(d / "history.json");
+    std::size_t pos = 0;
+    for (std::size_t k = 0; k < rows[0].size(); ++k) {
+      const std::string key = "\"" + rows[0][k] + "\": {\n      \"index\": " + std::to_string(k) + ",";
+      const std::size_t at = side.find(key, pos);
+      CHECK(at != std::string::npos);
+      if (at != std::string::npos) pos = at;
+    }
+    CHECK(side.find("\"index\": " + std::to_string(rows[0].size()) + ",") == std::string::npos);
+  }
   // stage order confine -> hold -> shear, steps increasing, strain monotone in shear
   const std::vector<std::string> order = {"confine", "hold", "shear"};
   std::size_t stage_idx = 0;
