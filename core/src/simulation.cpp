@@ -1,6 +1,7 @@
 // The DEM time loop, neighbour search, history merge, timestep estimate and variant dispatch.
 #include "dem/core/simulation.hpp"
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numeric>
 #include <sstream>
@@ -549,7 +550,19 @@ template <class Law, class Features> void step_phases(Simulation& s) {
   ParticleStore& ps = s.particles_;
   const SimParams& prm = s.params_;
   const Real dt = prm.dt;
+  // Phase timing (off by default): lap(slot) adds the time since the previous lap to the slot.
+  using clk = std::chrono::steady_clock;
+  const bool timed = s.time_phases_;
+  clk::time_point t_lap = timed ? clk::now() : clk::time_point{};
+  auto lap = [&](double& slot) {
+    if (!timed) return;
+    const auto now = clk::now();
+    slot += std::chrono::duration<double>(now - t_lap).count();
+    t_lap = now;
+  };
+  Simulation::PhaseTimes& pt = s.phase_times_;
   if (s.needs_rebuild_) s.rebuild_neighbors();
+  lap(pt.rebuild);
 
   const k::BodyView body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
                          ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
@@ -558,13 +571,16 @@ template <class Law, class Features> void step_phases(Simulation& s) {
   k::for_each_block(pv.n_pairs, prm.grain_pairs, [&](k::BlockRange r) {
     k::compute_contact_forces<Law, Features>(r, body, pv, dt, prm.viscous_no_tension);
   });
+  lap(pt.contacts);
   // compute_wall_contacts
   k::WallContactView wv = s.wall_contacts_.view();
   wv.group = ps.group.data();
   k::for_each_block(wv.n_entries, prm.grain_particles, [&](k::BlockRange r) {
     k::compute_wall_forces<Law, Features>(r, body, s.walls_.data(), wv, dt, prm.viscous_no_tension);
   });
+  lap(pt.walls);
   if (!s.modules_.empty()) s.run_force_modules();
+  lap(pt.modules);
   // gather_forces
   const k::ResultantView out{ps.fx.data(),
                              ps.fy.data(),
@@ -587,6 +603,7 @@ template <class Law, class Features> void step_phases(Simulation& s) {
   const k::WallAdjacency wadj = s.wall_contacts_.adjacency();
   k::for_each_block(ps.size(), prm.grain_particles,
                     [&](k::BlockRange r) { k::gather_forces<kRot>(r, adj, pf, wadj, out); });
+  lap(pt.gather);
 
   // Wall resultants and wall work: one serial pass in entry order (wall contacts are few, a few
   // thousand; a serial sum is deterministic and allocation-free).
@@ -638,6 +655,7 @@ template <class Law, class Features> void step_phases(Simulation& s) {
     s.ledger_.dissipated_viscous += ep.visc + ew.visc;
   }
 
+  lap(pt.sums);
   // integrate
   k::IntegrateView iv{ps.x.data(),      ps.y.data(),      ps.z.data(),  ps.vx.data(),       ps.vy.data(),
                       ps.vz.data(),     ps.wx.data(),     ps.wy.data(), ps.wz.data(),       ps.rot_x.data(),
@@ -681,6 +699,8 @@ template <class Law, class Features> void step_phases(Simulation& s) {
   if (2 * d_max > prm.skin || d_max + wall_moved > prm.skin) s.needs_rebuild_ = true;
   ++s.step_;
   s.time_ += dt;
+  lap(pt.integrate);
+  if (timed) ++pt.steps;
 }
 
 template <class Law, class Features> void step_variant(Simulation& s) { step_phases<Law, Features>(s); }

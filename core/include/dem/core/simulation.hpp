@@ -178,6 +178,24 @@ class Simulation {
   /// Mutable ledger for force modules that own energy terms (called from a force hook).
   EnergyLedger& energy_ledger() noexcept { return ledger_; }
 
+  /// Wall time of each phase of step() [s], summed over the steps taken while phase timing was on
+  /// (bench/roofline; issue 18 item 2). Timing only: not state, not checkpointed; off by default (the
+  /// cost when off is one branch per phase).
+  struct PhaseTimes {
+    double rebuild = 0;    ///< neighbour list rebuild (when the skin is used up)
+    double contacts = 0;   ///< ball-ball contact forces
+    double walls = 0;      ///< ball-wall contact forces
+    double modules = 0;    ///< force modules (bonds, membrane, external loads)
+    double gather = 0;     ///< per-ball resultants from the pair and wall lists
+    double sums = 0;       ///< wall resultants, wall work, contact energy sums
+    double integrate = 0;  ///< velocity Verlet with local damping, wall motion, rebuild test
+    std::uint64_t steps = 0;
+    double total() const noexcept { return rebuild + contacts + walls + modules + gather + sums + integrate; }
+  };
+  void set_phase_timing(bool on) noexcept { time_phases_ = on; }
+  const PhaseTimes& phase_times() const noexcept { return phase_times_; }
+  void reset_phase_times() noexcept { phase_times_ = {}; }
+
   /// Checkpoint state: parameters, particles, walls, contact lists and histories, counters, ledger,
   /// bit-exact, so stepping a restored simulation reproduces the original bit for bit. Force modules
   /// are not state: load_state removes them all, and their owners (BondStore, Membrane) re-register
@@ -217,6 +235,8 @@ class Simulation {
   void run_force_modules();
   static constexpr std::size_t kMaxAssigningModules = 8;
   bool needs_rebuild_ = true;
+  bool time_phases_ = false;
+  PhaseTimes phase_times_;
   std::uint64_t step_ = 0, n_rebuilds_ = 0;
   Real time_ = 0;
   Real max_disp2_ = 0;
