@@ -45,10 +45,7 @@ std::size_t BondStore::push_bond(Index a, Index b, BondKind kd) {
   keys_sorted_.insert(it, key);
   id_a.push_back(a), id_b.push_back(b), kind.push_back(kd), is_intact.push_back(1);
   i.push_back(0), j.push_back(0);
-  for (auto* v : {&k_n,    &k_s,  &mu,   &r_bar, &strength_n, &strength_s, &fn_bar,  &fs_x,      &fs_y,  &fs_z,
-                  &mn_bar, &ms_x, &ms_y, &ms_z,  &n_x,        &n_y,        &n_z,     &f_x,       &f_y,   &f_z,
-                  &ti_x,   &ti_y, &ti_z, &tj_x,  &tj_y,       &tj_z,       &overlap, &e_elastic, &e_slip})
-    v->push_back(Real(0));
+  for_each_real_field(*this, [](const char*, auto& v) { v.push_back(Real(0)); });
   mode.push_back(BreakMode::none);
   ++n_intact_;
   ++n_intact_kind_[static_cast<int>(kd)];
@@ -137,12 +134,13 @@ std::size_t BondStore::install_parallel_bonds(std::uint8_t group_a, std::uint8_t
 }
 
 k::BondView BondStore::view() {
-  return {size(),      i.data(),       j.data(),         kind.data(),       is_intact.data(),  k_n.data(),
-          k_s.data(),  mu.data(),      r_bar.data(),     strength_n.data(), strength_s.data(), fn_bar.data(),
-          fs_x.data(), fs_y.data(),    fs_z.data(),      mn_bar.data(),     ms_x.data(),       ms_y.data(),
-          ms_z.data(), n_x.data(),     n_y.data(),       n_z.data(),        f_x.data(),        f_y.data(),
-          f_z.data(),  ti_x.data(),    ti_y.data(),      ti_z.data(),       tj_x.data(),       tj_y.data(),
-          tj_z.data(), overlap.data(), e_elastic.data(), e_slip.data(),     mode.data()};
+  k::BondView v{};
+  v.n_bonds = size(), v.i = i.data(), v.j = j.data(), v.kind = kind.data(), v.is_intact = is_intact.data();
+  v.mode = mode.data();
+#define DEM_X(name, doc) v.name = name.data();
+  DEM_BOND_REAL_FIELDS(DEM_X)
+#undef DEM_X
+  return v;
 }
 
 void BondStore::reindex() {

@@ -28,9 +28,7 @@ template <class L> kernels::MutableConstantColumns mutable_columns(L& l) {
 
 void PairList::resize(std::size_t n, std::size_t n_constants, bool has_rolling) {
   i.resize(n), j.resize(n);
-  for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z, &f_x, &f_y, &f_z, &ti_x, &ti_y, &ti_z, &tj_x, &tj_y, &tj_z,
-                  &overlap, &e_elastic, &e_slip, &e_visc})
-    v->assign(n, Real(0));
+  for_each_real_field(*this, [&](const char*, auto& v) { v.assign(n, Real(0)); });
   resize_law_arrays(*this, n, n_constants, has_rolling);
 }
 
@@ -38,19 +36,18 @@ kernels::ConstantColumns PairList::constant_columns() const { return const_colum
 kernels::MutableConstantColumns PairList::constant_columns() { return mutable_columns(*this); }
 
 kernels::PairView PairList::view() {
-  kernels::PairView v{size(),      i.data(),       j.data(),         const_columns(*this), fs_x.data(),  fs_y.data(),
-                      fs_z.data(), n_x.data(),     n_y.data(),       n_z.data(),           f_x.data(),   f_y.data(),
-                      f_z.data(),  ti_x.data(),    ti_y.data(),      ti_z.data(),          tj_x.data(),  tj_y.data(),
-                      tj_z.data(), overlap.data(), e_elastic.data(), e_slip.data(),        e_visc.data()};
+  kernels::PairView v{};
+  v.n_pairs = size(), v.i = i.data(), v.j = j.data(), v.constants = const_columns(*this);
+#define DEM_X(name, doc) v.name = name.data();
+  DEM_PAIR_REAL_FIELDS(DEM_X)
+#undef DEM_X
   v.mr_x = mr_x.data(), v.mr_y = mr_y.data(), v.mr_z = mr_z.data();
   return v;
 }
 
 void WallContactList::resize(std::size_t n, std::size_t n_constants, bool has_rolling) {
   p.resize(n), w.resize(n);
-  for (auto* v : {&fs_x, &fs_y, &fs_z, &n_x, &n_y, &n_z, &f_x, &f_y, &f_z, &t_x, &t_y, &t_z, &overlap, &e_elastic,
-                  &e_slip, &e_visc})
-    v->assign(n, Real(0));
+  for_each_real_field(*this, [&](const char*, auto& v) { v.assign(n, Real(0)); });
   resize_law_arrays(*this, n, n_constants, has_rolling);
 }
 
@@ -58,10 +55,11 @@ kernels::ConstantColumns WallContactList::constant_columns() const { return cons
 kernels::MutableConstantColumns WallContactList::constant_columns() { return mutable_columns(*this); }
 
 kernels::WallContactView WallContactList::view() {
-  kernels::WallContactView v{size(),      p.data(),       w.data(),         const_columns(*this), fs_x.data(),
-                             fs_y.data(), fs_z.data(),    n_x.data(),       n_y.data(),           n_z.data(),
-                             f_x.data(),  f_y.data(),     f_z.data(),       t_x.data(),           t_y.data(),
-                             t_z.data(),  overlap.data(), e_elastic.data(), e_slip.data(),        e_visc.data()};
+  kernels::WallContactView v{};
+  v.n_entries = size(), v.p = p.data(), v.w = w.data(), v.constants = const_columns(*this);
+#define DEM_X(name, doc) v.name = name.data();
+  DEM_WALL_CONTACT_REAL_FIELDS(DEM_X)
+#undef DEM_X
   v.mr_x = mr_x.data(), v.mr_y = mr_y.data(), v.mr_z = mr_z.data();
   return v;
 }

@@ -35,25 +35,16 @@ void validate_spec(const ParticleSpec& s, std::size_t i) {
 void ParticleStore::resize_padded(std::size_t n) {
   const std::size_t b = kernels::kLanes;  // not the ISA width: checkpoints are the same for every ISA
   const std::size_t padded = (n + b - 1) / b * b;
-  auto grow = [&](auto& v, auto fill) { v.resize(padded, fill); };
-  for (auto* v : {&x,  &y,  &z,  &vx,  &vy,  &vz,  &wx,    &wy,    &wz,    &fx,  &fy,  &fz, &tx, &ty, &tz,
-                  &ax, &ay, &az, &atx, &aty, &atz, &rot_x, &rot_y, &rot_z, &k_n, &k_s, &mu, &x0, &y0, &z0})
-    grow(*v, Real(0));
-  // Padding lanes are inert: unit radius/mass keep divisions finite, fixed so they never move.
-  for (auto* v : {&radius, &density, &mass, &inv_mass, &inv_inertia}) grow(*v, Real(1));
-  for (auto* v : {&free_t, &free_r}) grow(*v, Real(0));
-  id.resize(n), group.resize(n), flags.resize(n), material.resize(n);
+  // Padding lanes are inert (the fill values of DEM_PARTICLE_REAL_FIELDS).
+  for_each_real_field(*this, [&](const char*, auto& v, Real fill) { v.resize(padded, fill); });
+  for_each_tag_field(*this, [&](const char*, auto& v) { v.resize(n); });
 }
 
 Block ParticleStore::add_block(std::span<const ParticleSpec> specs, bool is_sortable) {
   for (std::size_t k = 0; k < specs.size(); ++k) validate_spec(specs[k], n_ + k);
   const std::size_t begin = n_;
   // Re-pad: shrink the padding of the previous size first (padding lanes hold inert values).
-  for (auto* v :
-       {&x,    &y,        &z,           &vx,  &vy,  &vz,  &wx,     &wy,     &wz,    &fx,    &fy,    &fz,     &tx,
-        &ty,   &tz,       &ax,          &ay,  &az,  &atx, &aty,    &atz,    &rot_x, &rot_y, &rot_z, &radius, &density,
-        &mass, &inv_mass, &inv_inertia, &k_n, &k_s, &mu,  &free_t, &free_r, &x0,    &y0,    &z0})
-    v->resize(n_);
+  for_each_real_field(*this, [&](const char*, auto& v, Real) { v.resize(n_); });
   resize_padded(n_ + specs.size());
   for (std::size_t k = 0; k < specs.size(); ++k) {
     const ParticleSpec& s = specs[k];
@@ -99,15 +90,8 @@ void ParticleStore::set_radius_keep_momentum(std::size_t i, Real r_new) {
 }
 
 void ParticleStore::apply_permutation(std::span<const Index> perm) {
-  for (auto* v :
-       {&x,    &y,        &z,           &vx,  &vy,  &vz,  &wx,     &wy,     &wz,    &fx,    &fy,    &fz,     &tx,
-        &ty,   &tz,       &ax,          &ay,  &az,  &atx, &aty,    &atz,    &rot_x, &rot_y, &rot_z, &radius, &density,
-        &mass, &inv_mass, &inv_inertia, &k_n, &k_s, &mu,  &free_t, &free_r, &x0,    &y0,    &z0})
-    permute(*v, perm, n_);
-  permute(id, perm, n_);
-  permute(group, perm, n_);
-  permute(flags, perm, n_);
-  permute(material, perm, n_);
+  for_each_real_field(*this, [&](const char*, auto& v, Real) { permute(v, perm, n_); });
+  for_each_tag_field(*this, [&](const char*, auto& v) { permute(v, perm, n_); });
   for (std::size_t k = 0; k < n_; ++k) index_of_id_[id[k]] = static_cast<Index>(k);
 }
 

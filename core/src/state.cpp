@@ -113,16 +113,8 @@ std::string read_archive_file(const std::string& path, std::string_view magic, s
 // --- ParticleStore ----------------------------------------------------------------------------------
 namespace {
 template <class Ar, class PS> void particle_arrays(Ar& ar, PS& s) {
-  for (auto* v :
-       {&s.x,   &s.y,     &s.z,      &s.vx,     &s.vy,     &s.vz,      &s.wx,   &s.wy,       &s.wz,          &s.fx,
-        &s.fy,  &s.fz,    &s.tx,     &s.ty,     &s.tz,     &s.ax,      &s.ay,   &s.az,       &s.atx,         &s.aty,
-        &s.atz, &s.rot_x, &s.rot_y,  &s.rot_z,  &s.radius, &s.density, &s.mass, &s.inv_mass, &s.inv_inertia, &s.k_n,
-        &s.k_s, &s.mu,    &s.free_t, &s.free_r, &s.x0,     &s.y0,      &s.z0})
-    ar.io(*v);
-  ar.io(s.id);
-  ar.io(s.group);
-  ar.io(s.flags);
-  ar.io(s.material);
+  PS::for_each_real_field(s, [&](const char*, auto& v, Real) { ar.io(v); });
+  PS::for_each_tag_field(s, [&](const char*, auto& v) { ar.io(v); });
 }
 }  // namespace
 
@@ -156,17 +148,14 @@ namespace {
 template <class Ar, class PL> void pair_arrays(Ar& ar, PL& p) {
   ar.io(p.i), ar.io(p.j), ar.io(p.row), ar.io(p.tr_row), ar.io(p.tr_idx);
   for (auto& v : p.constants) ar.io(v);
-  for (auto* v :
-       {&p.fs_x, &p.fs_y, &p.fs_z, &p.n_x,  &p.n_y,     &p.n_z,       &p.f_x,    &p.f_y,    &p.f_z,  &p.ti_x, &p.ti_y,
-        &p.ti_z, &p.tj_x, &p.tj_y, &p.tj_z, &p.overlap, &p.e_elastic, &p.e_slip, &p.e_visc, &p.mr_x, &p.mr_y, &p.mr_z})
-    ar.io(*v);
+  PL::for_each_real_field(p, [&](const char*, auto& v) { ar.io(v); });
+  ar.io(p.mr_x), ar.io(p.mr_y), ar.io(p.mr_z);
 }
 template <class Ar, class WL> void wall_contact_arrays(Ar& ar, WL& w) {
   ar.io(w.p), ar.io(w.w), ar.io(w.row);
   for (auto& v : w.constants) ar.io(v);
-  for (auto* v : {&w.fs_x, &w.fs_y, &w.fs_z, &w.n_x, &w.n_y, &w.n_z, &w.f_x, &w.f_y, &w.f_z, &w.t_x, &w.t_y, &w.t_z,
-                  &w.overlap, &w.e_elastic, &w.e_slip, &w.e_visc, &w.mr_x, &w.mr_y, &w.mr_z})
-    ar.io(*v);
+  WL::for_each_real_field(w, [&](const char*, auto& v) { ar.io(v); });
+  ar.io(w.mr_x), ar.io(w.mr_y), ar.io(w.mr_z);
 }
 }  // namespace
 
@@ -257,11 +246,7 @@ void Simulation::load_state(InArchive& ar) {
 namespace {
 template <class Ar, class BS> void bond_arrays(Ar& ar, BS& b) {
   ar.io(b.id_a), ar.io(b.id_b), ar.io(b.i), ar.io(b.j), ar.io(b.kind), ar.io(b.is_intact);
-  for (auto* v : {&b.k_n,  &b.k_s,  &b.mu,      &b.r_bar,     &b.strength_n, &b.strength_s, &b.fn_bar, &b.fs_x,
-                  &b.fs_y, &b.fs_z, &b.mn_bar,  &b.ms_x,      &b.ms_y,       &b.ms_z,       &b.n_x,    &b.n_y,
-                  &b.n_z,  &b.f_x,  &b.f_y,     &b.f_z,       &b.ti_x,       &b.ti_y,       &b.ti_z,   &b.tj_x,
-                  &b.tj_y, &b.tj_z, &b.overlap, &b.e_elastic, &b.e_slip})
-    ar.io(*v);
+  BS::for_each_real_field(b, [&](const char*, auto& v) { ar.io(v); });
   ar.io(b.mode);
   for (auto* v : {&b.bfx, &b.bfy, &b.bfz, &b.btx, &b.bty, &b.btz}) ar.io(*v);
 }

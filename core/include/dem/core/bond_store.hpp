@@ -41,6 +41,41 @@ struct BreakRecord {
   Real energy = 0;           ///< strain energy released at breakage [J]
 };
 
+// clang-format off
+/// The per-bond Real arrays, declared once: X(name, meaning). The members, add, the kernel view
+/// (BondView has members of the same names) and the checkpoint come from it.
+#define DEM_BOND_REAL_FIELDS(X) \
+  X(k_n, "normal stiffness (contact bond [N/m]; parallel bond k̄_n [Pa/m])") \
+  X(k_s, "shear stiffness") \
+  X(mu, "friction of the contact after breakage") \
+  X(r_bar, "parallel bond radius [m]") \
+  X(strength_n, "normal (tensile) strength") \
+  X(strength_s, "shear strength") \
+  X(fn_bar, "history: parallel bond normal force [N]") \
+  X(fs_x, "history: shear force on j [N]") \
+  X(fs_y, "") \
+  X(fs_z, "") \
+  X(mn_bar, "history: twisting moment on j [N m]") \
+  X(ms_x, "history: bending moment on j [N m]") \
+  X(ms_y, "") \
+  X(ms_z, "") \
+  X(n_x, "history: normal of the previous step") \
+  X(n_y, "") \
+  X(n_z, "") \
+  X(f_x, "output: force on j [N]") \
+  X(f_y, "") \
+  X(f_z, "") \
+  X(ti_x, "output: moment on i [N m]") \
+  X(ti_y, "") \
+  X(ti_z, "") \
+  X(tj_x, "output: moment on j [N m]") \
+  X(tj_y, "") \
+  X(tj_z, "") \
+  X(overlap, "output: U_n [m]") \
+  X(e_elastic, "output: strain energy [J]") \
+  X(e_slip, "output: friction dissipation of the step [J]")
+// clang-format on
+
 /// SoA bond list + per-particle bond resultants; a force module (ForceOrder::bonds). The first added
 /// bond registers the store with the simulation (which switches has_applied_forces on); a
 /// simulation with no bonds is untouched. Per step, compute() runs: re-index ids -> store indices
@@ -101,14 +136,20 @@ class BondStore final : public ForceModule {
   std::vector<Index> i, j;        ///< current store indices (refreshed by compute())
   std::vector<BondKind> kind;
   std::vector<std::uint8_t> is_intact;
-  std::vector<Real> k_n, k_s, mu, r_bar, strength_n, strength_s;
-  std::vector<Real> fn_bar, fs_x, fs_y, fs_z, mn_bar, ms_x, ms_y, ms_z, n_x, n_y, n_z;
-  std::vector<Real> f_x, f_y, f_z, ti_x, ti_y, ti_z, tj_x, tj_y, tj_z, overlap, e_elastic, e_slip;
+#define DEM_X(name, doc) std::vector<Real> name;
+  DEM_BOND_REAL_FIELDS(DEM_X)
+#undef DEM_X
   std::vector<BreakMode> mode;
   // per-particle (store index) bond resultants of the last compute()
   std::vector<Real> bfx, bfy, bfz, btx, bty, btz;
 
   kernels::BondView view();
+  /// Calls f(name, array) for every DEM_BOND_REAL_FIELDS array, in declaration order.
+  template <class Self, class F> static void for_each_real_field(Self& s, F&& f) {
+#define DEM_X(name, doc) f(#name, s.name);
+    DEM_BOND_REAL_FIELDS(DEM_X)
+#undef DEM_X
+  }
 
   /// Checkpoint state (bit-exact); load_state re-attaches the store to its simulation if it has bonds.
   /// Load the simulation's state first.

@@ -12,6 +12,49 @@
 
 namespace dem::core {
 
+// clang-format off
+/// The per-entry Real arrays of the pair list, declared once: X(name, meaning). The members, resize,
+/// the kernel view (PairView has members of the same names) and the checkpoint come from it.
+#define DEM_PAIR_REAL_FIELDS(X) \
+  X(fs_x, "history: elastic shear force on j [N]") \
+  X(fs_y, "") \
+  X(fs_z, "") \
+  X(n_x, "history: contact normal of the previous step") \
+  X(n_y, "") \
+  X(n_z, "") \
+  X(f_x, "total force on j [N]") \
+  X(f_y, "") \
+  X(f_z, "") \
+  X(ti_x, "moment on i [N m]") \
+  X(ti_y, "") \
+  X(ti_z, "") \
+  X(tj_x, "moment on j [N m]") \
+  X(tj_y, "") \
+  X(tj_z, "") \
+  X(overlap, "U_n [m] (< 0: not touching)") \
+  X(e_elastic, "spring energy [J]") \
+  X(e_slip, "friction dissipation of the step [J]") \
+  X(e_visc, "dashpot dissipation of the step [J]")
+/// The same for the wall contact list (WallContactView has members of the same names).
+#define DEM_WALL_CONTACT_REAL_FIELDS(X) \
+  X(fs_x, "history: elastic shear force on the ball [N]") \
+  X(fs_y, "") \
+  X(fs_z, "") \
+  X(n_x, "history: contact normal of the previous step") \
+  X(n_y, "") \
+  X(n_z, "") \
+  X(f_x, "force on the ball [N]") \
+  X(f_y, "") \
+  X(f_z, "") \
+  X(t_x, "moment on the ball [N m]") \
+  X(t_y, "") \
+  X(t_z, "") \
+  X(overlap, "U_n [m] (< 0: not touching)") \
+  X(e_elastic, "spring energy [J]") \
+  X(e_slip, "friction dissipation of the step [J]") \
+  X(e_visc, "dashpot dissipation of the step [J]")
+// clang-format on
+
 /// Half pair list: pairs (i, j), i < j (store indices), sorted by (i, j), within skin distance.
 struct PairList {
   std::vector<Index> i, j;
@@ -19,10 +62,16 @@ struct PairList {
   /// The contact law's per-pair constants, column q = constant q of ContactLaw::Constants (the
   /// law's columns sized, the others empty); set at rebuild (Simulation::set_pair_constants).
   std::array<std::vector<Real>, kernels::kMaxContactConstants> constants;
-  std::vector<Real> fs_x, fs_y, fs_z, n_x, n_y, n_z;
-  std::vector<Real> f_x, f_y, f_z, ti_x, ti_y, ti_z, tj_x, tj_y, tj_z;
-  std::vector<Real> overlap, e_elastic, e_slip, e_visc;
+#define DEM_X(name, doc) std::vector<Real> name;
+  DEM_PAIR_REAL_FIELDS(DEM_X)
+#undef DEM_X
   std::vector<Real> mr_x, mr_y, mr_z;  // history: rolling spring torque on the second body (rolling only)
+  /// Calls f(name, array) for every DEM_PAIR_REAL_FIELDS array, in declaration order.
+  template <class Self, class F> static void for_each_real_field(Self& s, F&& f) {
+#define DEM_X(name, doc) f(#name, s.name);
+    DEM_PAIR_REAL_FIELDS(DEM_X)
+#undef DEM_X
+  }
 
   std::size_t size() const noexcept { return i.size(); }
   /// n_pairs zeroed entries with `n_constants` constant columns and, if has_rolling, rolling history.
@@ -41,10 +90,16 @@ struct PairList {
 struct WallContactList {
   std::vector<Index> p, w, row;
   std::array<std::vector<Real>, kernels::kMaxContactConstants> constants;  // as PairList::constants
-  std::vector<Real> fs_x, fs_y, fs_z, n_x, n_y, n_z;
-  std::vector<Real> f_x, f_y, f_z, t_x, t_y, t_z;
-  std::vector<Real> overlap, e_elastic, e_slip, e_visc;
+#define DEM_X(name, doc) std::vector<Real> name;
+  DEM_WALL_CONTACT_REAL_FIELDS(DEM_X)
+#undef DEM_X
   std::vector<Real> mr_x, mr_y, mr_z;  // history: rolling spring torque on the ball (rolling only)
+  /// Calls f(name, array) for every DEM_WALL_CONTACT_REAL_FIELDS array, in declaration order.
+  template <class Self, class F> static void for_each_real_field(Self& s, F&& f) {
+#define DEM_X(name, doc) f(#name, s.name);
+    DEM_WALL_CONTACT_REAL_FIELDS(DEM_X)
+#undef DEM_X
+  }
 
   std::size_t size() const noexcept { return p.size(); }
   void resize(std::size_t n, std::size_t n_constants, bool has_rolling);

@@ -47,6 +47,55 @@ class InvalidInput : public std::invalid_argument {
   using std::invalid_argument::invalid_argument;
 };
 
+/// The per-particle Real arrays, declared once: X(name, padding value, meaning). Padding lanes are
+/// inert: unit radius/density/mass keep divisions finite, free_t = free_r = 0 so they never move.
+// clang-format off
+#define DEM_PARTICLE_REAL_FIELDS(X) \
+  X(x, 0, "centre [m]") \
+  X(y, 0, "") \
+  X(z, 0, "") \
+  X(vx, 0, "velocity (mid-step) [m/s]") \
+  X(vy, 0, "") \
+  X(vz, 0, "") \
+  X(wx, 0, "spin (mid-step) [rad/s]") \
+  X(wy, 0, "") \
+  X(wz, 0, "") \
+  X(fx, 0, "resultant force of the last step [N]") \
+  X(fy, 0, "") \
+  X(fz, 0, "") \
+  X(tx, 0, "resultant moment of the last step [N m]") \
+  X(ty, 0, "") \
+  X(tz, 0, "") \
+  X(ax, 0, "applied external force (membrane, bonds) [N]") \
+  X(ay, 0, "") \
+  X(az, 0, "") \
+  X(atx, 0, "applied external moment (bonds) [N m]") \
+  X(aty, 0, "") \
+  X(atz, 0, "") \
+  X(rot_x, 0, "accumulated rotation vector [rad]") \
+  X(rot_y, 0, "") \
+  X(rot_z, 0, "") \
+  X(radius, 1, "[m]") \
+  X(density, 1, "[kg/m^3]") \
+  X(mass, 1, "[kg]") \
+  X(inv_mass, 1, "[1/kg]") \
+  X(inv_inertia, 1, "[1/(kg m^2)]") \
+  X(k_n, 0, "ball normal stiffness [N/m]") \
+  X(k_s, 0, "ball shear stiffness [N/m]") \
+  X(mu, 0, "friction coefficient") \
+  X(free_t, 0, "1 free, 0 fixed translation") \
+  X(free_r, 0, "1 free, 0 fixed rotation") \
+  X(x0, 0, "position at the last neighbour rebuild [m]") \
+  X(y0, 0, "") \
+  X(z0, 0, "")
+/// The per-particle tags (unpadded): X(type, name, meaning).
+#define DEM_PARTICLE_TAG_FIELDS(X) \
+  X(Index, id, "stable id (creation order)") \
+  X(std::uint8_t, group, "user group (0 sample, 1 membrane)") \
+  X(std::uint8_t, flags, "ParticleFlag bits") \
+  X(std::uint16_t, material, "material index")
+// clang-format on
+
 /// SoA buffers, padded to a multiple of the SIMD batch width (padding lanes hold inert values).
 /// Not thread-safe for mutation; kernels read/write disjoint ranges through raw pointers.
 class ParticleStore {
@@ -74,18 +123,27 @@ class ParticleStore {
   void load_state(InArchive& ar);
 
   // --- SoA components (public spans by design: kernels take views of them) ---
-  AlignedVector<Real> x, y, z, vx, vy, vz, wx, wy, wz;
-  AlignedVector<Real> fx, fy, fz, tx, ty, tz;  // resultant force / moment of the last step
-  AlignedVector<Real> ax, ay, az;              // applied external force (membrane, bonds) [N]
-  AlignedVector<Real> atx, aty, atz;           // applied external moment (bonds) [N m]
-  AlignedVector<Real> rot_x, rot_y, rot_z;     // accumulated rotation vector [rad]
-  AlignedVector<Real> radius, density, mass, inv_mass, inv_inertia;
-  AlignedVector<Real> k_n, k_s, mu;
-  AlignedVector<Real> free_t, free_r;  // 1 free, 0 fixed (from flags)
-  AlignedVector<Real> x0, y0, z0;      // positions at the last neighbour rebuild
-  std::vector<Index> id;
-  std::vector<std::uint8_t> group, flags;
-  std::vector<std::uint16_t> material;
+  // Declared once (DEM_PARTICLE_FIELDS below): the members, resize with the padding value, the re-pad
+  // of add_block, apply_permutation and the checkpoint all come from that list (for_each_field).
+#define DEM_X(name, fill, doc) AlignedVector<Real> name;
+  DEM_PARTICLE_REAL_FIELDS(DEM_X)
+#undef DEM_X
+#define DEM_X(type, name, doc) std::vector<type> name;
+  DEM_PARTICLE_TAG_FIELDS(DEM_X)
+#undef DEM_X
+
+  /// Calls f(name, array, padding value) for every Real array, in declaration order.
+  template <class Self, class F> static void for_each_real_field(Self& s, F&& f) {
+#define DEM_X(name, fill, doc) f(#name, s.name, Real(fill));
+    DEM_PARTICLE_REAL_FIELDS(DEM_X)
+#undef DEM_X
+  }
+  /// Calls f(name, array) for every per-particle tag array (unpadded, size() elements).
+  template <class Self, class F> static void for_each_tag_field(Self& s, F&& f) {
+#define DEM_X(type, name, doc) f(#name, s.name);
+    DEM_PARTICLE_TAG_FIELDS(DEM_X)
+#undef DEM_X
+  }
 
  private:
   void resize_padded(std::size_t n);
