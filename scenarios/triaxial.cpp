@@ -30,6 +30,7 @@
 #include "analysis.hpp"
 #include "output.hpp"
 #include "run_dir.hpp"
+#include "run_state.hpp"
 
 namespace dem::scenarios {
 namespace {
@@ -46,8 +47,8 @@ using membrane::Membrane;
 
 constexpr std::string_view kSampleMagic = "TRXSAMP1";
 constexpr std::string_view kCheckpointMagic = "TRXCKPT1";
-constexpr std::uint32_t kSampleVersion = 1;
-constexpr std::uint32_t kCheckpointVersion = 2;  // 2: RunState::gen (checkpointed generation)
+constexpr std::uint32_t kSampleVersion = 2;      // 2: named, typed, versioned sections (core/archive.hpp)
+constexpr std::uint32_t kCheckpointVersion = 3;  // 2: RunState::gen; 3: named, typed, versioned sections
 
 std::atomic<int> g_signal{0};
 extern "C" void on_signal(int sig) { g_signal.store(sig); }
@@ -251,14 +252,12 @@ bool TriaxialRun::load_sample() {
   try {
     const std::string payload = core::read_archive_file(m.file, kSampleMagic, kSampleVersion);
     InArchive ar(payload, m.file);
-    ar.tag("sample");
     std::string fp;
-    ar.io(fp);
+    ar.section("sample", kSampleSectionVersion, [&](core::FieldReader& v) { sample_section_fields(v, fp, st_); });
     if (fp != sample_fingerprint(sc_))
       throw BadInput("sample.file " + m.file + " was made with other sample settings:\n  file:     " + fp +
                      "\n  scenario: " + sample_fingerprint(sc_) +
                      "\n(use another sample.file, or the same [sample] settings and seed)");
-    ar.io(st_.w_bot), ar.io(st_.w_top), ar.io(st_.w_cyl), ar.io(st_.h0), ar.io(st_.gen_steps);
     sim_->load_state(ar);
     if (!ar.at_end()) throw ArchiveError(m.file + ": trailing bytes (corrupted)");
     if (st_.w_bot >= sim_->n_walls() || st_.w_top >= sim_->n_walls() || st_.w_cyl >= sim_->n_walls() ||
@@ -342,9 +341,8 @@ void TriaxialRun::end_generation() {
   }
   const std::string file = m.file.empty() ? path("sample.bin") : m.file;
   OutArchive ar;
-  ar.tag("sample");
-  ar.io(sample_fingerprint(sc_));
-  ar.io(st_.w_bot), ar.io(st_.w_top), ar.io(st_.w_cyl), ar.io(st_.h0), ar.io(st_.gen_steps);
+  const std::string fp = sample_fingerprint(sc_);
+  ar.section("sample", kSampleSectionVersion, [&](core::FieldWriter& v) { sample_section_fields(v, fp, st_); });
   sim_->save_state(ar);
   try {
     std::error_code ec;
@@ -961,25 +959,26 @@ void TriaxialRun::open_history(bool truncate_to_checkpoint) {
   if (!hist_) throw IoError(p + ": cannot open for writing: " + std::strerror(errno));
 }
 
+// RunState and ShearRow by their fields (run_state.hpp).
+template <class V> void fields(V& v, RunState& s) { run_state_fields(v, s); }
+template <class V> void fields(V& v, ShearRow& r) { shear_row_fields(v, r); }
+
 void TriaxialRun::write_checkpoint() {
   if (std::fflush(hist_) != 0 || std::ferror(hist_))
     throw IoError(path("history.csv") + ": write failed: " + std::strerror(errno));
   st_.history_bytes = static_cast<std::uint64_t>(std::ftell(hist_));
   const auto now = std::chrono::steady_clock::now();
   OutArchive ar;
-  ar.tag("run");
-  ar.io(to_toml(sc_));
+  const std::string cfg = to_toml(sc_);
   RunState s = st_;
   s.wall_seconds += std::chrono::duration<double>(now - t_start_).count();
   s.steps_timed += sim_->step_count() - steps_start_;
-  ar.io(s);
-  ar.io(rows_);
-  ar.io(pvd_times_);
-  ar.io(rot0_);
-  ar.io(profile0_);
+  const bool has_mem = mem_ != nullptr;
+  ar.section("run", kRunSectionVersion, [&](core::FieldWriter& v) {
+    run_section_fields(v, cfg, s, rows_, pvd_times_, rot0_, profile0_, has_mem);
+  });
   sim_->save_state(ar);
   bonds_->save_state(ar);
-  ar.io(static_cast<std::uint8_t>(mem_ ? 1 : 0));
   if (mem_) mem_->save_state(ar);
   try {
     core::write_archive_file(path("checkpoint/state.bin"), kCheckpointMagic, kCheckpointVersion, ar.bytes());
@@ -992,9 +991,11 @@ void TriaxialRun::write_checkpoint() {
 void TriaxialRun::load_checkpoint(const std::string& payload) {
   const std::string origin = path("checkpoint/state.bin");
   InArchive ar(payload, origin);
-  ar.tag("run");
   std::string cfg;
-  ar.io(cfg);
+  bool has_mem = false;
+  ar.section("run", kRunSectionVersion, [&](core::FieldReader& v) {
+    run_section_fields(v, cfg, st_, rows_, pvd_times_, rot0_, profile0_, has_mem);
+  });
   // Compared by value, key by key: a checkpoint written before a key existed has it at its default.
   Scenario saved;
   try {
@@ -1010,15 +1011,8 @@ void TriaxialRun::load_checkpoint(const std::string& payload) {
     throw ArchiveError(origin + ": the checkpoint was written for another configuration than " + path("config.toml") +
                        " (was the file edited?):" + list);
   }
-  ar.io(st_);
-  ar.io(rows_);
-  ar.io(pvd_times_);
-  ar.io(rot0_);
-  ar.io(profile0_);
   sim_->load_state(ar);
   bonds_->load_state(ar);
-  std::uint8_t has_mem = 0;
-  ar.io(has_mem);
   if (has_mem) mem_ = Membrane::restore(*sim_, *bonds_, ar);
   if (!ar.at_end()) throw ArchiveError(origin + ": trailing bytes (corrupted)");
   if (st_.stage < kGenerate || st_.stage > kDone || (st_.stage >= kConfine && !mem_))

@@ -1,6 +1,6 @@
 // Checkpoint state of the engine objects (archive.hpp): archive files and the save/load pairs of
-// ParticleStore, Simulation and BondStore. Every member that carries state from one step to the next
-// is written, in declaration order, so a restored object steps bit-identically.
+// ParticleStore, Simulation and BondStore, as named sections of named fields. Every member that
+// carries state from one step to the next is written, so a restored object steps bit-identically.
 #include <sys/stat.h>
 #include <unistd.h>
 #include <cerrno>
@@ -94,8 +94,9 @@ std::string read_archive_file(const std::string& path, std::string_view magic, s
   if (std::string_view(h.magic, 8) != magic)
     fail("not a " + std::string(magic) + " file (foreign or corrupted header)");
   if (h.version != version)
-    fail("format version " + std::to_string(h.version) + ", this build reads version " + std::to_string(version) +
-         " (incompatible)");
+    fail("format version " + std::to_string(h.version) + ", written by " +
+         (h.version < version ? "an older" : "a newer") + " build; this build reads format version " +
+         std::to_string(version) + " only (incompatible: use the build that wrote it)");
   if (h.size != size - sizeof h)
     fail("truncated or padded (header says " + std::to_string(h.size) + " payload bytes, file has " +
          std::to_string(size - sizeof h) + ")");
@@ -112,36 +113,49 @@ std::string read_archive_file(const std::string& path, std::string_view magic, s
 
 // --- ParticleStore ----------------------------------------------------------------------------------
 namespace {
-template <class Ar, class PS> void particle_arrays(Ar& ar, PS& s) {
-  for (auto* v :
-       {&s.x,   &s.y,     &s.z,      &s.vx,     &s.vy,     &s.vz,      &s.wx,   &s.wy,       &s.wz,          &s.fx,
-        &s.fy,  &s.fz,    &s.tx,     &s.ty,     &s.tz,     &s.ax,      &s.ay,   &s.az,       &s.atx,         &s.aty,
-        &s.atz, &s.rot_x, &s.rot_y,  &s.rot_z,  &s.radius, &s.density, &s.mass, &s.inv_mass, &s.inv_inertia, &s.k_n,
-        &s.k_s, &s.mu,    &s.free_t, &s.free_r, &s.x0,     &s.y0,      &s.z0})
-    ar.io(*v);
-  ar.io(s.id);
-  ar.io(s.group);
-  ar.io(s.flags);
-  ar.io(s.material);
+/// Section versions (archive.hpp: bump when the meaning of stored data changes).
+constexpr std::uint32_t kSimulationVersion = 1, kParticlesVersion = 1, kWallsVersion = 1, kContactsVersion = 1,
+                        kCountersVersion = 1, kBondsVersion = 1;
+
+template <class V, class PS> void particle_fields(V& v, PS& s) {
+  v("x", s.x), v("y", s.y), v("z", s.z), v("vx", s.vx), v("vy", s.vy), v("vz", s.vz);
+  v("wx", s.wx), v("wy", s.wy), v("wz", s.wz), v("fx", s.fx), v("fy", s.fy), v("fz", s.fz);
+  v("tx", s.tx), v("ty", s.ty), v("tz", s.tz), v("ax", s.ax), v("ay", s.ay), v("az", s.az);
+  v("atx", s.atx), v("aty", s.aty), v("atz", s.atz), v("rot_x", s.rot_x), v("rot_y", s.rot_y), v("rot_z", s.rot_z);
+  v("radius", s.radius), v("density", s.density), v("mass", s.mass), v("inv_mass", s.inv_mass);
+  v("inv_inertia", s.inv_inertia), v("k_n", s.k_n), v("k_s", s.k_s), v("mu", s.mu);
+  v("free_t", s.free_t), v("free_r", s.free_r), v("x0", s.x0), v("y0", s.y0), v("z0", s.z0);
+  v("id", s.id), v("group", s.group), v("flags", s.flags), v("material", s.material);
 }
 }  // namespace
 
+/// The fields of the engine objects' sections, one list for saving and loading (friend of the objects).
+struct StateFields {
+  template <class V, class PS> static void particles(V& v, PS& s) {
+    particle_fields(v, s);
+    v("n", s.n_), v("blocks", s.blocks_), v("index_of_id", s.index_of_id_);
+  }
+  template <class V, class S> static void walls(V& v, S& s) {
+    v("geometry", s.walls_), v("props", s.wall_props_), v("enabled", s.wall_enabled_);
+  }
+  template <class V, class S> static void contacts(V& v, S& s) {
+    v("pairs", s.pairs_), v("wall_contacts", s.wall_contacts_), v("pair_history", s.pair_history_);
+    v("wall_history", s.wall_history_), v("exclude", s.exclude_), v("excluded_pairs", s.excluded_pairs_);
+    v("has_pair_exclusion", s.has_pair_exclusion_);
+  }
+  template <class V, class S> static void counters(V& v, S& s) {
+    v("ledger", s.ledger_), v("needs_rebuild", s.needs_rebuild_), v("step", s.step_), v("n_rebuilds", s.n_rebuilds_);
+    v("time", s.time_), v("max_disp2", s.max_disp2_);
+  }
+  template <class V, class B> static void bonds(V& v, B& b);
+};
+
 void ParticleStore::save_state(OutArchive& ar) const {
-  ar.tag("particles");
-  particle_arrays(ar, *this);
-  ar.io(static_cast<std::uint64_t>(n_));
-  ar.io(blocks_);
-  ar.io(index_of_id_);
+  ar.section("particles", kParticlesVersion, [&](FieldWriter& v) { StateFields::particles(v, *this); });
 }
 
 void ParticleStore::load_state(InArchive& ar) {
-  ar.tag("particles");
-  particle_arrays(ar, *this);
-  std::uint64_t n = 0;
-  ar.io(n);
-  n_ = static_cast<std::size_t>(n);
-  ar.io(blocks_);
-  ar.io(index_of_id_);
+  ar.section("particles", kParticlesVersion, [&](FieldReader& v) { StateFields::particles(v, *this); });
   const std::size_t np = x.size();
   bool ok = n_ <= np && np % kernels::kLanes == 0 && np - n_ < kernels::kLanes && id.size() == n_ &&
             group.size() == n_ && flags.size() == n_ && material.size() == n_ && index_of_id_.size() == n_;
@@ -153,77 +167,54 @@ void ParticleStore::load_state(InArchive& ar) {
 
 // --- Simulation -------------------------------------------------------------------------------------
 namespace {
-template <class Ar, class PL> void pair_arrays(Ar& ar, PL& p) {
-  ar.io(p.i), ar.io(p.j), ar.io(p.row), ar.io(p.tr_row), ar.io(p.tr_idx);
-  for (auto& v : p.constants) ar.io(v);
-  for (auto* v :
-       {&p.fs_x, &p.fs_y, &p.fs_z, &p.n_x,  &p.n_y,     &p.n_z,       &p.f_x,    &p.f_y,    &p.f_z,  &p.ti_x, &p.ti_y,
-        &p.ti_z, &p.tj_x, &p.tj_y, &p.tj_z, &p.overlap, &p.e_elastic, &p.e_slip, &p.e_visc, &p.mr_x, &p.mr_y, &p.mr_z})
-    ar.io(*v);
+const std::string& constants_name(std::size_t q) {
+  static const auto names = [] {
+    std::array<std::string, kernels::kMaxContactConstants> n;
+    for (std::size_t k = 0; k < n.size(); ++k) n[k] = "constants[" + std::to_string(k) + "]";
+    return n;
+  }();
+  return names[q];
 }
-template <class Ar, class WL> void wall_contact_arrays(Ar& ar, WL& w) {
-  ar.io(w.p), ar.io(w.w), ar.io(w.row);
-  for (auto& v : w.constants) ar.io(v);
-  for (auto* v : {&w.fs_x, &w.fs_y, &w.fs_z, &w.n_x, &w.n_y, &w.n_z, &w.f_x, &w.f_y, &w.f_z, &w.t_x, &w.t_y, &w.t_z,
-                  &w.overlap, &w.e_elastic, &w.e_slip, &w.e_visc, &w.mr_x, &w.mr_y, &w.mr_z})
-    ar.io(*v);
+template <class V, class PL> void pair_fields(V& v, PL& p) {
+  v("i", p.i), v("j", p.j), v("row", p.row), v("tr_row", p.tr_row), v("tr_idx", p.tr_idx);
+  for (std::size_t q = 0; q < p.constants.size(); ++q) v(constants_name(q), p.constants[q]);
+  v("fs_x", p.fs_x), v("fs_y", p.fs_y), v("fs_z", p.fs_z), v("n_x", p.n_x), v("n_y", p.n_y), v("n_z", p.n_z);
+  v("f_x", p.f_x), v("f_y", p.f_y), v("f_z", p.f_z), v("ti_x", p.ti_x), v("ti_y", p.ti_y), v("ti_z", p.ti_z);
+  v("tj_x", p.tj_x), v("tj_y", p.tj_y), v("tj_z", p.tj_z), v("overlap", p.overlap), v("e_elastic", p.e_elastic);
+  v("e_slip", p.e_slip), v("e_visc", p.e_visc), v("mr_x", p.mr_x), v("mr_y", p.mr_y), v("mr_z", p.mr_z);
+}
+template <class V, class WL> void wall_contact_fields(V& v, WL& w) {
+  v("p", w.p), v("w", w.w), v("row", w.row);
+  for (std::size_t q = 0; q < w.constants.size(); ++q) v(constants_name(q), w.constants[q]);
+  v("fs_x", w.fs_x), v("fs_y", w.fs_y), v("fs_z", w.fs_z), v("n_x", w.n_x), v("n_y", w.n_y), v("n_z", w.n_z);
+  v("f_x", w.f_x), v("f_y", w.f_y), v("f_z", w.f_z), v("t_x", w.t_x), v("t_y", w.t_y), v("t_z", w.t_z);
+  v("overlap", w.overlap), v("e_elastic", w.e_elastic), v("e_slip", w.e_slip), v("e_visc", w.e_visc);
+  v("mr_x", w.mr_x), v("mr_y", w.mr_y), v("mr_z", w.mr_z);
 }
 }  // namespace
 
+// The contact lists as nested fields ("pairs.i", "wall_contacts.p", ...).
+template <class V> void fields(V& v, PairList& p) { pair_fields(v, p); }
+template <class V> void fields(V& v, WallContactList& w) { wall_contact_fields(v, w); }
+
 void Simulation::save_state(OutArchive& ar) const {
-  ar.tag("simulation.2");  // .2: SimParams with the contact law (contact_law, hertz_mindlin, rolling)
-  ar.io(params_);
+  ar.write("simulation", kSimulationVersion, params_);
   particles_.save_state(ar);
-  ar.tag("walls.2");  // .2: WallGeom::plane_group
-  ar.io(walls_);
-  ar.io(static_cast<std::uint64_t>(wall_props_.size()));
-  for (const WallProps& w : wall_props_) {
-    ar.io(w.name);
-    ar.io(w.k_n), ar.io(w.k_s), ar.io(w.mu), ar.io(w.moved), ar.io(w.force), ar.io(w.n_contacts), ar.io(w.sum_k_n);
-  }
-  ar.io(wall_enabled_);
-  ar.tag("contacts.2");  // .2: the law's constant columns, rolling history
-  pair_arrays(ar, pairs_);
-  wall_contact_arrays(ar, wall_contacts_);
-  ar.io(pair_history_);
-  ar.io(wall_history_);
-  ar.io(exclude_);
-  ar.io(excluded_pairs_);
-  ar.io(has_pair_exclusion_);
-  ar.tag("counters");
-  ar.io(ledger_);
-  ar.io(needs_rebuild_);
-  ar.io(step_), ar.io(n_rebuilds_), ar.io(time_), ar.io(max_disp2_);
+  ar.section("walls", kWallsVersion, [&](FieldWriter& v) { StateFields::walls(v, *this); });
+  ar.section("contacts", kContactsVersion, [&](FieldWriter& v) { StateFields::contacts(v, *this); });
+  ar.section("counters", kCountersVersion, [&](FieldWriter& v) { StateFields::counters(v, *this); });
 }
 
 void Simulation::load_state(InArchive& ar) {
-  ar.tag("simulation.2");
   SimParams p{};
-  ar.io(p);
+  ar.read("simulation", kSimulationVersion, p);
   particles_.load_state(ar);
-  ar.tag("walls.2");  // .2: WallGeom::plane_group
-  ar.io(walls_);
-  std::uint64_t nw = 0;
-  ar.io(nw);
-  if (nw != walls_.size()) throw ArchiveError(ar.origin() + ": inconsistent wall tables (corrupted state)");
-  wall_props_.assign(nw, WallProps{});
-  for (WallProps& w : wall_props_) {
-    ar.io(w.name);
-    ar.io(w.k_n), ar.io(w.k_s), ar.io(w.mu), ar.io(w.moved), ar.io(w.force), ar.io(w.n_contacts), ar.io(w.sum_k_n);
-  }
-  ar.io(wall_enabled_);
-  ar.tag("contacts.2");  // .2: the law's constant columns, rolling history
-  pair_arrays(ar, pairs_);
-  wall_contact_arrays(ar, wall_contacts_);
-  ar.io(pair_history_);
-  ar.io(wall_history_);
-  ar.io(exclude_);
-  ar.io(excluded_pairs_);
-  ar.io(has_pair_exclusion_);
-  ar.tag("counters");
-  ar.io(ledger_);
-  ar.io(needs_rebuild_);
-  ar.io(step_), ar.io(n_rebuilds_), ar.io(time_), ar.io(max_disp2_);
+  walls_.clear(), wall_props_.clear(), wall_enabled_.clear();
+  ar.section("walls", kWallsVersion, [&](FieldReader& v) { StateFields::walls(v, *this); });
+  if (wall_props_.size() != walls_.size())
+    throw ArchiveError(ar.origin() + ": inconsistent wall tables (corrupted state)");
+  ar.section("contacts", kContactsVersion, [&](FieldReader& v) { StateFields::contacts(v, *this); });
+  ar.section("counters", kCountersVersion, [&](FieldReader& v) { StateFields::counters(v, *this); });
   if (wall_enabled_.size() != walls_.size()) throw ArchiveError(ar.origin() + ": inconsistent wall tables");
   const std::size_t n = particles_.size();
   bool ok = pairs_.j.size() == pairs_.i.size() && pairs_.f_x.size() == pairs_.i.size() &&
@@ -255,43 +246,32 @@ void Simulation::load_state(InArchive& ar) {
 
 // --- BondStore --------------------------------------------------------------------------------------
 namespace {
-template <class Ar, class BS> void bond_arrays(Ar& ar, BS& b) {
-  ar.io(b.id_a), ar.io(b.id_b), ar.io(b.i), ar.io(b.j), ar.io(b.kind), ar.io(b.is_intact);
-  for (auto* v : {&b.k_n,  &b.k_s,  &b.mu,      &b.r_bar,     &b.strength_n, &b.strength_s, &b.fn_bar, &b.fs_x,
-                  &b.fs_y, &b.fs_z, &b.mn_bar,  &b.ms_x,      &b.ms_y,       &b.ms_z,       &b.n_x,    &b.n_y,
-                  &b.n_z,  &b.f_x,  &b.f_y,     &b.f_z,       &b.ti_x,       &b.ti_y,       &b.ti_z,   &b.tj_x,
-                  &b.tj_y, &b.tj_z, &b.overlap, &b.e_elastic, &b.e_slip})
-    ar.io(*v);
-  ar.io(b.mode);
-  for (auto* v : {&b.bfx, &b.bfy, &b.bfz, &b.btx, &b.bty, &b.btz}) ar.io(*v);
+template <class V, class BS> void bond_fields(V& v, BS& b) {
+  v("id_a", b.id_a), v("id_b", b.id_b), v("i", b.i), v("j", b.j), v("kind:BondKind", b.kind);
+  v("is_intact", b.is_intact), v("k_n", b.k_n), v("k_s", b.k_s), v("mu", b.mu), v("r_bar", b.r_bar);
+  v("strength_n", b.strength_n), v("strength_s", b.strength_s), v("fn_bar", b.fn_bar), v("fs_x", b.fs_x);
+  v("fs_y", b.fs_y), v("fs_z", b.fs_z), v("mn_bar", b.mn_bar), v("ms_x", b.ms_x), v("ms_y", b.ms_y);
+  v("ms_z", b.ms_z), v("n_x", b.n_x), v("n_y", b.n_y), v("n_z", b.n_z), v("f_x", b.f_x), v("f_y", b.f_y);
+  v("f_z", b.f_z), v("ti_x", b.ti_x), v("ti_y", b.ti_y), v("ti_z", b.ti_z), v("tj_x", b.tj_x), v("tj_y", b.tj_y);
+  v("tj_z", b.tj_z), v("overlap", b.overlap), v("e_elastic", b.e_elastic), v("e_slip", b.e_slip);
+  v("mode:BreakMode", b.mode), v("bfx", b.bfx), v("bfy", b.bfy), v("bfz", b.bfz), v("btx", b.btx);
+  v("bty", b.bty), v("btz", b.btz), v("grain_bonds", b.grain_bonds);
 }
 }  // namespace
 
+template <class V, class B> void StateFields::bonds(V& v, B& b) {
+  bond_fields(v, b);
+  v("dirty", b.dirty_), v("indexed_rebuilds", b.indexed_rebuilds_), v("indexed_n", b.indexed_n_);
+  v("adj_row", b.adj_row_), v("adj_entry", b.adj_entry_), v("keys_sorted", b.keys_sorted_), v("log", b.log_);
+  v("n_intact", b.n_intact_), v("n_intact_kind", b.n_intact_kind_), v("elastic", b.elastic_);
+}
+
 void BondStore::save_state(OutArchive& ar) const {
-  ar.tag("bonds");
-  bond_arrays(ar, *this);
-  ar.io(std::uint8_t{1}),
-      ar.io(static_cast<std::uint64_t>(grain_bonds));  // 1: the former accumulate flag (the store always adds)
-  ar.io(dirty_), ar.io(indexed_rebuilds_), ar.io(static_cast<std::uint64_t>(indexed_n_));
-  ar.io(adj_row_), ar.io(adj_entry_), ar.io(keys_sorted_), ar.io(log_);
-  ar.io(static_cast<std::uint64_t>(n_intact_));
-  ar.io(static_cast<std::uint64_t>(n_intact_kind_[0])), ar.io(static_cast<std::uint64_t>(n_intact_kind_[1]));
-  ar.io(elastic_);
+  ar.section("bonds", kBondsVersion, [&](FieldWriter& v) { StateFields::bonds(v, *this); });
 }
 
 void BondStore::load_state(InArchive& ar) {
-  ar.tag("bonds");
-  bond_arrays(ar, *this);
-  std::uint64_t g = 0, in = 0, n0 = 0, n1 = 0, nt = 0;
-  std::uint8_t former_accumulate = 0;  // kept for the format; the store always adds now
-  ar.io(former_accumulate), ar.io(g);
-  grain_bonds = static_cast<std::size_t>(g);
-  ar.io(dirty_), ar.io(indexed_rebuilds_), ar.io(in);
-  indexed_n_ = static_cast<std::size_t>(in);
-  ar.io(adj_row_), ar.io(adj_entry_), ar.io(keys_sorted_), ar.io(log_);
-  ar.io(nt), ar.io(n0), ar.io(n1);
-  n_intact_ = nt, n_intact_kind_[0] = n0, n_intact_kind_[1] = n1;
-  ar.io(elastic_);
+  ar.section("bonds", kBondsVersion, [&](FieldReader& v) { StateFields::bonds(v, *this); });
   const std::size_t nb = id_a.size(), np = sim_->particles().size();
   bool ok = grain_bonds > 0 && id_b.size() == nb && i.size() == nb && j.size() == nb && kind.size() == nb &&
             is_intact.size() == nb && f_x.size() == nb && mode.size() == nb && n_intact_ <= nb;

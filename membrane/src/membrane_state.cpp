@@ -1,36 +1,31 @@
-// Checkpoint state of the membrane (archive.hpp): everything that carries from one step to the next.
-#include <type_traits>
+// Checkpoint state of the membrane (archive.hpp): everything that carries from one step to the next,
+// as the fields of the section "membrane" (then the ring bonds' own section).
 #include "dem/core/archive.hpp"
 #include "dem/membrane/membrane.hpp"
 
 namespace dem::membrane {
 
-static_assert(std::is_trivially_copyable_v<RowState> && std::is_trivially_copyable_v<MembraneParams> &&
-              std::is_trivially_copyable_v<MembraneGeometry> && std::is_trivially_copyable_v<RingGrid>);
+namespace {
+constexpr std::uint32_t kMembraneVersion = 1;  // archive.hpp: bump when the meaning of stored data changes
+}  // namespace
+
+/// The fields of the membrane's section, one list for saving and loading (friend of Membrane).
+struct StateFields {
+  template <class V, class M> static void membrane(V& v, M& m) {
+    v("geometry", m.geom_), v("params", m.prm_), v("grid", m.grid_), v("begin", m.begin_);
+    v("r_m", m.r_m_), v("r_c", m.r_c_), v("dz", m.dz_), v("p", m.p_), v("rows", m.rows_);
+    v("skirt", m.skirt_), v("skirt_offset", m.skirt_offset_), v("n_growth_total", m.n_growth_total_);
+  }
+};
 
 void Membrane::save_state(core::OutArchive& ar) const {
-  ar.tag("membrane.3");  // .2: MembraneParams::shear_rotation; .3: relief mode, trigger, compression ratio
-  ar.io(geom_), ar.io(prm_), ar.io(grid_);
-  ar.io(static_cast<std::uint64_t>(begin_));
-  ar.io(r_m_), ar.io(r_c_), ar.io(dz_), ar.io(p_);
-  ar.io(rows_);
-  ar.io(skirt_), ar.io(skirt_offset_);
-  ar.io(static_cast<std::uint64_t>(n_growth_total_));
+  ar.section("membrane", kMembraneVersion, [&](core::FieldWriter& v) { StateFields::membrane(v, *this); });
   ring_.save_state(ar);
 }
 
 std::unique_ptr<Membrane> Membrane::restore(Simulation& sim, core::BondStore& /*bonds*/, core::InArchive& ar) {
   std::unique_ptr<Membrane> m(new Membrane(sim));
-  ar.tag("membrane.3");
-  ar.io(m->geom_), ar.io(m->prm_), ar.io(m->grid_);
-  std::uint64_t begin = 0, n_growth = 0;
-  ar.io(begin);
-  m->begin_ = static_cast<std::size_t>(begin);
-  ar.io(m->r_m_), ar.io(m->r_c_), ar.io(m->dz_), ar.io(m->p_);
-  ar.io(m->rows_);
-  ar.io(m->skirt_), ar.io(m->skirt_offset_);
-  ar.io(n_growth);
-  m->n_growth_total_ = static_cast<std::size_t>(n_growth);
+  ar.section("membrane", kMembraneVersion, [&](core::FieldReader& v) { StateFields::membrane(v, *m); });
   m->ring_.load_state(ar);
   m->ring_.shear_rotation = m->prm_.shear_rotation;  // a kernel variant, not ring-bond state
   const auto& ps = sim.particles();

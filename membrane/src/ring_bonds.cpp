@@ -823,43 +823,50 @@ template <class V, class Index> void from_canonical(V& v, std::size_t nb, std::s
 }
 }  // namespace
 
+namespace {
+constexpr std::uint32_t kRingBondsVersion = 1;  // archive.hpp: bump when the meaning of stored data changes
+}  // namespace
+
+/// The fields of the ring bonds' section, one list for saving and loading (friend of RingBonds); the
+/// slot arrays in the canonical order (to_canonical).
+struct RingBondsFields {
+  template <class V, class R, class A, class B>
+  static void ring_bonds(V& v, R& r, A& fs_x, A& fs_y, A& fs_z, B& intact) {
+    v("grid", r.grid_), v("begin", r.begin_), v("k_n", r.k_n_), v("k_t", r.k_t_), v("k_s", r.k_s_), v("mu", r.mu_);
+    v("strength_n", r.strength_n_), v("strength_s", r.strength_s_);
+    v("fs_x", fs_x), v("fs_y", fs_y), v("fs_z", fs_z), v("is_intact", intact), v("n_intact", r.n_intact_);
+    v("log", r.log_), v("elastic", r.elastic_), v("bond_r", r.bond_r);
+    v("interrow_compression_ratio", r.interrow_compression_ratio), v("interrow_dz", r.interrow_dz);
+    v("latex_interrow", r.latex_interrow);
+  }
+};
+
 void RingBonds::save_state(core::OutArchive& ar) const {
-  ar.tag("ring_bonds.4");  // .2: no per-slot normals (n_old is recomputed from x - v dt); .3: k_t; .4: bond radii, cut
-  ar.io(static_cast<std::uint64_t>(grid_.rows)), ar.io(static_cast<std::uint64_t>(grid_.cols));
-  ar.io(static_cast<std::uint64_t>(begin_));
-  ar.io(k_n_), ar.io(k_t_), ar.io(k_s_), ar.io(mu_), ar.io(strength_n_), ar.io(strength_s_);
   auto idx = [this](std::size_t b, std::size_t s) { return slot_index(b, s); };
-  ar.io(to_canonical(fs_x, nb_, kSlots, idx)), ar.io(to_canonical(fs_y, nb_, kSlots, idx));
-  ar.io(to_canonical(fs_z, nb_, kSlots, idx));
-  ar.io(to_canonical(is_intact, nb_, kSlots, idx));
-  ar.io(static_cast<std::uint64_t>(n_intact_));
-  ar.io(log_);
-  ar.io(elastic_);
-  ar.io(bond_r), ar.io(interrow_compression_ratio), ar.io(interrow_dz), ar.io(latex_interrow);
-  ar.tag("ring_bonds_end");
+  const auto cx = to_canonical(fs_x, nb_, kSlots, idx), cy = to_canonical(fs_y, nb_, kSlots, idx);
+  const auto cz = to_canonical(fs_z, nb_, kSlots, idx);
+  const auto ci = to_canonical(is_intact, nb_, kSlots, idx);
+  ar.section("ring_bonds", kRingBondsVersion,
+             [&](core::FieldWriter& v) { RingBondsFields::ring_bonds(v, *this, cx, cy, cz, ci); });
 }
 
 void RingBonds::load_state(core::InArchive& ar) {
-  ar.tag("ring_bonds.4");
-  std::uint64_t rows = 0, cols = 0, begin = 0, n_intact = 0;
-  ar.io(rows), ar.io(cols), ar.io(begin);
-  if (nb_ == 0 && rows >= 1 && cols >= 3 && rows * cols < (std::uint64_t(1) << 40)) {  // a default-constructed object
-    grid_ = RingGrid{static_cast<std::size_t>(rows), static_cast<std::size_t>(cols)};
-    begin_ = static_cast<std::size_t>(begin);
-    nb_ = grid_.size();
-  }
-  if (rows != grid_.rows || cols != grid_.cols || begin != begin_)
-    throw core::ArchiveError(ar.origin() + ": ring bonds of a " + std::to_string(rows) + " x " + std::to_string(cols) +
-                             " membrane at " + std::to_string(begin) + ", this one is " + std::to_string(grid_.rows) +
-                             " x " + std::to_string(grid_.cols) + " at " + std::to_string(begin_));
-  ar.io(k_n_), ar.io(k_t_), ar.io(k_s_), ar.io(mu_), ar.io(strength_n_), ar.io(strength_s_);
-  ar.io(fs_x), ar.io(fs_y), ar.io(fs_z);
-  ar.io(is_intact);
-  ar.io(n_intact);
-  ar.io(log_);
-  ar.io(elastic_);
-  ar.io(bond_r), ar.io(interrow_compression_ratio), ar.io(interrow_dz), ar.io(latex_interrow);
-  ar.tag("ring_bonds_end");
+  ar.section("ring_bonds", kRingBondsVersion, [&](core::FieldReader& v) {
+    RingGrid g{};
+    std::uint64_t begin = 0;
+    v("grid", g), v("begin", begin);
+    if (nb_ == 0 && g.rows >= 1 && g.cols >= 3 && g.rows < (std::size_t(1) << 20) && g.cols < (std::size_t(1) << 20)) {
+      grid_ = g;  // a default-constructed object
+      begin_ = static_cast<std::size_t>(begin);
+      nb_ = grid_.size();
+    }
+    if (g.rows != grid_.rows || g.cols != grid_.cols || begin != begin_)
+      throw core::ArchiveError(ar.origin() + ": ring bonds of a " + std::to_string(g.rows) + " x " +
+                               std::to_string(g.cols) + " membrane at " + std::to_string(begin) + ", this one is " +
+                               std::to_string(grid_.rows) + " x " + std::to_string(grid_.cols) + " at " +
+                               std::to_string(begin_));
+    RingBondsFields::ring_bonds(v, *this, fs_x, fs_y, fs_z, is_intact);
+  });
   if (latex_interrow && interrow_dz.size() + 1 != grid_.rows)
     throw core::ArchiveError(ar.origin() + ": ring bonds: row spacings of the wrong size");
   const std::size_t m = kSlots * nb_;
@@ -868,12 +875,11 @@ void RingBonds::load_state(core::InArchive& ar) {
                              ": ring bonds: bond radii of the wrong size or a compression ratio out of [0, 1]");
   for (const auto* v : {&fs_x, &fs_y, &fs_z})
     if (v->size() != m) throw core::ArchiveError(ar.origin() + ": ring bonds: slot arrays of the wrong size");
-  if (is_intact.size() != m || n_intact > size())
+  if (is_intact.size() != m || n_intact_ > size())
     throw core::ArchiveError(ar.origin() + ": ring bonds: inconsistent intact flags");
   auto idx = [this](std::size_t b, std::size_t s) { return slot_index(b, s); };
   for (auto* v : {&fs_x, &fs_y, &fs_z}) from_canonical(*v, nb_, kSlots, idx);
   from_canonical(is_intact, nb_, kSlots, idx);
-  n_intact_ = static_cast<std::size_t>(n_intact);
   for (auto* v : {&n_x, &n_y, &n_z, &overlap}) v->clear();
   mode_.assign(m, 0);
   released_ = slip_ = 0;

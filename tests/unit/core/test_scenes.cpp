@@ -46,12 +46,13 @@ TEST_CASE("sample preparation: stopped after any step, checkpointed and continue
     CHECK(a.step_count() == stop_after);
     OutArchive out;
     a.save_state(out);
-    out.io(st);
+    out.write("sample_state", 1, st);
     Simulation b(params());
     InArchive in(out.bytes());
     b.load_state(in);
     CylinderSampleState st2;
-    in.io(st2);
+    in.read("sample_state", 1, st2);
+    CHECK(in.at_end());
     REQUIRE(continue_cylinder_sample(b, spec, st2));
     CHECK(st2.phase == CylinderSampleState::done);
     CHECK(st2.out.steps == whole.steps);

@@ -39,6 +39,11 @@ struct BreakRecord {
   std::size_t bond = 0;      ///< bond index (stable: bonds are never reordered)
   Index id_a = 0, id_b = 0;  ///< particle ids (A, B)
   Real energy = 0;           ///< strain energy released at breakage [J]
+  /// Checkpoint fields (archive.hpp).
+  template <class V> void fields(V& v) {
+    v("step", step), v("x", x), v("y", y), v("z", z), v("mode:BreakMode", mode), v("bond", bond);
+    v("id_a", id_a), v("id_b", id_b), v("energy", energy);
+  }
 };
 
 /// SoA bond list + per-particle bond resultants; a force module (ForceOrder::bonds). The first added
@@ -118,6 +123,7 @@ class BondStore final : public ForceModule {
  private:
   std::size_t push_bond(Index a, Index b, BondKind k);
   void reindex();
+  friend struct StateFields;  // the checkpoint's fields (state.cpp)
   Simulation* sim_;
   bool attached_ = false, dirty_ = true;
   std::uint64_t indexed_rebuilds_ = ~std::uint64_t(0);

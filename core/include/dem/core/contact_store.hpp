@@ -62,6 +62,11 @@ struct HistoryRecord {
   bool b_is_second;   // pairs: true if id_b was the pair's second body (force orientation)
   Real fs_x, fs_y, fs_z, n_x, n_y, n_z;
   Real mr_x, mr_y, mr_z;  // rolling torque (0 without rolling resistance)
+  /// Checkpoint fields (archive.hpp).
+  template <class V> void fields(V& v) {
+    v("key", key), v("b_is_second", b_is_second), v("fs_x", fs_x), v("fs_y", fs_y), v("fs_z", fs_z);
+    v("n_x", n_x), v("n_y", n_y), v("n_z", n_z), v("mr_x", mr_x), v("mr_y", mr_y), v("mr_z", mr_z);
+  }
 };
 
 }  // namespace dem::core

@@ -39,6 +39,8 @@ struct ParticleSpec {
 struct Block {
   std::size_t begin = 0, end = 0;
   bool is_sortable = true;
+  /// Checkpoint fields (archive.hpp).
+  template <class V> void fields(V& v) { v("begin", begin), v("end", end), v("is_sortable", is_sortable); }
 };
 
 /// Thrown on API misuse (bad radius, mass, NaN, ...). The message names the particle and quantity.
@@ -90,6 +92,7 @@ class ParticleStore {
  private:
   void resize_padded(std::size_t n);
   std::size_t n_ = 0;
+  friend struct StateFields;  // the checkpoint's fields (state.cpp)
   std::vector<Block> blocks_;
   std::vector<Index> index_of_id_;
 };

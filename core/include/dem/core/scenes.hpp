@@ -45,6 +45,10 @@ struct CylinderSample {
   std::size_t bottom = 0, top = 0, cylinder = 0;  ///< wall indices
   Real height = 0;                                ///< platen separation at the end [m]
   std::uint64_t steps = 0;                        ///< steps the preparation took
+  /// Checkpoint fields (archive.hpp).
+  template <class V> void fields(V& v) {
+    v("bottom", bottom), v("top", top), v("cylinder", cylinder), v("height", height), v("steps", steps);
+  }
 };
 /// The generation's starting lattice at s0 x the final radii (see CylinderSampleSpec::complete_layers)
 /// and the top platen's starting height. spacing: the lattice pitch for the target porosity at full size.
@@ -61,7 +65,7 @@ CylinderLattice cylinder_lattice(const CylinderSampleSpec& spec, const ParticleS
 CylinderSample prepare_cylinder_sample(Simulation& sim, const CylinderSampleSpec& spec);
 
 /// Where prepare_cylinder_sample is between two of its steps: with the Simulation's own state, all it
-/// needs to continue bit-identically (trivially copyable, so a checkpoint stores it as is).
+/// needs to continue bit-identically (a checkpoint stores it by its fields()).
 struct CylinderSampleState {
   enum Phase : std::int32_t { growth = 1, consolidation = 2, relaxation = 3, done = 4 };
   std::int32_t phase = growth;
@@ -74,6 +78,12 @@ struct CylinderSampleState {
   Real v_prev[2] = {0, 0};                ///< the platens' servo velocities of the last step (top, bottom)
   Real sig_top = 0, sig_bot = 0;          ///< the platen stresses seen by the last servo update [Pa]
   CylinderSample out;                     ///< wall indices from the start; height and steps once done
+  /// Checkpoint fields (archive.hpp).
+  template <class V> void fields(V& v) {
+    v("phase", phase), v("growth_done", growth_done), v("growth_steps", growth_steps), v("settled", settled);
+    v("consolidation_steps", consolidation_steps), v("relaxation_steps", relaxation_steps), v("step0", step0);
+    v("v_prev", v_prev), v("sig_top", sig_top), v("sig_bot", sig_bot), v("out", out);
+  }
 };
 /// Called after every step of continue_cylinder_sample; returning false stops the preparation there.
 using CylinderSampleMonitor = std::function<bool(const CylinderSampleState&)>;

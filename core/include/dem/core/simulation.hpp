@@ -46,6 +46,18 @@ struct SimParams {
   int timestep_check_interval = 100;  ///< steps between timestep checks
   std::size_t grain_pairs = 4096;     ///< fixed block sizes (results never depend on thread count)
   std::size_t grain_particles = 1024;
+  /// Checkpoint fields (archive.hpp): a new member needs its line here.
+  template <class V> void fields(V& v) {
+    v("dt", dt), v("skin", skin), v("gravity", gravity), v("local_damping", local_damping);
+    v("damping_vz0", damping_vz0), v("damping_dvz_dz", damping_dvz_dz), v("has_rotation", has_rotation);
+    v("has_viscous", has_viscous), v("beta_n", beta_n), v("beta_s", beta_s),
+        v("viscous_no_tension", viscous_no_tension);
+    v("contact_law:ContactLawKind", contact_law), v("hertz_mindlin", hertz_mindlin), v("rolling", rolling);
+    v("has_applied_forces", has_applied_forces), v("track_energy", track_energy);
+    v("sort_every_rebuilds", sort_every_rebuilds), v("check_timestep", check_timestep);
+    v("timestep_check_interval", timestep_check_interval), v("grain_pairs", grain_pairs);
+    v("grain_particles", grain_particles);
+  }
 };
 
 /// Energy ledger [J]. total() is conserved by construction up to the integrator's O(dt^2) error.
@@ -63,6 +75,13 @@ struct EnergyLedger {
     return kinetic + elastic + elastic_bonds + released_bonds + dissipated_friction + dissipated_damping +
            dissipated_viscous - work_walls - work_body;
   }
+  /// Checkpoint fields (archive.hpp).
+  template <class V> void fields(V& v) {
+    v("kinetic", kinetic), v("elastic", elastic), v("dissipated_friction", dissipated_friction);
+    v("dissipated_damping", dissipated_damping), v("dissipated_viscous", dissipated_viscous);
+    v("work_walls", work_walls), v("work_body", work_body), v("elastic_bonds", elastic_bonds);
+    v("released_bonds", released_bonds);
+  }
 };
 
 /// Properties of a rigid wall beyond its geometry.
@@ -73,6 +92,12 @@ struct WallProps {
   std::array<Real, 3> force{0, 0, 0};  ///< total force exerted on the wall by the balls [N]
   int n_contacts = 0;                  ///< active contacts at the last step
   Real sum_k_n = 0;                    ///< sum of the active contacts' normal tangent stiffness (servo gain, §4.9)
+  /// Checkpoint fields (archive.hpp).
+  template <class V> void fields(V& v) {
+    v("name", name), v("k_n", k_n), v("k_s", k_s), v("mu", mu), v("moved", moved);
+    v("force_x", force[0]), v("force_y", force[1]), v("force_z", force[2]);
+    v("n_contacts", n_contacts), v("sum_k_n", sum_k_n);
+  }
 };
 
 /// Numerical trouble detected by the engine (timestep above the stability limit, NaN, ...).
@@ -199,6 +224,7 @@ class Simulation {
   void reshape_contact_lists();
   void check_timestep();
 
+  friend struct StateFields;  // the checkpoint's fields (state.cpp)
   SimParams params_;
   ParticleStore particles_;
   std::vector<kernels::WallGeom> walls_;

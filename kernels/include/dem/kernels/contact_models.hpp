@@ -289,6 +289,10 @@ struct HertzMindlin {
     Real poisson_ratio = 0.3;    ///< nu, in [0, 0.5)
     Real restitution = 1;        ///< e, in (0, 1]; the dashpots of the viscous variant
     bool operator==(const Params&) const = default;
+    /// Checkpoint fields (core/archive.hpp).
+    template <class V> void fields(V& v) {
+      v("youngs_modulus", youngs_modulus), v("poisson_ratio", poisson_ratio), v("restitution", restitution);
+    }
   };
   template <class T> struct Constants {
     T k_n;       ///< 4/3 E* sqrt(R*) [N/m^1.5]: F_n = k_n U_n sqrt(U_n)
@@ -380,6 +384,8 @@ struct RollingResistance {
     Real mu_r = 0;     ///< rolling friction coefficient mu_r, >= 0 (0 = the NoRolling variant)
     Real eta_r = 0.3;  ///< rolling viscous damping ratio, in [0, 1] (Ai et al. use 0.3)
     bool operator==(const Params&) const = default;
+    /// Checkpoint fields (core/archive.hpp).
+    template <class V> void fields(V& v) { v("mu_r", mu_r), v("eta_r", eta_r); }
   };
   template <class T> struct Constants {
     T r_eff2;  ///< R*^2 [m^2] (k_r = k_t R*^2)

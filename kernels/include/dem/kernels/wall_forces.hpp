@@ -28,6 +28,11 @@ struct WallGeom {
   /// Disc only: balls of this particle group see the face as an infinite plane, so they cannot pass
   /// the face plane at any radius (a cap sealed to the membrane); -1: none. Other groups see the disc.
   std::int32_t plane_group = -1;
+  /// Checkpoint fields (core/archive.hpp).
+  template <class V> void fields(V& v) {
+    v("kind:WallKind", kind), v("px", px), v("py", py), v("pz", pz), v("nx", nx), v("ny", ny), v("nz", nz);
+    v("radius", radius), v("length", length), v("vx", vx), v("vy", vy), v("vz", vz), v("plane_group", plane_group);
+  }
 };
 
 /// Signed gap geometry of a ball against a wall: returns the distance from the ball centre to the

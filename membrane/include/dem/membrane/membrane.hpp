@@ -81,6 +81,21 @@ struct MembraneParams {
   /// platen rim (docs/results.md). Needs has_skirts.
   bool load_overhang = false;
   Real skirt_length = 0;  ///< [m]; 0 = membrane overhang + 20 % of H (travel)
+  /// Checkpoint fields (core/archive.hpp): a new member needs its line here.
+  template <class V> void fields(V& v) {
+    v("diameter_ratio", diameter_ratio), v("extension", extension), v("k_n", k_n), v("k_s", k_s);
+    v("density", density), v("friction", friction), v("bond_strength", bond_strength);
+    v("tension_ratio", tension_ratio), v("shear_rotation:ShearRotation", shear_rotation);
+    v("vertical_pressure", vertical_pressure), v("area_convention:AreaConvention", area_convention);
+    v("tributary_split", tributary_split), v("hoop_relief", hoop_relief), v("hoop_threshold", hoop_threshold);
+    v("hoop_growth", hoop_growth), v("hoop_interval", hoop_interval), v("hoop_shrink", hoop_shrink);
+    v("hoop_shrink_threshold", hoop_shrink_threshold), v("hoop_shrink_step", hoop_shrink_step);
+    v("hoop_relief_mode:ReliefMode", hoop_relief_mode), v("hoop_trigger:HoopTrigger", hoop_trigger);
+    v("hoop_force_fraction", hoop_force_fraction), v("latex_interrow", latex_interrow);
+    v("interrow_compression_ratio", interrow_compression_ratio), v("meridional_relief", meridional_relief);
+    v("top_ring_follows_platen", top_ring_follows_platen), v("has_skirts", has_skirts);
+    v("load_overhang", load_overhang), v("skirt_length", skirt_length);
+  }
 };
 
 /// Where the membrane goes: the sample's outer radius and the current platen walls.
@@ -88,6 +103,10 @@ struct MembraneGeometry {
   Real r_sample = 0.025;                      ///< R0 [m]
   Real d_min = 0.002;                         ///< smallest sample diameter [m]
   std::size_t bottom_wall = 0, top_wall = 1;  ///< Simulation wall indices of the platen discs
+  /// Checkpoint fields (core/archive.hpp).
+  template <class V> void fields(V& v) {
+    v("r_sample", r_sample), v("d_min", d_min), v("bottom_wall", bottom_wall), v("top_wall", top_wall);
+  }
 };
 
 /// Per-row state of the last update (contiguous per row).
@@ -100,6 +119,12 @@ struct RowState {
   std::uint64_t last_growth_step = 0;
   int n_growth = 0;
   bool uses_fallback = false;
+  /// Checkpoint fields (core/archive.hpp).
+  template <class V> void fields(V& v) {
+    v("geom", geom), v("area_inner", area_inner), v("perimeter_inner", perimeter_inner), v("z_lo", z_lo);
+    v("z_hi", z_hi), v("thickness", thickness), v("load_thickness", load_thickness), v("f_h", f_h), v("f_z", f_z);
+    v("last_growth_step", last_growth_step), v("n_growth", n_growth), v("uses_fallback", uses_fallback);
+  }
 };
 
 /// A health-monitor finding (docs/model.md §7 case 5; the paper's Fig. 4 failure modes).
@@ -196,6 +221,7 @@ class Membrane final : public core::ForceModule {
   Real area_at(Real z, AreaConvention c, std::size_t hint) const;
 
   Simulation* sim_;
+  friend struct StateFields;  // the checkpoint's fields (membrane_state.cpp)
   MembraneGeometry geom_;
   MembraneParams prm_;
   RingGrid grid_;

@@ -187,6 +187,7 @@ class RingBonds {
   template <bool Rotation, bool Energy> void edge_pass(core::Simulation& sim, std::size_t blk, Apply apply);
   std::size_t n_blocks() const noexcept { return (grid_.rows + grain_rows - 1) / grain_rows; }
 
+  friend struct RingBondsFields;  // the checkpoint's fields (ring_bonds.cpp)
   RingGrid grid_{};
   std::size_t begin_ = 0, nb_ = 0;
   Real k_n_ = 0, k_t_ = 0, k_s_ = 0, mu_ = 0, strength_n_ = 1e100, strength_s_ = 1e100;

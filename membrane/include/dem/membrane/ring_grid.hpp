@@ -12,6 +12,8 @@ struct RingGrid {
     return row * cols + static_cast<std::size_t>(((col % c) + c) % c);
   }
   std::size_t size() const noexcept { return rows * cols; }
+  /// Checkpoint fields (core/archive.hpp).
+  template <class V> void fields(V& v) { v("rows", rows), v("cols", cols); }
   /// The two hexagonal neighbours of (row, col) in row `row + 1` (for row + 1 < rows).
   void up_neighbours(std::size_t row, std::size_t col, std::size_t& a, std::size_t& b) const noexcept {
     const auto c = static_cast<std::ptrdiff_t>(col);

@@ -27,6 +27,12 @@ struct RowGeom {
   std::size_t max_gap_col = 0;
   bool is_convex = true;
   bool is_self_intersecting = false;
+  /// Checkpoint fields (core/archive.hpp).
+  template <class V> void fields(V& v) {
+    v("z_mean", z_mean), v("perimeter", perimeter), v("area", area), v("r_mean", r_mean), v("cx", cx), v("cy", cy);
+    v("radial_scatter", radial_scatter), v("radial_min", radial_min), v("max_gap", max_gap), v("mean_gap", mean_gap);
+    v("max_gap_col", max_gap_col), v("is_convex", is_convex), v("is_self_intersecting", is_self_intersecting);
+  }
 };
 
 /// |(x, y)| without std::hypot's overflow care (costly, and membrane coordinates are O(0.1 m)).
