@@ -9,6 +9,7 @@
 #include <csignal>
 #include <algorithm>
 #include <cstdlib>
+#include <cstring>
 #include <utility>
 #include <filesystem>
 #include <fstream>
@@ -17,6 +18,7 @@
 #include <string>
 #include <thread>
 #include <vector>
+#include "dem/core/archive.hpp"
 
 using Catch::Matchers::Contains;
 namespace fs = std::filesystem;
@@ -182,6 +184,23 @@ std::string summary_without_timing(const fs::path& dir) {
         line.find("\"timing_") == std::string::npos)
       out += line + "\n";
   return out;
+}
+
+/// A checkpoint without its one timing value: the file with run.state.wall_seconds (the wall time of
+/// the processes that ran it, different in every run by design) zeroed, and without the header's
+/// checksum (which covers it). Everything else is compared byte for byte.
+std::string checkpoint_without_timing(const fs::path& p) {
+  const std::string file = slurp(p);
+  REQUIRE(file.size() > 32);
+  std::string payload = file.substr(32);
+  int found = 0;
+  for (const dem::core::FieldInfo& f : dem::core::list_fields(payload, p.string()))
+    if (f.section == "run" && f.name == "state.wall_seconds") {
+      std::memset(payload.data() + f.offset, 0, static_cast<std::size_t>(f.size));
+      ++found;
+    }
+  CHECK(found == 1);
+  return file.substr(0, 24) + payload;
 }
 
 /// The reference uninterrupted run (2 threads), made once.
@@ -393,6 +412,29 @@ TEST_CASE("triax run: --threads 1 and --threads 2 give byte-identical history.cs
   CHECK(summary_without_timing(d) == summary_without_timing(ref));
 }
 
+TEST_CASE("triax run: two identical runs write byte-identical checkpoint/state.bin and sample.bin",
+          "[e2e][reproducible]") {
+  // Issue 17 item 5: the files hold values only, no padding bytes (which differed between runs). The
+  // second run generates the sample again into the same sample.file (the reference's moved aside), so
+  // even its configuration is the same; the checkpoints differ in run.state.wall_seconds only (timing).
+  const fs::path& ref = reference_run();
+  const fs::path sample = work_dir() / "sample.bin", kept = work_dir() / "sample_ref.bin";
+  REQUIRE(fs::exists(sample));
+  fs::rename(sample, kept);
+  const fs::path d = work_dir() / "again";
+  const auto r =
+      triax("run '" + scenario_file() + "' --out '" + d.string() + "' --threads 2 --quiet --no-plots " + sample_set());
+  INFO(r.err);
+  const bool generated = r.rc == 0 && fs::exists(sample);
+  const bool same_sample = generated && slurp(sample) == slurp(kept);
+  fs::rename(kept, sample);  // the other tests share the reference's sample
+  REQUIRE(generated);
+  CHECK(same_sample);
+  CHECK(slurp(d / "history.csv") == slurp(ref / "history.csv"));
+  CHECK(checkpoint_without_timing(d / "checkpoint/state.bin") ==
+        checkpoint_without_timing(ref / "checkpoint/state.bin"));
+}
+
 TEST_CASE("triax run: sample.contact_law = hertz_mindlin with rolling resistance runs every stage, threads 1 == 2",
           "[e2e][threads][hertz]") {
   // Issue 17: Hertz-Mindlin (Tsuji dashpots, e = 0.5) and type C rolling resistance from scenario keys.
@@ -534,10 +576,25 @@ TEST_CASE("triax run: bad checkpoints and sample files are refused with exit 2",
   }
   SECTION("incompatible version") {
     std::string bad = good;
-    bad[8] = static_cast<char>(bad[8] + 1);  // the header's version field
-    const auto r = with_checkpoint("ck_version", bad);
+    REQUIRE(bad[8] == 3);                    // the header's version field: format 3, named sections
+    bad[8] = static_cast<char>(bad[8] + 1);  // a newer format
+    auto r = with_checkpoint("ck_version", bad);
     CHECK(r.rc == 2);
-    CHECK_THAT(r.err, Contains("version"));
+    CHECK_THAT(r.err, Contains("format version 4") && Contains("newer build") && Contains("format version 3"));
+    bad[8] = 2;  // the format before named sections (raw structs)
+    r = with_checkpoint("ck_version_old", bad);
+    CHECK(r.rc == 2);
+    CHECK_THAT(r.err, Contains("format version 2") && Contains("older build") && Contains("format version 3"));
+    std::string old_sample = slurp(work_dir() / "sample.bin");
+    REQUIRE(old_sample[8] == 2);  // samples: format 2, named sections
+    old_sample[8] = 1;
+    const fs::path f = work_dir() / "old_sample.bin";
+    std::ofstream(f, std::ios::binary | std::ios::trunc) << old_sample;
+    r = triax("run '" + scenario_file() + "' --out '" + (work_dir() / "old_sample_run").string() +
+              "' --quiet --set 'sample.file=" + f.string() + "'");
+    CHECK(r.rc == 2);
+    CHECK_THAT(r.err, Contains("sample.file") && Contains("format version 1") && Contains("older build") &&
+                          Contains("format version 2"));
   }
   SECTION("checkpoint of another configuration") {
     const fs::path d = work_dir() / "ck_other";

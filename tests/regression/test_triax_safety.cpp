@@ -18,6 +18,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include "dem/core/archive.hpp"
 
 using Catch::Matchers::Contains;
 namespace fs = std::filesystem;
@@ -214,19 +215,24 @@ std::uint64_t fnv1a64(std::string_view bytes) {
   return h;
 }
 
-/// A checkpoint file and where its RunState starts (scenarios/triaxial.cpp: a 32-byte header, the
-/// "run" tag, the configuration text, then RunState, whose members sit at: stage (int32) 0, h_s 48,
-/// history_bytes 136, dt_shear 192).
+/// A checkpoint file and where the values of its "run" section's fields sit in it (found by name with
+/// core::list_fields: a 32-byte header, then the payload's sections of named, typed fields).
 struct Checkpoint {
   fs::path path;
   std::string bytes;
-  std::size_t run_state = 0;
-  template <class T> T get(std::size_t off) const {
+  std::map<std::string, dem::core::FieldInfo> run;  // the "run" section's fields by name
+  template <class T> std::size_t at(const std::string& field) const {
+    const auto it = run.find(field);
+    REQUIRE(it != run.end());
+    REQUIRE(it->second.size == sizeof(T));
+    return 32 + static_cast<std::size_t>(it->second.offset);
+  }
+  template <class T> T get(const std::string& field) const {
     T v;
-    std::memcpy(&v, bytes.data() + run_state + off, sizeof v);
+    std::memcpy(&v, bytes.data() + at<T>(field), sizeof v);
     return v;
   }
-  template <class T> void set(std::size_t off, T v) { std::memcpy(bytes.data() + run_state + off, &v, sizeof v); }
+  template <class T> void set(const std::string& field, T v) { std::memcpy(bytes.data() + at<T>(field), &v, sizeof v); }
   void save() {
     const std::uint64_t h = fnv1a64(std::string_view(bytes).substr(32));
     std::memcpy(bytes.data() + 24, &h, sizeof h);
@@ -234,14 +240,11 @@ struct Checkpoint {
   }
 };
 Checkpoint open_checkpoint(const fs::path& p) {
-  Checkpoint c{p, slurp(p)};
-  std::uint64_t tag = 0, cfg = 0;
+  Checkpoint c{p, slurp(p), {}};
   REQUIRE(c.bytes.size() > 64);
-  std::memcpy(&tag, c.bytes.data() + 32, 8);
-  REQUIRE(tag == 3);  // "run"
-  std::memcpy(&cfg, c.bytes.data() + 32 + 8 + 3, 8);
-  c.run_state = 32 + 8 + 3 + 8 + cfg;
-  REQUIRE(c.run_state + 200 < c.bytes.size());
+  for (const dem::core::FieldInfo& f : dem::core::list_fields(std::string_view(c.bytes).substr(32), p.string()))
+    if (f.section == "run") c.run[f.name] = f;
+  REQUIRE(c.run.count("state.stage"));
   return c;
 }
 
@@ -371,32 +374,33 @@ TEST_CASE("issue 16 case 16: a forged checkpoint (checksum recomputed) is refuse
   REQUIRE(stop(b, SIGINT) == 130);
   {
     const Checkpoint c = open_checkpoint(mid / "checkpoint/state.bin");  // the layout this test assumes:
-    REQUIRE(c.get<std::int32_t>(0) == 3);                                // stage shear
-    REQUIRE(c.get<std::uint64_t>(136) == fs::file_size(mid / "history.csv"));
+    REQUIRE(c.get<std::int32_t>("state.stage") == 3);                    // stage shear
+    REQUIRE(c.get<std::uint64_t>("state.history_bytes") == fs::file_size(mid / "history.csv"));
     const std::string js = slurp(mid / "summary.json");
     const auto k = js.find("\"dt_shear\": ");
     REQUIRE(k != std::string::npos);
-    REQUIRE(c.get<double>(192) == std::stod(js.substr(k + 12)));
+    REQUIRE(c.get<double>("state.dt_shear") == std::stod(js.substr(k + 12)));
   }
   struct Forgery {
     const char* name;
-    std::size_t offset;
-    double value;  // written as a double, or as an integer when integral is true
+    const char* field;  // in the checkpoint's "run" section
+    double value;       // written as a double, or as an integer when integral is true
     bool integral;
     const char* must_contain;
   };
   const Forgery forgeries[] = {
-      {"NaN shear height (never reaches the target strain: ran forever)", 48, std::nan(""), false, "h_s = nan"},
-      {"history length 1 (cut history.csv to 1 byte, exit 0)", 136, 1, true, "history.csv"},
-      {"NaN shear timestep", 192, std::nan(""), false, "shear reference"},
+      {"NaN shear height (never reaches the target strain: ran forever)", "state.h_s", std::nan(""), false,
+       "h_s = nan"},
+      {"history length 1 (cut history.csv to 1 byte, exit 0)", "state.history_bytes", 1, true, "history.csv"},
+      {"NaN shear timestep", "state.dt_shear", std::nan(""), false, "shear reference"},
   };
   int k = 0;
   for (const auto& f : forgeries) {
     INFO(f.name);
     const fs::path d = copy_of(mid, "c16_forged_" + std::to_string(k++));
     Checkpoint c = open_checkpoint(d / "checkpoint/state.bin");
-    if (f.integral) c.set<std::uint64_t>(f.offset, static_cast<std::uint64_t>(f.value));
-    else c.set<double>(f.offset, f.value);
+    if (f.integral) c.set<std::uint64_t>(f.field, static_cast<std::uint64_t>(f.value));
+    else c.set<double>(f.field, f.value);
     c.save();
     const auto before = contents(d);
     const auto r = triax("run --resume " + q(d) + " --quiet --no-plots", "", 60);
