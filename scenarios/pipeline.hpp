@@ -27,45 +27,15 @@
 #include "analysis.hpp"
 #include "config.hpp"
 #include "output.hpp"
+#include "run_state.hpp"
 #include "triaxial.hpp"
 
 namespace dem::scenarios {
-
-/// The stages' identities, as stored in checkpoints (values fixed; kAssemble takes no steps and is
-/// never a checkpoint's stage).
-enum StageId : std::int32_t { kGenerate = 0, kConfine = 1, kHold = 2, kShear = 3, kDone = 4, kAssemble = 5 };
-const char* stage_name(std::int32_t s);
 
 /// Bad input discovered while running (a saved sample, a checkpoint, a sample that packed to another
 /// height than asked): exit 2.
 struct BadInput : std::runtime_error {
   using std::runtime_error::runtime_error;
-};
-
-/// Everything of the run beyond the engine objects that must survive a checkpoint (trivially copyable).
-struct RunState {
-  std::int32_t stage = kGenerate;
-  std::uint64_t stage_steps = 0;                   // steps taken in the current stage
-  std::uint64_t w_bot = 0, w_top = 0, w_cyl = 0;   // wall indices
-  double h0 = 0, h_s = 0, v_s = 0, v_s_inner = 0;  // height after generation; height and volumes at shear start
-  double p_applied = 0;
-  std::uint64_t bonds_initial = 0, bonds_broken_confine = 0, log_seen = 0, broken_tension = 0, broken_shear = 0;
-  double next_snapshot = 0;
-  std::uint64_t n_snapshots = 0;
-  std::uint64_t history_bytes = 0;  // size of history.csv at the checkpoint
-  std::uint64_t n_sample = 0, n_membrane = 0;
-  std::uint64_t gen_steps = 0, steps_confine = 0, steps_hold = 0;
-  std::uint64_t monitor_warnings = 0;
-  double dt_shear = 0;
-  double servo_v = 0;             // inward top-platen velocity of the last servo update [m/s]
-  double servo_v_bot = 0;         // inward (upward) bottom-platen velocity of the last servo update [m/s]
-  double wall_seconds = 0;        // accumulated over the processes of this run (timing only)
-  std::uint64_t steps_timed = 0;  // steps run by those processes
-  core::CylinderSampleState gen;  // the sample preparation, while stage == kGenerate
-};
-/// One history row of the shear stage, kept for summary.json.
-struct ShearRow {
-  double ea, ev, q, s3m, s3c;  // s3c: sigma3 from the membrane's contact traction
 };
 
 /// Wall-clock bookkeeping of this process (timing only, never state).

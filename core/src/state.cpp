@@ -1,6 +1,6 @@
 // Checkpoint state of the engine objects (archive.hpp): archive files and the save/load pairs of
-// ParticleStore, Simulation and BondStore. Every member that carries state from one step to the next
-// is written, in declaration order, so a restored object steps bit-identically.
+// ParticleStore, Simulation and BondStore, as named sections of named fields. Every member that
+// carries state from one step to the next is written, so a restored object steps bit-identically.
 #include <sys/stat.h>
 #include <unistd.h>
 #include <cerrno>
@@ -94,8 +94,9 @@ std::string read_archive_file(const std::string& path, std::string_view magic, s
   if (std::string_view(h.magic, 8) != magic)
     fail("not a " + std::string(magic) + " file (foreign or corrupted header)");
   if (h.version != version)
-    fail("format version " + std::to_string(h.version) + ", this build reads version " + std::to_string(version) +
-         " (incompatible)");
+    fail("format version " + std::to_string(h.version) + ", written by " +
+         (h.version < version ? "an older" : "a newer") + " build; this build reads format version " +
+         std::to_string(version) + " only (incompatible: use the build that wrote it)");
   if (h.size != size - sizeof h)
     fail("truncated or padded (header says " + std::to_string(h.size) + " payload bytes, file has " +
          std::to_string(size - sizeof h) + ")");
@@ -112,28 +113,44 @@ std::string read_archive_file(const std::string& path, std::string_view magic, s
 
 // --- ParticleStore ----------------------------------------------------------------------------------
 namespace {
-template <class Ar, class PS> void particle_arrays(Ar& ar, PS& s) {
-  PS::for_each_real_field(s, [&](const char*, auto& v, Real) { ar.io(v); });
-  PS::for_each_tag_field(s, [&](const char*, auto& v) { ar.io(v); });
+/// Section versions (archive.hpp: bump when the meaning of stored data changes).
+constexpr std::uint32_t kSimulationVersion = 1, kParticlesVersion = 1, kWallsVersion = 1, kContactsVersion = 1,
+                        kCountersVersion = 1, kBondsVersion = 1;
+
+template <class V, class PS> void particle_fields(V& v, PS& s) {
+  // the arrays of DEM_PARTICLE_REAL_FIELDS and DEM_PARTICLE_TAG_FIELDS, by their member names
+  PS::for_each_real_field(s, [&](const char* name, auto& a, Real) { v(name, a); });
+  PS::for_each_tag_field(s, [&](const char* name, auto& a) { v(name, a); });
 }
 }  // namespace
 
+/// The fields of the engine objects' sections, one list for saving and loading (friend of the objects).
+struct StateFields {
+  template <class V, class PS> static void particles(V& v, PS& s) {
+    particle_fields(v, s);
+    v("n", s.n_), v("blocks", s.blocks_), v("index_of_id", s.index_of_id_);
+  }
+  template <class V, class S> static void walls(V& v, S& s) {
+    v("geometry", s.walls_), v("props", s.wall_props_), v("enabled", s.wall_enabled_);
+  }
+  template <class V, class S> static void contacts(V& v, S& s) {
+    v("pairs", s.pairs_), v("wall_contacts", s.wall_contacts_), v("pair_history", s.pair_history_);
+    v("wall_history", s.wall_history_), v("exclude", s.exclude_), v("excluded_pairs", s.excluded_pairs_);
+    v("has_pair_exclusion", s.has_pair_exclusion_);
+  }
+  template <class V, class S> static void counters(V& v, S& s) {
+    v("ledger", s.ledger_), v("needs_rebuild", s.needs_rebuild_), v("step", s.step_), v("n_rebuilds", s.n_rebuilds_);
+    v("time", s.time_), v("max_disp2", s.max_disp2_);
+  }
+  template <class V, class B> static void bonds(V& v, B& b);
+};
+
 void ParticleStore::save_state(OutArchive& ar) const {
-  ar.tag("particles");
-  particle_arrays(ar, *this);
-  ar.io(static_cast<std::uint64_t>(n_));
-  ar.io(blocks_);
-  ar.io(index_of_id_);
+  ar.section("particles", kParticlesVersion, [&](FieldWriter& v) { StateFields::particles(v, *this); });
 }
 
 void ParticleStore::load_state(InArchive& ar) {
-  ar.tag("particles");
-  particle_arrays(ar, *this);
-  std::uint64_t n = 0;
-  ar.io(n);
-  n_ = static_cast<std::size_t>(n);
-  ar.io(blocks_);
-  ar.io(index_of_id_);
+  ar.section("particles", kParticlesVersion, [&](FieldReader& v) { StateFields::particles(v, *this); });
   const std::size_t np = x.size();
   bool ok = n_ <= np && np % kernels::kLanes == 0 && np - n_ < kernels::kLanes && id.size() == n_ &&
             group.size() == n_ && flags.size() == n_ && material.size() == n_ && index_of_id_.size() == n_;
@@ -145,74 +162,50 @@ void ParticleStore::load_state(InArchive& ar) {
 
 // --- Simulation -------------------------------------------------------------------------------------
 namespace {
-template <class Ar, class PL> void pair_arrays(Ar& ar, PL& p) {
-  ar.io(p.i), ar.io(p.j), ar.io(p.row), ar.io(p.tr_row), ar.io(p.tr_idx);
-  for (auto& v : p.constants) ar.io(v);
-  PL::for_each_real_field(p, [&](const char*, auto& v) { ar.io(v); });
-  ar.io(p.mr_x), ar.io(p.mr_y), ar.io(p.mr_z);
+const std::string& constants_name(std::size_t q) {
+  static const auto names = [] {
+    std::array<std::string, kernels::kMaxContactConstants> n;
+    for (std::size_t k = 0; k < n.size(); ++k) n[k] = "constants[" + std::to_string(k) + "]";
+    return n;
+  }();
+  return names[q];
 }
-template <class Ar, class WL> void wall_contact_arrays(Ar& ar, WL& w) {
-  ar.io(w.p), ar.io(w.w), ar.io(w.row);
-  for (auto& v : w.constants) ar.io(v);
-  WL::for_each_real_field(w, [&](const char*, auto& v) { ar.io(v); });
-  ar.io(w.mr_x), ar.io(w.mr_y), ar.io(w.mr_z);
+template <class V, class PL> void pair_fields(V& v, PL& p) {
+  v("i", p.i), v("j", p.j), v("row", p.row), v("tr_row", p.tr_row), v("tr_idx", p.tr_idx);
+  for (std::size_t q = 0; q < p.constants.size(); ++q) v(constants_name(q), p.constants[q]);
+  PL::for_each_real_field(p, [&](const char* name, auto& a) { v(name, a); });  // DEM_PAIR_REAL_FIELDS
+  v("mr_x", p.mr_x), v("mr_y", p.mr_y), v("mr_z", p.mr_z);
+}
+template <class V, class WL> void wall_contact_fields(V& v, WL& w) {
+  v("p", w.p), v("w", w.w), v("row", w.row);
+  for (std::size_t q = 0; q < w.constants.size(); ++q) v(constants_name(q), w.constants[q]);
+  WL::for_each_real_field(w, [&](const char* name, auto& a) { v(name, a); });  // DEM_WALL_CONTACT_REAL_FIELDS
+  v("mr_x", w.mr_x), v("mr_y", w.mr_y), v("mr_z", w.mr_z);
 }
 }  // namespace
 
+// The contact lists as nested fields ("pairs.i", "wall_contacts.p", ...).
+template <class V> void fields(V& v, PairList& p) { pair_fields(v, p); }
+template <class V> void fields(V& v, WallContactList& w) { wall_contact_fields(v, w); }
+
 void Simulation::save_state(OutArchive& ar) const {
-  ar.tag("simulation.2");  // .2: SimParams with the contact law (contact_law, hertz_mindlin, rolling)
-  ar.io(params_);
+  ar.write("simulation", kSimulationVersion, params_);
   particles_.save_state(ar);
-  ar.tag("walls.2");  // .2: WallGeom::plane_group
-  ar.io(walls_);
-  ar.io(static_cast<std::uint64_t>(wall_props_.size()));
-  for (const WallProps& w : wall_props_) {
-    ar.io(w.name);
-    ar.io(w.k_n), ar.io(w.k_s), ar.io(w.mu), ar.io(w.moved), ar.io(w.force), ar.io(w.n_contacts), ar.io(w.sum_k_n);
-  }
-  ar.io(wall_enabled_);
-  ar.tag("contacts.2");  // .2: the law's constant columns, rolling history
-  pair_arrays(ar, pairs_);
-  wall_contact_arrays(ar, wall_contacts_);
-  ar.io(pair_history_);
-  ar.io(wall_history_);
-  ar.io(exclude_);
-  ar.io(excluded_pairs_);
-  ar.io(has_pair_exclusion_);
-  ar.tag("counters");
-  ar.io(ledger_);
-  ar.io(needs_rebuild_);
-  ar.io(step_), ar.io(n_rebuilds_), ar.io(time_), ar.io(max_disp2_);
+  ar.section("walls", kWallsVersion, [&](FieldWriter& v) { StateFields::walls(v, *this); });
+  ar.section("contacts", kContactsVersion, [&](FieldWriter& v) { StateFields::contacts(v, *this); });
+  ar.section("counters", kCountersVersion, [&](FieldWriter& v) { StateFields::counters(v, *this); });
 }
 
 void Simulation::load_state(InArchive& ar) {
-  ar.tag("simulation.2");
   SimParams p{};
-  ar.io(p);
+  ar.read("simulation", kSimulationVersion, p);
   particles_.load_state(ar);
-  ar.tag("walls.2");  // .2: WallGeom::plane_group
-  ar.io(walls_);
-  std::uint64_t nw = 0;
-  ar.io(nw);
-  if (nw != walls_.size()) throw ArchiveError(ar.origin() + ": inconsistent wall tables (corrupted state)");
-  wall_props_.assign(nw, WallProps{});
-  for (WallProps& w : wall_props_) {
-    ar.io(w.name);
-    ar.io(w.k_n), ar.io(w.k_s), ar.io(w.mu), ar.io(w.moved), ar.io(w.force), ar.io(w.n_contacts), ar.io(w.sum_k_n);
-  }
-  ar.io(wall_enabled_);
-  ar.tag("contacts.2");  // .2: the law's constant columns, rolling history
-  pair_arrays(ar, pairs_);
-  wall_contact_arrays(ar, wall_contacts_);
-  ar.io(pair_history_);
-  ar.io(wall_history_);
-  ar.io(exclude_);
-  ar.io(excluded_pairs_);
-  ar.io(has_pair_exclusion_);
-  ar.tag("counters");
-  ar.io(ledger_);
-  ar.io(needs_rebuild_);
-  ar.io(step_), ar.io(n_rebuilds_), ar.io(time_), ar.io(max_disp2_);
+  walls_.clear(), wall_props_.clear(), wall_enabled_.clear();
+  ar.section("walls", kWallsVersion, [&](FieldReader& v) { StateFields::walls(v, *this); });
+  if (wall_props_.size() != walls_.size())
+    throw ArchiveError(ar.origin() + ": inconsistent wall tables (corrupted state)");
+  ar.section("contacts", kContactsVersion, [&](FieldReader& v) { StateFields::contacts(v, *this); });
+  ar.section("counters", kCountersVersion, [&](FieldReader& v) { StateFields::counters(v, *this); });
   if (wall_enabled_.size() != walls_.size()) throw ArchiveError(ar.origin() + ": inconsistent wall tables");
   const std::size_t n = particles_.size();
   bool ok = pairs_.j.size() == pairs_.i.size() && pairs_.f_x.size() == pairs_.i.size() &&
@@ -244,39 +237,28 @@ void Simulation::load_state(InArchive& ar) {
 
 // --- BondStore --------------------------------------------------------------------------------------
 namespace {
-template <class Ar, class BS> void bond_arrays(Ar& ar, BS& b) {
-  ar.io(b.id_a), ar.io(b.id_b), ar.io(b.i), ar.io(b.j), ar.io(b.kind), ar.io(b.is_intact);
-  BS::for_each_real_field(b, [&](const char*, auto& v) { ar.io(v); });
-  ar.io(b.mode);
-  for (auto* v : {&b.bfx, &b.bfy, &b.bfz, &b.btx, &b.bty, &b.btz}) ar.io(*v);
+template <class V, class BS> void bond_fields(V& v, BS& b) {
+  v("id_a", b.id_a), v("id_b", b.id_b), v("i", b.i), v("j", b.j), v("kind:BondKind", b.kind);
+  v("is_intact", b.is_intact);
+  BS::for_each_real_field(b, [&](const char* name, auto& a) { v(name, a); });  // DEM_BOND_REAL_FIELDS
+  v("mode:BreakMode", b.mode), v("bfx", b.bfx), v("bfy", b.bfy), v("bfz", b.bfz), v("btx", b.btx);
+  v("bty", b.bty), v("btz", b.btz), v("grain_bonds", b.grain_bonds);
 }
 }  // namespace
 
+template <class V, class B> void StateFields::bonds(V& v, B& b) {
+  bond_fields(v, b);
+  v("dirty", b.dirty_), v("indexed_rebuilds", b.indexed_rebuilds_), v("indexed_n", b.indexed_n_);
+  v("adj_row", b.adj_row_), v("adj_entry", b.adj_entry_), v("keys_sorted", b.keys_sorted_), v("log", b.log_);
+  v("n_intact", b.n_intact_), v("n_intact_kind", b.n_intact_kind_), v("elastic", b.elastic_);
+}
+
 void BondStore::save_state(OutArchive& ar) const {
-  ar.tag("bonds");
-  bond_arrays(ar, *this);
-  ar.io(std::uint8_t{1}),
-      ar.io(static_cast<std::uint64_t>(grain_bonds));  // 1: the former accumulate flag (the store always adds)
-  ar.io(dirty_), ar.io(indexed_rebuilds_), ar.io(static_cast<std::uint64_t>(indexed_n_));
-  ar.io(adj_row_), ar.io(adj_entry_), ar.io(keys_sorted_), ar.io(log_);
-  ar.io(static_cast<std::uint64_t>(n_intact_));
-  ar.io(static_cast<std::uint64_t>(n_intact_kind_[0])), ar.io(static_cast<std::uint64_t>(n_intact_kind_[1]));
-  ar.io(elastic_);
+  ar.section("bonds", kBondsVersion, [&](FieldWriter& v) { StateFields::bonds(v, *this); });
 }
 
 void BondStore::load_state(InArchive& ar) {
-  ar.tag("bonds");
-  bond_arrays(ar, *this);
-  std::uint64_t g = 0, in = 0, n0 = 0, n1 = 0, nt = 0;
-  std::uint8_t former_accumulate = 0;  // kept for the format; the store always adds now
-  ar.io(former_accumulate), ar.io(g);
-  grain_bonds = static_cast<std::size_t>(g);
-  ar.io(dirty_), ar.io(indexed_rebuilds_), ar.io(in);
-  indexed_n_ = static_cast<std::size_t>(in);
-  ar.io(adj_row_), ar.io(adj_entry_), ar.io(keys_sorted_), ar.io(log_);
-  ar.io(nt), ar.io(n0), ar.io(n1);
-  n_intact_ = nt, n_intact_kind_[0] = n0, n_intact_kind_[1] = n1;
-  ar.io(elastic_);
+  ar.section("bonds", kBondsVersion, [&](FieldReader& v) { StateFields::bonds(v, *this); });
   const std::size_t nb = id_a.size(), np = sim_->particles().size();
   bool ok = grain_bonds > 0 && id_b.size() == nb && i.size() == nb && j.size() == nb && kind.size() == nb &&
             is_intact.size() == nb && f_x.size() == nb && mode.size() == nb && n_intact_ <= nb;
