@@ -1,0 +1,188 @@
+#!/usr/bin/env python3
+"""Speed against error (issue 18 item 4): one numerical setting varied at a time on the bonded triaxial
+test, each run's wall time against its error relative to a reference run.
+
+The reference: the paper scenario (scenarios/paper/fig7_p1.toml, fig7_p12.toml) at density x1, the
+smallest timestep safety of the sweep, the exact membrane shear rotation, the paper's platen velocity.
+Its own sensitivity (the trajectory's chaos) is the same reference with the platen velocity x (1 + 1e-9):
+an error below that is no error. Every run reads the same saved sample (generated once per pressure).
+
+Usage:
+  bench/speed_vs_error.py --out DIR [--triax build/release/triax] [--pressures 1,12] [--strain 0.05]
+                          [--jobs 2] [--threads 1] [--only NAME,...] [--scenario FILE_WITH_{p}]
+                          [--reference-set KEY=VALUE ...]
+A quick check of the script itself (minutes, not a measurement):
+  bench/speed_vs_error.py --out /tmp/sve --scenario SMALL.toml --pressures 1 --strain 0.002 \
+      --only fast_preset,sensitivity --reference-set numerics.density_scaling=100
+Writes DIR/speed_vs_error.csv, DIR/speed_vs_error.md (the table) and DIR/speed_vs_error.png (wall time
+against the RMS error of the q-eps_a curve). Runs already complete in DIR are reused (delete one to redo
+it). Not in CI: hours (the reference at density x1 dominates).
+"""
+import argparse
+import concurrent.futures as cf
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+# name -> the --set overrides on top of the reference (one setting each)
+REFERENCE = ["numerics.density_scaling=1", "numerics.timestep_safety=0.3", "membrane.shear_rotation=exact",
+             "output.history_every=500", "output.snapshot_every_strain=0"]
+VARIANTS = {
+    "reference": [],
+    "sensitivity": ["loading.platen_velocity=0.05000000005"],  # the trajectory's own spread
+    "dt_safety_0.5": ["numerics.timestep_safety=0.5"],
+    "dt_safety_0.8": ["numerics.timestep_safety=0.8"],
+    "dt_safety_0.95": ["numerics.timestep_safety=0.95"],
+    "density_10": ["numerics.density_scaling=10"],
+    "density_100": ["numerics.density_scaling=100"],
+    "density_1000": ["numerics.density_scaling=1000"],
+    "velocity_x0.5": ["loading.platen_velocity=0.025"],
+    "velocity_x2": ["loading.platen_velocity=0.1"],
+    "shear_rotation_first_order": ["membrane.shear_rotation=first_order"],
+    "history_every_5000": ["output.history_every=5000"],
+    # the fast preset as shipped (density x100, safety 0.8, first-order rotation)
+    "fast_preset": ["numerics.density_scaling=100", "numerics.timestep_safety=0.8",
+                    "membrane.shear_rotation=first_order"],
+}
+
+
+def run(triax, scenario, outdir, sets, threads, strain, sample):
+    if os.path.isfile(os.path.join(outdir, "summary.json")):
+        with open(os.path.join(outdir, "summary.json")) as f:
+            if json.load(f).get("status") == "completed":
+                return outdir
+    cmd = [triax, "run", scenario, "--out", outdir, "--overwrite", "--threads", str(threads), "--quiet",
+           "--no-plots", "--set", "sample.file=" + sample, "--set", "loading.target_axial_strain=%g" % strain]
+    for s in REFERENCE + sets:
+        cmd += ["--set", s]
+    with open(outdir + ".log", "w") as log:
+        subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
+    return outdir
+
+
+def shear_curve(outdir):
+    ea, q, ev = [], [], []
+    with open(os.path.join(outdir, "history.csv"), newline="") as f:
+        for r in csv.DictReader(f):
+            if r["stage"] == "shear":
+                ea.append(float(r["axial_strain"]))
+                q.append(float(r["deviatoric_stress"]))
+                ev.append(float(r["volumetric_strain"]))
+    return ea, q, ev
+
+
+def interp(x, xs, ys):
+    if not xs:
+        return math.nan
+    if x <= xs[0]:
+        return ys[0]
+    for k in range(1, len(xs)):
+        if xs[k] >= x:
+            t = (x - xs[k - 1]) / (xs[k] - xs[k - 1]) if xs[k] > xs[k - 1] else 0.0
+            return ys[k - 1] + t * (ys[k] - ys[k - 1])
+    return ys[-1]
+
+
+def metrics(outdir, strain):
+    p = os.path.join(outdir, "summary.json")
+    if not os.path.isfile(p):
+        return None
+    with open(p) as f:
+        s = json.load(f)
+    m = {"status": s.get("status"), "wall_s": s.get("wall_seconds", math.nan),
+         "q_peak": s.get("peak_deviatoric_stress", math.nan), "ea_peak": s.get("axial_strain_at_peak", math.nan),
+         "s3_dev": max(s.get("max_sigma3_deviation", 0), s.get("max_sigma3_contact_deviation", 0)),
+         "band_contrast": s.get("band_contrast", math.nan), "band_dip": s.get("band_dip_deg", math.nan),
+         "bulge": s.get("bulge_index", math.nan)}
+    ea, q, ev = shear_curve(outdir)
+    m["curve"] = (ea, q)
+    m["ev_at"] = interp(min(0.10, strain), ea, ev)
+    return m
+
+
+def rms_difference(a, b, strain):
+    grid = [strain * k / 200 for k in range(1, 201)]
+    d = [(interp(e, *a) - interp(e, *b)) ** 2 for e in grid]
+    return math.sqrt(sum(d) / len(d))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--triax", default=os.path.join(ROOT, "build", "release", "triax"))
+    ap.add_argument("--pressures", default="1,12")
+    ap.add_argument("--strain", type=float, default=0.05)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--only", default="")
+    ap.add_argument("--reference-set", action="append", default=[],
+                    help="KEY=VALUE added to the reference settings (and so to every variant); for a quick check")
+    ap.add_argument("--scenario", default=os.path.join(ROOT, "scenarios", "paper", "fig7_p{p}.toml"),
+                    help="scenario file, {p} = the pressure in MPa (default: the paper's fig7_p{p}.toml)")
+    a = ap.parse_args()
+    REFERENCE.extend(a.reference_set)
+    os.makedirs(a.out, exist_ok=True)
+    names = [n for n in VARIANTS if not a.only or n in a.only.split(",") or n == "reference"]
+    rows = []
+    for p in a.pressures.split(","):
+        scen = a.scenario.replace("{p}", p)
+        sample = os.path.join(a.out, "sample_p%s.bin" % p)
+        # the sample first (the reference run generates and saves it), then the rest in parallel
+        dirs = {n: os.path.join(a.out, "p%s_%s" % (p, n)) for n in names}
+        run(a.triax, scen, dirs["reference"], VARIANTS["reference"], a.threads, a.strain, sample)
+        with cf.ThreadPoolExecutor(max_workers=a.jobs) as ex:
+            list(ex.map(lambda n: run(a.triax, scen, dirs[n], VARIANTS[n], a.threads, a.strain, sample),
+                        [n for n in names if n != "reference"]))
+        ref = metrics(dirs["reference"], a.strain)
+        if not ref or ref["status"] != "completed":
+            sys.exit("speed_vs_error: the reference run at %s MPa did not complete (see %s.log)" % (p, dirs["reference"]))
+        for n in names:
+            m = metrics(dirs[n], a.strain)
+            if not m:
+                continue
+            rows.append({"pressure_MPa": p, "variant": n, "status": m["status"], "wall_s": m["wall_s"],
+                         "speedup": ref["wall_s"] / m["wall_s"] if m["wall_s"] else math.nan,
+                         "q_peak_MPa": m["q_peak"] * 1e-6,
+                         "d_q_peak_pct": 100 * (m["q_peak"] - ref["q_peak"]) / ref["q_peak"],
+                         "d_ea_peak_pct": 100 * (m["ea_peak"] - ref["ea_peak"]),
+                         "d_ev_pct": 100 * (m["ev_at"] - ref["ev_at"]),
+                         "max_s3_dev_pct": 100 * m["s3_dev"],
+                         "rms_q_curve_MPa": 1e-6 * rms_difference(m["curve"], ref["curve"], a.strain),
+                         "band_contrast": m["band_contrast"], "band_dip_deg": m["band_dip"], "bulge_index": m["bulge"]})
+    keys = list(rows[0].keys()) if rows else []
+    with open(os.path.join(a.out, "speed_vs_error.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    with open(os.path.join(a.out, "speed_vs_error.md"), "w") as f:
+        f.write("| " + " | ".join(keys) + " |\n|" + "---|" * len(keys) + "\n")
+        for r in rows:
+            f.write("| " + " | ".join(("%.4g" % v) if isinstance(v, float) else str(v) for v in r.values()) + " |\n")
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(7, 5))
+        for p in a.pressures.split(","):
+            rs = [r for r in rows if r["pressure_MPa"] == p and r["variant"] != "reference"]
+            ax.scatter([r["wall_s"] for r in rs], [max(r["rms_q_curve_MPa"], 1e-4) for r in rs], label="%s MPa" % p)
+            for r in rs:
+                ax.annotate(r["variant"], (r["wall_s"], max(r["rms_q_curve_MPa"], 1e-4)), fontsize=7)
+        ax.set_xscale("log"), ax.set_yscale("log")
+        ax.set_xlabel("wall time [s]"), ax.set_ylabel("RMS difference of q(eps_a) from the reference [MPa]")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(os.path.join(a.out, "speed_vs_error.png"), dpi=120)
+    except ImportError:
+        sys.stderr.write("speed_vs_error: matplotlib missing, no plot\n")
+    print(open(os.path.join(a.out, "speed_vs_error.md")).read())
+
+
+if __name__ == "__main__":
+    main()
