@@ -145,6 +145,7 @@ const std::vector<Field>& fields() {
       real("membrane", "hoop_force_fraction", DEM_PTR(membrane.hoop_force_fraction), 0, false, 1, false),
       choice("membrane", "interrow_bonds", DEM_PTR(membrane.interrow_bonds), kInterrowNames),
       real("membrane", "interrow_compression_ratio", DEM_PTR(membrane.interrow_compression_ratio), 0, true, 1, true),
+      other("membrane", "interrow_shear_elastic", Kind::boolean, DEM_PTR(membrane.interrow_shear_elastic)),
       other("membrane", "meridional_relief", Kind::boolean, DEM_PTR(membrane.meridional_relief)),
       other("membrane", "vertical_pressure", Kind::boolean, DEM_PTR(membrane.vertical_pressure)),
       choice("membrane", "area_convention", DEM_PTR(membrane.area_convention), kAreaNames),

@@ -108,8 +108,9 @@ struct Scenario {
     double hoop_force_fraction = 0.005;                    ///< force trigger: hoop pull / pressure force of a ball
     InterrowBonds interrow_bonds = InterrowBonds::linear;  ///< D14 variant: latex (measured: see README)
     double interrow_compression_ratio =
-        0;                          ///< D14: latex bonds between rows in compression, fraction of kn (0 = slack)
-    bool meridional_relief = true;  ///< D14: latex bonds' rest spacing takes up the meridian's stretch
+        0;                                ///< D14: latex bonds between rows in compression, fraction of kn (0 = slack)
+    bool interrow_shear_elastic = false;  ///< D14: compressed latex bonds between rows keep an elastic shear spring
+    bool meridional_relief = true;        ///< D14: latex bonds' rest spacing takes up the meridian's stretch
     bool vertical_pressure = true;
     AreaConvention area_convention = AreaConvention::inner;
     ShearRotation shear_rotation = ShearRotation::first_order;

@@ -178,6 +178,7 @@ class AssembleStage final : public Stage {
     mp.hoop_force_fraction = m.hoop_force_fraction;
     mp.latex_interrow = m.interrow_bonds == InterrowBonds::latex;
     mp.interrow_compression_ratio = m.interrow_compression_ratio;
+    mp.interrow_shear_elastic = m.interrow_shear_elastic;
     mp.meridional_relief = m.meridional_relief;
     mp.tension_ratio = m.tension_ratio;
     mp.shear_rotation = m.shear_rotation == ShearRotation::exact ? membrane::RingBonds::ShearRotation::exact

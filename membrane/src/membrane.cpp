@@ -121,6 +121,7 @@ Membrane::Membrane(Simulation& sim, core::BondStore& /*bonds*/, const MembraneGe
   ring_.shear_rotation = prm.shear_rotation;
   ring_.latex_interrow = prm.latex_interrow;
   ring_.interrow_compression_ratio = prm.interrow_compression_ratio;
+  ring_.interrow_shear_elastic = prm.interrow_shear_elastic;
   ring_.interrow_dz.assign(rows > 0 ? rows - 1 : 0, dz_);  // diagonal neighbours just touch at this row pitch
   // Platen skirts: outer cylinders of the sample radius on the far side of each platen face.
   if (prm.has_skirts) {

@@ -48,7 +48,8 @@ struct Consts {
   Real k_n, k_s, mu, dt, strength_n, strength_s;
   Real k_t;          // normal stiffness in tension (the Tension variant; = k_n otherwise)
   Real shear_safe2;  // f2 below this proves |F_s| < strength_s without the square root
-  Real cut;          // inter-row bonds in compression: stiffness and shear scale (the Cut variant)
+  Real cut;          // inter-row bonds in compression: stiffness scale (the Cut variant)
+  Real cut_shear;    // ... and the factor on the stored shear force per step (= cut, or 1: elastic shear)
 };
 
 using k::any_lane;
@@ -213,9 +214,10 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool SlotCu
   T k_eff(c.k_n);
   if constexpr (Tension) k_eff = k::select(u_n < T(0), T(c.k_t), T(c.k_n));
   if constexpr (SlotCut) {  // a bond between rows in compression (D14): cut x the stiffness, shear scaled
+    // (interrow_shear_elastic: the shear spring stays elastic, cut_shear = 1)
     const auto comp = u_n > T(0);
     k_eff = k::select(comp, T(c.cut) * T(c.k_n), k_eff);
-    const T sc = k::select(comp, T(c.cut), T(1));
+    const T sc = k::select(comp, T(c.cut_shear), T(1));
     fs = Vec3<T>{sc * fs.x, sc * fs.y, sc * fs.z};
   }
   const T fn = k_eff * u_n;
@@ -503,8 +505,16 @@ void RingBonds::block_pass(core::Simulation& sim, std::size_t blk, Apply apply) 
                      mode_.data()};
   // (1 - 1e-9)^2 margin: f2 < safe2 implies the correctly rounded sqrt(f2) < strength_s.
   const Real safe = strength_s_ * (1 - 1e-9);
-  const Consts cst{k_n_,        k_s_, mu_,         sim.params().dt,           strength_n_,
-                   strength_s_, k_t_, safe * safe, interrow_compression_ratio};
+  const Consts cst{k_n_,
+                   k_s_,
+                   mu_,
+                   sim.params().dt,
+                   strength_n_,
+                   strength_s_,
+                   k_t_,
+                   safe * safe,
+                   interrow_compression_ratio,
+                   interrow_shear_elastic ? Real(1) : interrow_compression_ratio};
   // Lane blocks of kLanes columns (whatever the SIMD width W: kLanes / W batches each), so that the
   // columns done in lanes, the scalar ones and the energy sums' order do not depend on the ISA.
   const std::size_t cols = grid_.cols, rows = grid_.rows, L = k::kLanes, W = k::kBatch;
@@ -837,7 +847,7 @@ struct RingBondsFields {
     v("fs_x", fs_x), v("fs_y", fs_y), v("fs_z", fs_z), v("is_intact", intact), v("n_intact", r.n_intact_);
     v("log", r.log_), v("elastic", r.elastic_), v("bond_r", r.bond_r);
     v("interrow_compression_ratio", r.interrow_compression_ratio), v("interrow_dz", r.interrow_dz);
-    v("latex_interrow", r.latex_interrow);
+    v("latex_interrow", r.latex_interrow), v("interrow_shear_elastic", r.interrow_shear_elastic);
   }
 };
 

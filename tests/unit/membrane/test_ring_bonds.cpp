@@ -444,3 +444,55 @@ TEST_CASE("ring bonds: a tension spring of its own (tension_ratio < 1, the paper
   CHECK(err < 1e-12 * scale);
   CHECK(err_t == 0);
 }
+
+TEST_CASE("ring bonds: compressed latex bonds between rows, shear scaled by the compression ratio or kept elastic",
+          "[unit][membrane][bonds]") {
+  // Row R + 1 of the membrane moved down by 5 % of the row pitch (its latex bonds to row R are
+  // compressed) and given a constant tangential velocity v; compute() n times without moving the balls.
+  // Elastic shear (interrow_shear_elastic): the stored shear force grows by K_s v dt per call, so
+  // |F_s| = n K_s v dt (the turn of the bond between calls is zero: n_old = n). Scaled (the default):
+  // F_s <- c (F_s - K_s v dt) each call, a geometric series bounded by c / (1 - c) K_s v dt.
+  const bool elastic = GENERATE(false, true);
+  INFO("interrow_shear_elastic = " << elastic);
+  membrane::MembraneParams mp = ring_params(1e100, 0.0);
+  mp.latex_interrow = true;
+  mp.interrow_compression_ratio = 0.5;
+  mp.interrow_shear_elastic = elastic;
+  auto s = make_membrane_scene(mp, false);
+  auto& rb = s.mem->ring_bonds();
+  rb.keep_overlap = true;
+  auto& ps = s.sim->particles();
+  const std::size_t m0 = s.mem->begin(), cols = s.mem->grid().cols, R = s.mem->grid().rows / 2;
+  const Real dz = rb.interrow_dz[R], v = 1e-3, dt = s.sim->params().dt;
+  for (std::size_t c = 0; c < cols; ++c) {
+    const std::size_t i = m0 + (R + 1) * cols + c;
+    ps.z[i] -= 0.05 * dz;
+    const Real r = std::sqrt(ps.x[i] * ps.x[i] + ps.y[i] * ps.y[i]);
+    ps.vx[i] = -v * ps.y[i] / r, ps.vy[i] = v * ps.x[i] / r, ps.vz[i] = 0;  // tangential, along the ring
+    ps.wx[i] = ps.wy[i] = ps.wz[i] = 0;
+  }
+  for (std::size_t c = 0; c < cols; ++c) {  // row R at rest
+    const std::size_t i = m0 + R * cols + c;
+    ps.vx[i] = ps.vy[i] = ps.vz[i] = ps.wx[i] = ps.wy[i] = ps.wz[i] = 0;
+  }
+  const int n = 200;
+  for (int k = 0; k < n; ++k) rb.compute(*s.sim, membrane::RingBonds::Apply{false, false});
+  const std::size_t ball = R * cols + cols / 3;
+  const std::size_t a = m0 + ball, b = m0 + rb.partner(ball, membrane::RingBonds::up_a);
+  const kernels::Vec3<Real> e{ps.x[b] - ps.x[a], ps.y[b] - ps.y[a], ps.z[b] - ps.z[a]};
+  const Real d = std::sqrt(kernels::dot(e, e));
+  const kernels::Vec3<Real> nn{e.x / d, e.y / d, e.z / d};
+  const auto f = rb.force(ball, membrane::RingBonds::up_a);
+  const Real fn = kernels::dot(f, nn);
+  const kernels::Vec3<Real> fs{f.x - fn * nn.x, f.y - fn * nn.y, f.z - fn * nn.z};
+  const Real fs_mag = std::sqrt(kernels::dot(fs, fs));
+  REQUIRE(rb.overlap[rb.slot_index(ball, membrane::RingBonds::up_a)] > 0);  // compressed
+  // the relative tangential velocity of the pair (B's ring velocity, without its normal part)
+  const kernels::Vec3<Real> vb{ps.vx[b], ps.vy[b], ps.vz[b]};
+  const Real vn = kernels::dot(vb, nn);
+  const Real vt = std::sqrt(kernels::dot(vb, vb) - vn * vn);
+  const Real unit = rb.k_s() * vt * dt;
+  INFO("|F_s| = " << fs_mag << " N, K_s v_t dt = " << unit << " N");
+  if (elastic) CHECK(fs_mag == Approx(n * unit).epsilon(1e-6));
+  else CHECK(fs_mag == Approx(unit).epsilon(1e-6));  // c / (1 - c) = 1 at c = 0.5, converged after 200 calls
+}

@@ -103,6 +103,10 @@ class RingBonds {
   /// bond. false: the paper's linear contact bond with rest length bond_r_A + bond_r_B.
   bool latex_interrow = false;
   Real interrow_compression_ratio = 0;  ///< in [0, 1]
+  /// In compression, keep the inter-row bonds' shear spring elastic (the stored shear force is kept,
+  /// the increment is the full -K_s v_s dt) instead of scaling the stored shear force by
+  /// interrow_compression_ratio every step (which leaves no shear spring for a ratio < 1).
+  bool interrow_shear_elastic = false;
   /// state: rest spacing of rows k and k + 1 [m] (size rows - 1; the initial row pitch, grown by
   /// Membrane's axial relief, D14).
   std::vector<Real> interrow_dz;
