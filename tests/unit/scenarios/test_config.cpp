@@ -85,7 +85,7 @@ TEST_CASE("scenarios/reference.toml gives exactly the built-in defaults and list
   }
   const auto keys = scenario_keys();
   CHECK(found == std::set<std::string>(keys.begin(), keys.end()));
-  CHECK(keys.size() == 76);
+  CHECK(keys.size() == 77);  // the key table's size (a new key: reference.toml lists it too)
 }
 
 TEST_CASE("empty file means all defaults", "[config]") {
