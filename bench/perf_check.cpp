@@ -12,6 +12,7 @@
 // Usage: perf_check BASELINE_JSON [--update]   (--update writes this machine's ratio for this
 // architecture into the file: do it on purpose, on an idle machine, and commit it with the reason.)
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -72,15 +73,19 @@ double triad(std::vector<Real>& a, const std::vector<Real>& b, const std::vector
     for (std::size_t i = 0; i < a.size(); ++i) a[i] = b[i] + 1.0001 * c[i] + a[i] * 1e-9;
   return std::chrono::duration<double>(clk::now() - t0).count();
 }
-/// Throughput-bound reference shaped like the contact kernel: over a fixed pair list (each sphere with
-/// its +x, +y, +z lattice neighbours, as many pairs as the scene has contacts), gather both spheres'
-/// positions and radii in SIMD batches, take the distance (sqrt), the overlap and the force over the
-/// distance (division), and store the force per pair. Independent lanes, like the step, so it slows
-/// as the step does when the core's SIMD units are shared (a busy SMT sibling on a VM); a dependent
-/// latency chain does not, and made the ratio swing by 60 % between the two vCPUs of one machine.
+/// Throughput- and cache-bound reference shaped like the contact kernel: over a fixed pair list (each
+/// sphere with its +x, +y, +z lattice neighbours, as many pairs as the scene has contacts), gather both
+/// spheres' positions, radii, velocities and spins in SIMD batches (20 gathers), take the distance
+/// (sqrt), the overlap and the force over the distance (division), read and write 6 history arrays and
+/// write 10 outputs per pair: the contact kernel's memory traffic (~10 MB, the step's order), so that
+/// a neighbour that takes the shared cache or memory bandwidth slows both alike. Independent lanes, like the step, so
+/// it slows as the step does when the core's SIMD units are shared (a busy SMT sibling on a VM); a dependent latency
+/// chain does not, and made the ratio swing by 60 % between the two vCPUs of one machine.
 struct PairRef {
   std::vector<dem::Index> i, j;
-  dem::core::AlignedVector<Real> x, y, z, r, fx, fy, fz;
+  dem::core::AlignedVector<Real> x, y, z, r, vx, vy, vz, wx, wy, wz;  // bodies (10 arrays gathered, as the step)
+  std::array<dem::core::AlignedVector<Real>, 6> hist;                 // per pair, read and written (shear, normal)
+  std::array<dem::core::AlignedVector<Real>, 10> out;                 // per pair, written (force, 2 moments, overlap)
 };
 PairRef make_pair_ref(const dem::core::Simulation& sim, int nx, int ny, int nz) {
   PairRef p;
@@ -88,6 +93,7 @@ PairRef make_pair_ref(const dem::core::Simulation& sim, int nx, int ny, int nz) 
   const std::size_t n = ps.size();
   p.x.assign(ps.x.begin(), ps.x.begin() + n), p.y.assign(ps.y.begin(), ps.y.begin() + n);
   p.z.assign(ps.z.begin(), ps.z.begin() + n), p.r.assign(ps.radius.begin(), ps.radius.begin() + n);
+  for (auto* v : {&p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz}) v->assign(n, 1e-3);
   auto id = [&](int a, int b, int c) { return ps.index_of(static_cast<dem::Index>((c * ny + b) * nx + a)); };
   for (int c = 0; c < nz; ++c)
     for (int b = 0; b < ny; ++b)
@@ -97,7 +103,9 @@ PairRef make_pair_ref(const dem::core::Simulation& sim, int nx, int ny, int nz) 
         if (c + 1 < nz) p.i.push_back(id(a, b, c)), p.j.push_back(id(a, b, c + 1));
       }
   const std::size_t m = p.i.size() / dem::kernels::kBatch * dem::kernels::kBatch;
-  p.i.resize(m), p.j.resize(m), p.fx.assign(m, 0), p.fy.assign(m, 0), p.fz.assign(m, 0);
+  p.i.resize(m), p.j.resize(m);
+  for (auto& v : p.hist) v.assign(m, 1e-3);
+  for (auto& v : p.out) v.assign(m, 0);
   return p;
 }
 double pair_kernel(PairRef& p, int reps) {
@@ -112,7 +120,20 @@ double pair_kernel(PairRef& p, int reps) {
       const B dz = k::gather<B>(p.z.data(), jj) - k::gather<B>(p.z.data(), ii);
       const B d = k::vsqrt(dx * dx + dy * dy + dz * dz);
       const B f = B(2e6) * (k::gather<B>(p.r.data(), ii) + k::gather<B>(p.r.data(), jj) - d) / d;
-      k::store(&p.fx[c], f * dx), k::store(&p.fy[c], f * dy), k::store(&p.fz[c], f * dz);
+      // relative velocity and spin (6 more gathers each side), mixed into the history as the law does
+      const B rvx = k::gather<B>(p.vx.data(), jj) - k::gather<B>(p.vx.data(), ii);
+      const B rvy = k::gather<B>(p.vy.data(), jj) - k::gather<B>(p.vy.data(), ii);
+      const B rvz = k::gather<B>(p.vz.data(), jj) - k::gather<B>(p.vz.data(), ii);
+      const B rw = k::gather<B>(p.wx.data(), jj) + k::gather<B>(p.wx.data(), ii) + k::gather<B>(p.wy.data(), jj) +
+                   k::gather<B>(p.wy.data(), ii) + k::gather<B>(p.wz.data(), jj) + k::gather<B>(p.wz.data(), ii);
+      const B rv[3] = {rvx, rvy, rvz};
+      B h[6];
+      for (int q = 0; q < 6; ++q)
+        h[q] = B::load_unaligned(&p.hist[q][c]) * B(0.999999) + rv[q % 3] * B(1e-9) + rw * B(1e-12);
+      for (int q = 0; q < 6; ++q) k::store(&p.hist[q][c], h[q]);
+      const B o[10] = {f * dx + h[0], f * dy + h[1], f * dz + h[2], h[3] * dz, h[4] * dx,
+                       h[5] * dy,     h[3] * dy,     h[4] * dz,     h[5] * dx, d};
+      for (int q = 0; q < 10; ++q) k::store(&p.out[q][c], o[q]);
     }
   return std::chrono::duration<double>(clk::now() - t0).count();
 }
@@ -212,8 +233,8 @@ int main(int argc, char** argv) {
   if (it == base.end()) it = base.find(arch), limit = 0.5;
   // Up to three measurements (about 2 s each); the check fails only if every one is over the limit. A
   // real slowdown of the step is in all three; a neighbour on the VM's host that takes the core's
-  // SIMD units or cache for a second or two is not (measured: the same binary's ratio over 12 runs
-  // 0.53-0.62 on an idle 2-vCPU VM, 0.61-0.62 with the other vCPU saturated).
+  // SIMD units or cache for a second or two is not (measured: 0.209-0.217 on either vCPU of an idle
+  // 2-vCPU VM, 0.208-0.219 with a compiler or a 1e6-sphere run on the other vCPU).
   for (int attempt = 1; attempt <= 3; ++attempt) {
     const Measurement m = measure(*sim, a, b, c, pr);
     std::printf(
