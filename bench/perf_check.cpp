@@ -128,8 +128,7 @@ double pair_kernel(PairRef& p, int reps) {
                    k::gather<B>(p.wy.data(), ii) + k::gather<B>(p.wz.data(), jj) + k::gather<B>(p.wz.data(), ii);
       const B rv[3] = {rvx, rvy, rvz};
       B h[6];
-      for (int q = 0; q < 6; ++q)
-        h[q] = B::load_unaligned(&p.hist[q][c]) * B(0.999999) + rv[q % 3] * B(1e-9) + rw * B(1e-12);
+      for (int q = 0; q < 6; ++q) h[q] = k::load<B>(&p.hist[q][c]) * B(0.999999) + rv[q % 3] * B(1e-9) + rw * B(1e-12);
       for (int q = 0; q < 6; ++q) k::store(&p.hist[q][c], h[q]);
       const B o[10] = {f * dx + h[0], f * dy + h[1], f * dz + h[2], h[3] * dz, h[4] * dx,
                        h[5] * dy,     h[3] * dy,     h[4] * dz,     h[5] * dx, d};
