@@ -122,7 +122,8 @@ TriaxScene make_triax() {
   t.bonds->install_parallel_bonds(0, 0, 1e-6, pb);
   membrane::MembraneGeometry g;
   g.r_sample = 0.025, g.d_min = 0.002, g.bottom_wall = smp.bottom, g.top_wall = smp.top;
-  t.mem = std::make_unique<membrane::Membrane>(*t.sim, *t.bonds, g, membrane::MembraneParams{});
+  // MembraneParams' defaults before issue 17: the same scene, comparable numbers.
+  t.mem = std::make_unique<membrane::Membrane>(*t.sim, *t.bonds, g, membrane::legacy_defaults());
   t.sim->remove_wall(smp.cylinder);
   t.sim->step();
   core::SimParams q = t.sim->params();

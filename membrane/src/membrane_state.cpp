@@ -25,6 +25,9 @@ void Membrane::save_state(core::OutArchive& ar) const {
 
 std::unique_ptr<Membrane> Membrane::restore(Simulation& sim, core::BondStore& /*bonds*/, core::InArchive& ar) {
   std::unique_ptr<Membrane> m(new Membrane(sim));
+  // A parameter missing from an older checkpoint keeps the value it was run with: the engine default
+  // of the time (the defaults of these became the reference values in issue 17; the format is the same).
+  m->prm_ = legacy_defaults();
   ar.section("membrane", kMembraneVersion, [&](core::FieldReader& v) { StateFields::membrane(v, *m); });
   m->ring_.load_state(ar);
   m->ring_.shear_rotation = m->prm_.shear_rotation;  // a kernel variant, not ring-bond state

@@ -26,7 +26,7 @@ Real core_radial_force(const MembraneScene& s) {
 }
 
 MembraneScene settled_on_core(AreaConvention conv, Real p, bool relief, int steps, Real r0 = 0.025, Real h = 0.1) {
-  membrane::MembraneParams mp;
+  membrane::MembraneParams mp = membrane::legacy_defaults();  // the engine defaults these tests were written on
   mp.area_convention = conv;
   mp.hoop_relief = relief;
   mp.has_skirts = false;  // the rigid core stands in for the sample and the skirts

@@ -90,7 +90,7 @@ MembraneScene settled(const MembraneParams& mp, Real p, Real r0, Real h, int ste
   return s;
 }
 MembraneParams base_params() {
-  MembraneParams mp;
+  MembraneParams mp = membrane::legacy_defaults();  // the engine defaults these tests were written on
   mp.k_n = mp.k_s = 2e5;
   mp.area_convention = AreaConvention::centre;
   return mp;

@@ -11,7 +11,7 @@ using namespace dem::test;
 
 namespace {
 std::set<int> run_to_12mpa(Real k_m, Real diameter_ratio, std::size_t& n_events, std::string& first) {
-  membrane::MembraneParams mp;
+  membrane::MembraneParams mp = membrane::legacy_defaults();  // the engine defaults this test was written on
   mp.k_n = mp.k_s = k_m;
   mp.diameter_ratio = diameter_ratio;
   auto s = make_sample_in_membrane(700, 0.015, mp);

@@ -11,7 +11,7 @@ using membrane::AreaConvention;
 
 namespace {
 membrane::MembraneParams static_params() {
-  membrane::MembraneParams mp;
+  membrane::MembraneParams mp = membrane::legacy_defaults();  // the engine defaults these tests were written on
   mp.hoop_relief = false;  // geometry tests move balls by hand; relief would react to it
   mp.has_skirts = false;
   return mp;

@@ -15,7 +15,7 @@ using namespace dem::test;
 namespace {
 
 membrane::MembraneParams ring_params(Real strength, Real mu) {
-  membrane::MembraneParams mp;
+  membrane::MembraneParams mp = membrane::legacy_defaults();  // the engine defaults these tests were written on
   mp.hoop_relief = false;
   mp.has_skirts = false;
   mp.bond_strength = strength;

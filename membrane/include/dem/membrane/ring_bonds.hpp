@@ -32,6 +32,7 @@
 #include "dem/core/archive.hpp"
 #include "dem/core/bond_store.hpp"
 #include "dem/core/simulation.hpp"
+#include "dem/membrane/params.hpp"
 #include "dem/membrane/ring_grid.hpp"
 
 namespace dem::membrane {
@@ -89,7 +90,7 @@ class RingBonds {
   /// sincos). The speed against the error: README "Membrane bonds: first-order shear rotation"
   /// (bm_membrane BM_membrane_share/threads:T/first_order:0|1, and the test_ring_bonds case
   /// "first-order shear rotation" against the analytic error of a rigid rotation).
-  enum class ShearRotation : std::uint8_t { exact, first_order };
+  using ShearRotation = membrane::ShearRotation;  // { exact, first_order } (params.hpp)
   ShearRotation shear_rotation = ShearRotation::exact;
   /// Latex bonds between rows (slots up_a, up_b), docs/model.md D14, a compiled kernel variant. Their
   /// rest length is sqrt(c^2 + interrow_dz[k]^2), c the balls' current horizontal separation along the
