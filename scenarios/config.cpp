@@ -24,10 +24,12 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr std::int64_t kIntMax = std::numeric_limits<std::int64_t>::max();
 
-/// choice: an enumeration with std::uint8_t values 0, 1, ..., written as the strings Field::names.
-enum class Kind : std::uint8_t { real, count, integer, boolean, text, choice, path };
+/// choice: an enumeration with std::uint8_t values 0, 1, ..., written as the strings Field::names;
+/// flag: a bool written as one of two strings, names[0] for false and names[1] for true.
+enum class Kind : std::uint8_t { real, count, integer, boolean, text, choice, flag, path };
 
-/// One key of the scenario: where it lives in the struct, its type and its own range.
+/// One key of the scenario: where it lives in the struct, its type, its own range and its documentation
+/// (reference_toml() writes the doc, then the range generated from lo, hi, sane_lo, sane_hi, ilo, ihi).
 struct Field {
   const char* section;  ///< "" for the top level
   const char* key;
@@ -39,12 +41,19 @@ struct Field {
   /// e.g. a 1e308 m sample or a 1e12 Pa pressure that would hang or crash the run.
   double sane_lo = -kInf, sane_hi = kInf;
   std::int64_t ilo = 0, ihi = kIntMax;      ///< integer range (inclusive)
-  std::span<const char* const> names = {};  ///< choice: the spelling of each value, in value order
+  std::span<const char* const> names = {};  ///< choice, flag: the spelling of each value, in value order
+  /// Meaning, unit, notes and the constraints against other keys (not the key's own range).
+  const char* help = "";
 
   std::string path() const { return *section ? std::string(section) + "." + key : std::string(key); }
   Field sane(double l, double h) const {
     Field f = *this;
     f.sane_lo = l, f.sane_hi = h;
+    return f;
+  }
+  Field doc(const char* text) const {
+    Field f = *this;
+    f.help = text;
     return f;
   }
 };
@@ -64,30 +73,33 @@ Field integer(const char* sec, const char* key, Kind kind, void* (*p)(Scenario&)
   return f;
 }
 Field other(const char* sec, const char* key, Kind kind, void* (*p)(Scenario&)) { return Field{sec, key, kind, p}; }
-Field choice(const char* sec, const char* key, void* (*p)(Scenario&), std::span<const char* const> names) {
-  Field f{sec, key, Kind::choice, p};
+Field choice(const char* sec, const char* key, void* (*p)(Scenario&), std::span<const char* const> names,
+             Kind kind = Kind::choice) {
+  Field f{sec, key, kind, p};
   f.names = names;
   return f;
 }
 
-// The enumerations' spellings, in value order (choice keys store the value as its std::uint8_t).
+// The enumerations' spellings, in value order (choice keys store the value as its std::uint8_t; the
+// membrane's are the engine's own enumerations, membrane/params.hpp).
+template <class E> constexpr bool is_u8_enum = std::is_same_v<std::underlying_type_t<E>, std::uint8_t>;
+using MP = membrane::MembraneParams;
 constexpr const char* kAreaNames[] = {"centre", "inner"};
-static_assert(std::is_same_v<std::underlying_type_t<AreaConvention>, std::uint8_t> &&
-              static_cast<int>(AreaConvention::centre) == 0 && static_cast<int>(AreaConvention::inner) == 1);
-constexpr const char* kShearRotationNames[] = {"first_order", "exact"};
-static_assert(std::is_same_v<std::underlying_type_t<ShearRotation>, std::uint8_t> &&
-              static_cast<int>(ShearRotation::first_order) == 0 && static_cast<int>(ShearRotation::exact) == 1);
+static_assert(is_u8_enum<membrane::AreaConvention> && static_cast<int>(membrane::AreaConvention::centre) == 0 &&
+              static_cast<int>(membrane::AreaConvention::inner) == 1);
+constexpr const char* kShearRotationNames[] = {"exact", "first_order"};
+static_assert(is_u8_enum<membrane::ShearRotation> && static_cast<int>(membrane::ShearRotation::exact) == 0 &&
+              static_cast<int>(membrane::ShearRotation::first_order) == 1);
 constexpr const char* kContactLawNames[] = {"linear", "hertz_mindlin"};
-static_assert(std::is_same_v<std::underlying_type_t<ContactLawChoice>, std::uint8_t> &&
-              static_cast<int>(ContactLawChoice::linear) == 0 &&
+static_assert(is_u8_enum<ContactLawChoice> && static_cast<int>(ContactLawChoice::linear) == 0 &&
               static_cast<int>(ContactLawChoice::hertz_mindlin) == 1);
-
-constexpr const char* kReliefModeNames[] = {"rest_length", "radius"};
-static_assert(static_cast<int>(ReliefMode::rest_length) == 0 && static_cast<int>(ReliefMode::radius) == 1);
-constexpr const char* kHoopTriggerNames[] = {"force", "gap"};
-static_assert(static_cast<int>(HoopTrigger::force) == 0 && static_cast<int>(HoopTrigger::gap) == 1);
-constexpr const char* kInterrowNames[] = {"latex", "linear"};
-static_assert(static_cast<int>(InterrowBonds::latex) == 0 && static_cast<int>(InterrowBonds::linear) == 1);
+constexpr const char* kReliefModeNames[] = {"radius", "rest_length"};
+static_assert(is_u8_enum<MP::ReliefMode> && static_cast<int>(MP::ReliefMode::radius) == 0 &&
+              static_cast<int>(MP::ReliefMode::rest_length) == 1);
+constexpr const char* kHoopTriggerNames[] = {"gap", "force"};
+static_assert(is_u8_enum<MP::HoopTrigger> && static_cast<int>(MP::HoopTrigger::gap) == 0 &&
+              static_cast<int>(MP::HoopTrigger::force) == 1);
+constexpr const char* kInterrowNames[] = {"linear", "latex"};  // MembraneParams::latex_interrow false, true
 constexpr const char* kDampingFrameNames[] = {"affine", "absolute"};
 static_assert(static_cast<int>(DampingFrame::affine) == 0 && static_cast<int>(DampingFrame::absolute) == 1);
 constexpr const char* kServoPlatensNames[] = {"both", "top"};
@@ -95,92 +107,266 @@ static_assert(static_cast<int>(ServoPlatens::both) == 0 && static_cast<int>(Serv
 constexpr const char* kSampleLayersNames[] = {"complete", "bottom_up"};
 static_assert(static_cast<int>(SampleLayers::complete) == 0 && static_cast<int>(SampleLayers::bottom_up) == 1);
 
+/// The key table: every scenario key, once, in file order.
 const std::vector<Field>& fields() {
   static const std::vector<Field> f = {
-      other("", "name", Kind::text, DEM_PTR(name)),
-      integer("", "seed", Kind::count, DEM_PTR(seed), 0),
-      real("sample", "diameter", DEM_PTR(sample.diameter), 0, false).sane(-kInf, 10),
-      real("sample", "height", DEM_PTR(sample.height), 0, false).sane(-kInf, 10),
-      integer("sample", "n_particles", Kind::count, DEM_PTR(sample.n_particles), 0, 100000000),
-      real("sample", "porosity", DEM_PTR(sample.porosity), 0, false, 1, false),
-      real("sample", "d_min", DEM_PTR(sample.d_min), 1e-6, true).sane(-kInf, 1),
-      real("sample", "d_max", DEM_PTR(sample.d_max), 1e-6, true).sane(-kInf, 1),
-      real("sample", "density", DEM_PTR(sample.density), 1, true).sane(-kInf, 1e5),
-      real("sample", "kn", DEM_PTR(sample.kn), 0, false).sane(-kInf, 1e12),
-      real("sample", "ks", DEM_PTR(sample.ks), 0, true).sane(-kInf, 1e12),
-      real("sample", "friction", DEM_PTR(sample.friction), 0, true).sane(-kInf, 100),
-      real("sample", "damping", DEM_PTR(sample.damping), 0, true, 1, false),
-      real("sample", "consolidation_stress", DEM_PTR(sample.consolidation_stress), 0, false).sane(-kInf, 1e9),
-      integer("sample", "max_consolidation_steps", Kind::count, DEM_PTR(sample.max_consolidation_steps), 0),
-      other("sample", "file", Kind::path, DEM_PTR(sample.file)),
-      choice("sample", "contact_law", DEM_PTR(sample.contact_law), kContactLawNames),
-      real("sample", "youngs_modulus", DEM_PTR(sample.youngs_modulus), 0, false).sane(1e3, 1e13),
-      real("sample", "poisson_ratio", DEM_PTR(sample.poisson_ratio), 0, true, 0.5, false),
-      real("sample", "restitution", DEM_PTR(sample.restitution), 0, false, 1, true).sane(1e-3, kInf),
-      real("sample", "rolling_friction", DEM_PTR(sample.rolling_friction), 0, true).sane(-kInf, 10),
-      real("sample", "rolling_damping", DEM_PTR(sample.rolling_damping), 0, true, 1, true),
-      choice("sample", "layers", DEM_PTR(sample.layers), kSampleLayersNames),
-      other("bonds", "enabled", Kind::boolean, DEM_PTR(bonds.enabled)),
-      real("bonds", "radius", DEM_PTR(bonds.radius), 1e-7, true).sane(-kInf, 1),
-      real("bonds", "kn", DEM_PTR(bonds.kn), 0, false).sane(-kInf, 1e18),
-      real("bonds", "ks", DEM_PTR(bonds.ks), 0, true).sane(-kInf, 1e18),
-      real("bonds", "normal_strength", DEM_PTR(bonds.normal_strength), 0, false).sane(-kInf, 1e12),
-      real("bonds", "shear_strength", DEM_PTR(bonds.shear_strength), 0, false).sane(-kInf, 1e12),
-      other("membrane", "enabled", Kind::boolean, DEM_PTR(membrane.enabled)),
-      real("membrane", "diameter_ratio", DEM_PTR(membrane.diameter_ratio), 0, false, 1, true),
-      real("membrane", "kn", DEM_PTR(membrane.kn), 0, true).sane(-kInf, 1e12),
-      real("membrane", "ks", DEM_PTR(membrane.ks), 0, true).sane(-kInf, 1e12),
-      real("membrane", "tension_ratio", DEM_PTR(membrane.tension_ratio), 0, false, 1, true),
-      real("membrane", "density", DEM_PTR(membrane.density), 1, true).sane(-kInf, 1e5),
-      real("membrane", "friction", DEM_PTR(membrane.friction), 0, true).sane(-kInf, 100),
-      real("membrane", "extension", DEM_PTR(membrane.extension), 0, true, 1, true),
-      other("membrane", "hoop_relief", Kind::boolean, DEM_PTR(membrane.hoop_relief)),
-      real("membrane", "hoop_threshold", DEM_PTR(membrane.hoop_threshold), 0, false, 1, false),
-      real("membrane", "hoop_growth", DEM_PTR(membrane.hoop_growth), 0, false, 1, false),
-      other("membrane", "hoop_shrink", Kind::boolean, DEM_PTR(membrane.hoop_shrink)),
-      real("membrane", "hoop_shrink_threshold", DEM_PTR(membrane.hoop_shrink_threshold), 0, false, 1, false),
-      real("membrane", "hoop_shrink_step", DEM_PTR(membrane.hoop_shrink_step), 0, false, 1, false),
-      choice("membrane", "hoop_relief_mode", DEM_PTR(membrane.hoop_relief_mode), kReliefModeNames),
-      choice("membrane", "hoop_trigger", DEM_PTR(membrane.hoop_trigger), kHoopTriggerNames),
-      real("membrane", "hoop_force_fraction", DEM_PTR(membrane.hoop_force_fraction), 0, false, 1, false),
-      choice("membrane", "interrow_bonds", DEM_PTR(membrane.interrow_bonds), kInterrowNames),
-      real("membrane", "interrow_compression_ratio", DEM_PTR(membrane.interrow_compression_ratio), 0, true, 1, true),
-      other("membrane", "interrow_shear_elastic", Kind::boolean, DEM_PTR(membrane.interrow_shear_elastic)),
-      other("membrane", "meridional_relief", Kind::boolean, DEM_PTR(membrane.meridional_relief)),
-      other("membrane", "vertical_pressure", Kind::boolean, DEM_PTR(membrane.vertical_pressure)),
-      choice("membrane", "area_convention", DEM_PTR(membrane.area_convention), kAreaNames),
-      choice("membrane", "shear_rotation", DEM_PTR(membrane.shear_rotation), kShearRotationNames),
-      other("membrane", "load_overhang", Kind::boolean, DEM_PTR(membrane.load_overhang)),
-      other("membrane", "top_ring_follows_platen", Kind::boolean, DEM_PTR(membrane.top_ring_follows_platen)),
-      real("platens", "kn", DEM_PTR(platens.kn), 0, false).sane(-kInf, 1e13),
-      real("platens", "ks", DEM_PTR(platens.ks), 0, true).sane(-kInf, 1e13),
-      real("platens", "friction", DEM_PTR(platens.friction), 0, true).sane(-kInf, 100),
-      other("platens", "seal", Kind::boolean, DEM_PTR(platens.seal)),
-      real("loading", "confining_pressure", DEM_PTR(loading.confining_pressure), 0, false).sane(-kInf, 1e9),
-      integer("loading", "ramp_steps", Kind::count, DEM_PTR(loading.ramp_steps), 1),
-      real("loading", "platen_velocity", DEM_PTR(loading.platen_velocity), 1e-6, true).sane(-kInf, 10),
-      real("loading", "target_axial_strain", DEM_PTR(loading.target_axial_strain), 0, false, 0.5, true),
-      integer("loading", "confine_ramp_steps", Kind::count, DEM_PTR(loading.confine_ramp_steps), 1),
-      integer("loading", "max_hold_steps", Kind::count, DEM_PTR(loading.max_hold_steps), 0),
-      real("loading", "equilibrium_ratio", DEM_PTR(loading.equilibrium_ratio), 0, false, 1, true),
-      choice("loading", "servo_platens", DEM_PTR(loading.servo_platens), kServoPlatensNames),
-      real("numerics", "timestep_safety", DEM_PTR(numerics.timestep_safety), 0, false, 1, true).sane(1e-3, kInf),
-      real("numerics", "density_scaling", DEM_PTR(numerics.density_scaling), 1, true).sane(-kInf, 1e6),
-      choice("numerics", "damping_frame", DEM_PTR(numerics.damping_frame), kDampingFrameNames),
-      integer("numerics", "check_every", Kind::count, DEM_PTR(numerics.check_every), 1, 100000000),
-      integer("numerics", "threads", Kind::integer, DEM_PTR(numerics.threads), 0, 1024),
-      integer("output", "history_every", Kind::count, DEM_PTR(output.history_every), 1),
-      real("output", "snapshot_every_strain", DEM_PTR(output.snapshot_every_strain), 0, true).sane(-kInf, 0.5),
-      real("output", "checkpoint_every_seconds", DEM_PTR(output.checkpoint_every_seconds), 0, true).sane(-kInf, 1e7),
-      integer("output", "measurement_spheres", Kind::count, DEM_PTR(output.measurement_spheres), 0, 9),
-      real("output", "measurement_radius_ratio", DEM_PTR(output.measurement_radius_ratio), 0, false, 1, false),
+      other("", "name", Kind::text, DEM_PTR(name))
+          .doc("run name, used for the default output folder out/<name>; 1-128 chars of [A-Za-z0-9_.-], not only dots"),
+      integer("", "seed", Kind::count, DEM_PTR(seed), 0).doc("random seed of the sample generation"),
+      // [sample]
+      real("sample", "diameter", DEM_PTR(sample.diameter), 0, false)
+          .sane(-kInf, 10)
+          .doc("D0 [m], sample (cylinder) diameter"),
+      real("sample", "height", DEM_PTR(sample.height), 0, false).sane(-kInf, 10).doc("H0 [m], sample height"),
+      integer("sample", "n_particles", Kind::count, DEM_PTR(sample.n_particles), 0, 100000000)
+          .doc("number of spheres; 0 = derived from porosity and the geometry; the spheres must fill sample.height at "
+               "sample.porosity within 10 % (and so must the generated sample)"),
+      real("sample", "porosity", DEM_PTR(sample.porosity), 0, false, 1, false)
+          .doc("target porosity after generation (sizes the packing; used for N when n_particles = 0)"),
+      real("sample", "d_min", DEM_PTR(sample.d_min), 1e-6, true)
+          .sane(-kInf, 1)
+          .doc("smallest diameter [m] (uniform by number in [d_min, d_max]); <= d_max"),
+      real("sample", "d_max", DEM_PTR(sample.d_max), 1e-6, true)
+          .sane(-kInf, 1)
+          .doc("largest diameter [m]; >= d_min, < diameter/4 and < height/4"),
+      real("sample", "density", DEM_PTR(sample.density), 1, true).sane(-kInf, 1e5).doc("particle density [kg/m^3]"),
+      real("sample", "kn", DEM_PTR(sample.kn), 0, false)
+          .sane(-kInf, 1e12)
+          .doc("ball normal stiffness [N/m] (series rule per contact)"),
+      real("sample", "ks", DEM_PTR(sample.ks), 0, true).sane(-kInf, 1e12).doc("ball shear stiffness [N/m]"),
+      real("sample", "friction", DEM_PTR(sample.friction), 0, true)
+          .sane(-kInf, 100)
+          .doc("sample friction coefficient mu"),
+      real("sample", "damping", DEM_PTR(sample.damping), 0, true, 1, false).doc("local damping coefficient alpha"),
+      real("sample", "consolidation_stress", DEM_PTR(sample.consolidation_stress), 0, false)
+          .sane(-kInf, 1e9)
+          .doc("isotropic servo stress at the end of generation [Pa] (docs/model.md §4.13: ~50 kPa)"),
+      integer("sample", "max_consolidation_steps", Kind::count, DEM_PTR(sample.max_consolidation_steps), 0)
+          .doc("cap on the generation's servo stage (done earlier when both platens hold the stress within 5 % for "
+               "200 steps; a low-friction pack creeps, and the confinement re-equilibrates it anyway)"),
+      other("sample", "file", Kind::path, DEM_PTR(sample.file))
+          .doc("saved sample: \"\" = generate one (also saved as <out>/sample.bin); a path = load it if it exists "
+               "(refused if its sample settings differ), else generate it and save it there (pressure sweeps)"),
+      choice("sample", "contact_law", DEM_PTR(sample.contact_law), kContactLawNames)
+          .doc("contact law of every ball-ball and ball-wall contact (docs/model.md §4.1, §4.14): \"linear\" (kn, ks "
+               "above, the membrane's and the platens') or \"hertz_mindlin\" (Hertz normal, Mindlin no-slip shear, "
+               "Tsuji damping; one material, the three keys below, for every ball and wall of the scene; kn and ks "
+               "then only set the membrane's bonds)"),
+      real("sample", "youngs_modulus", DEM_PTR(sample.youngs_modulus), 0, false)
+          .sane(1e3, 1e13)
+          .doc("E [Pa] of the hertz_mindlin material"),
+      real("sample", "poisson_ratio", DEM_PTR(sample.poisson_ratio), 0, true, 0.5, false)
+          .doc("nu of the hertz_mindlin material"),
+      real("sample", "restitution", DEM_PTR(sample.restitution), 0, false, 1, true)
+          .sane(1e-3, kInf)
+          .doc("coefficient of restitution e of hertz_mindlin contacts (< 1: Tsuji dashpots; 1: none, local damping "
+               "only)"),
+      real("sample", "rolling_friction", DEM_PTR(sample.rolling_friction), 0, true)
+          .sane(-kInf, 10)
+          .doc("rolling friction mu_r of the type C rolling resistance (Ai et al. 2011, docs/model.md §4.15; torque "
+               "limit mu_r R* F_n, stiffness k_t R*^2); 0 = off (a compiled variant: no cost)"),
+      real("sample", "rolling_damping", DEM_PTR(sample.rolling_damping), 0, true, 1, true)
+          .doc("rolling dashpot, fraction of its critical damping (off while the torque is at its limit)"),
+      choice("sample", "layers", DEM_PTR(sample.layers), kSampleLayersNames)
+          .doc("docs/model.md D15: the generation lattice in complete layers (the surplus removed at random from the "
+               "whole column) and the top platen as far above the top layer as the bottom one below the bottom "
+               "layer, so neither end is weaker; \"bottom_up\": filled from the bottom until N (a partial top layer, "
+               "the top platen at the highest sphere)"),
+      // [bonds]
+      other("bonds", "enabled", Kind::boolean, DEM_PTR(bonds.enabled))
+          .doc("install parallel bonds (false = unbonded sample)"),
+      real("bonds", "radius", DEM_PTR(bonds.radius), 1e-7, true)
+          .sane(-kInf, 1)
+          .doc("bond radius [m] (the same for every bond)"),
+      real("bonds", "kn", DEM_PTR(bonds.kn), 0, false)
+          .sane(-kInf, 1e18)
+          .doc("normal stiffness per area [Pa/m] (= ball kn / (pi radius^2))"),
+      real("bonds", "ks", DEM_PTR(bonds.ks), 0, true).sane(-kInf, 1e18).doc("shear stiffness per area [Pa/m]"),
+      real("bonds", "normal_strength", DEM_PTR(bonds.normal_strength), 0, false)
+          .sane(-kInf, 1e12)
+          .doc("tensile strength [Pa] (= 50 N / (pi radius^2))"),
+      real("bonds", "shear_strength", DEM_PTR(bonds.shear_strength), 0, false)
+          .sane(-kInf, 1e12)
+          .doc("shear strength [Pa]"),
+      // [membrane]: enabled, kn, ks are the scenario's; the others are membrane::MembraneParams members.
+      other("membrane", "enabled", Kind::boolean, DEM_PTR(membrane.enabled))
+          .doc("use the membrane (false = rigid confinement; reserved for the pipeline)"),
+      real("membrane", "diameter_ratio", DEM_PTR(membrane.params.diameter_ratio), 0, false, 1, true)
+          .doc("membrane ball diameter / sample d_min (2/3); at most 1e6 balls per ring, 1e8 particles in all"),
+      real("membrane", "kn", DEM_PTR(membrane.kn), 0, true)
+          .sane(-kInf, 1e12)
+          .doc("membrane ball normal stiffness [N/m]; 0 = the stiffness rule kn = 400 p d_m (p the confining "
+               "pressure, d_m the membrane ball diameter: 0.53 MN/m for the paper's 1 MPa test, 6.4 MN/m at 12 MPa). "
+               "The rule keeps a ball's overlap with the sample and its sinking into surface voids the same fraction "
+               "of d_m at any pressure and size (README \"Membrane stiffness rule\"); the paper's minimum is 37.5 p "
+               "d_m (0.6 MN/m at 12 MPa)"),
+      real("membrane", "ks", DEM_PTR(membrane.ks), 0, true)
+          .sane(-kInf, 1e12)
+          .doc("membrane ball shear stiffness [N/m]; 0 = the same as kn"),
+      real("membrane", "tension_ratio", DEM_PTR(membrane.params.tension_ratio), 0, false, 1, true)
+          .doc("normal stiffness of a stretched membrane bond / kn (1: linear bond; < 1: the paper's Fig. 4b \"high "
+               "compressive, low tensile stiffness\" model, whose balls slide apart under high pressure)"),
+      real("membrane", "density", DEM_PTR(membrane.params.density), 1, true)
+          .sane(-kInf, 1e5)
+          .doc("membrane ball density [kg/m^3]"),
+      real("membrane", "friction", DEM_PTR(membrane.params.friction), 0, true)
+          .sane(-kInf, 100)
+          .doc("membrane-sample and membrane-platen friction"),
+      real("membrane", "extension", DEM_PTR(membrane.params.extension), 0, true, 1, true)
+          .doc("membrane length beyond the platens, as a fraction of H0, in total (10 % each end)"),
+      other("membrane", "hoop_relief", Kind::boolean, DEM_PTR(membrane.params.hoop_relief))
+          .doc("grow a row's radii when its mean gap exceeds hoop_threshold"),
+      real("membrane", "hoop_threshold", DEM_PTR(membrane.params.hoop_threshold), 0, false, 1, false)
+          .doc("hoop-relief trigger, fraction of the row's mean ball radius"),
+      real("membrane", "hoop_growth", DEM_PTR(membrane.params.hoop_growth), 0, false, 1, false)
+          .doc("relative radius increment per hoop-relief event"),
+      other("membrane", "hoop_shrink", Kind::boolean, DEM_PTR(membrane.params.hoop_shrink))
+          .doc("docs/model.md D7: also shrink a row whose mean gap is below -hoop_shrink_threshold (needs "
+               "hoop_relief). On by default: the membrane settles into the sample's surface voids and its rings, "
+               "compressed, would carry part of p (35 % measured on a 20 mm sample at 1 MPa). A real latex sleeve "
+               "wrinkles instead (README \"Membrane hoop stress\")"),
+      real("membrane", "hoop_shrink_threshold", DEM_PTR(membrane.params.hoop_shrink_threshold), 0, false, 1, false)
+          .doc("hoop-shrink trigger, fraction of the row's mean ball radius (hoop force <= k_m/2 x this x r_m)"),
+      real("membrane", "hoop_shrink_step", DEM_PTR(membrane.params.hoop_shrink_step), 0, false, 1, false)
+          .doc("relative radius decrement per shrink event (keep 2 x step < hoop_threshold + hoop_shrink_threshold)"),
+      choice("membrane", "hoop_relief_mode", DEM_PTR(membrane.params.hoop_relief_mode), kReliefModeNames)
+          .doc("docs/model.md D14: what hoop relief changes: \"rest_length\" (the row's bond radii take up its mean "
+               "gap: in-row bonds stress-free again; the balls' contact radius and mass stay) or \"radius\" (the "
+               "paper's: every radius of the row grows by hoop_growth, the contact radius too, and the bonds between "
+               "rows with it)"),
+      choice("membrane", "hoop_trigger", DEM_PTR(membrane.params.hoop_trigger), kHoopTriggerNames)
+          .doc("when a row is relieved: \"force\" (its hoop tension pulls a ball inward by more than "
+               "hoop_force_fraction of the ball's pressure force, at most once per row per 100 steps; symmetric "
+               "shrink if hoop_shrink) or \"gap\" (the paper's: mean gap > hoop_threshold x the mean radius)"),
+      real("membrane", "hoop_force_fraction", DEM_PTR(membrane.params.hoop_force_fraction), 0, false, 1, false)
+          .doc("force trigger: the hoop tension's share of sigma_3 it allows"),
+      choice("membrane", "interrow_bonds", DEM_PTR(membrane.params.latex_interrow), kInterrowNames, Kind::flag)
+          .doc("docs/model.md D14: the bonds between rows. \"latex\": at rest when two rows are their initial pitch "
+               "apart, whatever the ring's radius (rest length sqrt(h^2 + dz0^2), h the balls' horizontal "
+               "separation), so a bulge or a contraction does not load them and hoop relief acts on the in-row bonds "
+               "alone; slack in compression (interrow_compression_ratio), so the sleeve takes up the sample's "
+               "shortening as a latex sleeve does by wrinkling, instead of standing as a column and carrying axial "
+               "load. \"linear\": the paper's contact bonds (rest length r_A + r_B, as stiff in compression as in "
+               "tension)"),
+      real("membrane", "interrow_compression_ratio", DEM_PTR(membrane.params.interrow_compression_ratio), 0, true, 1,
+           true)
+          .doc("latex bonds between rows while compressed: stiffness as a fraction of kn (their shear force scaled "
+               "by the same factor each step); 0 = slack"),
+      other("membrane", "interrow_shear_elastic", Kind::boolean, DEM_PTR(membrane.params.interrow_shear_elastic))
+          .doc("latex bonds between rows while compressed: keep their shear spring elastic (the stored shear force "
+               "kept, the full increment -ks v_s dt) instead of scaling the stored force by "
+               "interrow_compression_ratio each step, which leaves no shear spring below a ratio of 1 (measured: "
+               "penetration at 2.6-2.8 % strain at 1 MPa for ratios 0.1-0.6)"),
+      other("membrane", "meridional_relief", Kind::boolean, DEM_PTR(membrane.params.meridional_relief))
+          .doc("latex bonds between rows: a gap whose mean axial tension exceeds hoop_force_fraction x p x its "
+               "cross-section takes up its mean stretch in its rest spacing (at most 30 % above the initial pitch), "
+               "as hoop relief does for the rings: the bulging sleeve's lengthened meridian would otherwise add its "
+               "tension x curvature to sigma_3"),
+      other("membrane", "vertical_pressure", Kind::boolean, DEM_PTR(membrane.params.vertical_pressure))
+          .doc("apply the vertical pressure component F_z = p [A(z+) - A(z-)] (docs/model.md D8)"),
+      choice("membrane", "area_convention", DEM_PTR(membrane.params.area_convention), kAreaNames)
+          .doc("area for the pressure forces: \"inner\" (the sample surface: exactly p on the sample) or \"centre\" "
+               "(through the ball centres, the paper's: p R_c / R0 on the sample, +2.7 % for the reference geometry; "
+               "docs/model.md D2)"),
+      choice("membrane", "shear_rotation", DEM_PTR(membrane.params.shear_rotation), kShearRotationNames)
+          .doc("how a membrane bond's shear force follows the pair's turn each step: \"first_order\" (projection "
+               "onto the new tangent plane plus the twist to first order; ~10 % less membrane work) or \"exact\" "
+               "(the sample bonds' rotation). Error against exact: README \"Membrane bonds: first-order shear "
+               "rotation\""),
+      other("membrane", "load_overhang", Kind::boolean, DEM_PTR(membrane.params.load_overhang))
+          .doc("docs/model.md D3 alternative: also press the rows wholly beyond the platens onto the platen skirts, "
+               "as the cell pressure presses a sleeve onto the loading caps (false: unloaded, the reference; then the "
+               "sleeve above the moving top platen can balloon and sample spheres squeeze out past the platen rim). "
+               "Measured on the fig7 runs: 52-68 % fewer escape (docs/results.md)"),
+      other("membrane", "top_ring_follows_platen", Kind::boolean, DEM_PTR(membrane.params.top_ring_follows_platen))
+          .doc("docs/model.md D10: the top O-ring moves with the top platen (false: fixed in space, the sleeve "
+               "slides on the skirt)"),
+      // [platens]
+      real("platens", "kn", DEM_PTR(platens.kn), 0, false).sane(-kInf, 1e13).doc("platen normal stiffness [N/m]"),
+      real("platens", "ks", DEM_PTR(platens.ks), 0, true).sane(-kInf, 1e13).doc("platen shear stiffness [N/m]"),
+      real("platens", "friction", DEM_PTR(platens.friction), 0, true)
+          .sane(-kInf, 100)
+          .doc("platen friction coefficient"),
+      other("platens", "seal", Kind::boolean, DEM_PTR(platens.seal))
+          .doc("sample spheres cannot pass a platen face plane (cap sealed to the membrane; membrane balls still "
+               "see the disc and its skirt; false: the bare disc, past whose rim sample spheres squeeze out when the "
+               "unloaded sleeve balloons, docs/results.md)"),
+      // [loading]
+      real("loading", "confining_pressure", DEM_PTR(loading.confining_pressure), 0, false)
+          .sane(-kInf, 1e9)
+          .doc("p [Pa], membrane pressure and consolidation target"),
+      integer("loading", "ramp_steps", Kind::count, DEM_PTR(loading.ramp_steps), 1)
+          .doc("steps over which the top platen velocity ramps linearly to platen_velocity"),
+      real("loading", "platen_velocity", DEM_PTR(loading.platen_velocity), 1e-6, true)
+          .sane(-kInf, 10)
+          .doc("top platen speed during shear [m/s] (downwards, compression)"),
+      real("loading", "target_axial_strain", DEM_PTR(loading.target_axial_strain), 0, false, 0.5, true)
+          .doc("stop the shear at this axial strain"),
+      integer("loading", "confine_ramp_steps", Kind::count, DEM_PTR(loading.confine_ramp_steps), 1)
+          .doc("steps of the linear membrane-pressure ramp from consolidation_stress to confining_pressure"),
+      integer("loading", "max_hold_steps", Kind::count, DEM_PTR(loading.max_hold_steps), 0)
+          .doc("cap on the equilibrium hold after the ramp (0 = no hold)"),
+      real("loading", "equilibrium_ratio", DEM_PTR(loading.equilibrium_ratio), 0, false, 1, true)
+          .doc("the hold ends when mean unbalanced / mean contact force < this and |sigma_zz - p| < 1 % p"),
+      choice("loading", "servo_platens", DEM_PTR(loading.servo_platens), kServoPlatensNames)
+          .doc("docs/model.md D15: confinement servoes \"both\" platens, each on its own stress (symmetric), or "
+               "\"top\" only"),
+      // [numerics]
+      real("numerics", "timestep_safety", DEM_PTR(numerics.timestep_safety), 0, false, 1, true)
+          .sane(1e-3, kInf)
+          .doc("dt = timestep_safety x the critical timestep estimate"),
+      real("numerics", "density_scaling", DEM_PTR(numerics.density_scaling), 1, true)
+          .sane(-kInf, 1e6)
+          .doc("mass (density) scaling factor; 1 = none"),
+      choice("numerics", "damping_frame", DEM_PTR(numerics.damping_frame), kDampingFrameNames)
+          .doc("docs/model.md D13: local damping acts against the velocity relative to the axial field the platens "
+               "impose (v_z - v_bot - (z - z_bot) (v_top - v_bot) / H), so it does not drag the spheres moving with "
+               "the platen; \"absolute\": PFC's"),
+      integer("numerics", "check_every", Kind::count, DEM_PTR(numerics.check_every), 1, 100000000)
+          .doc("steps between the health checks (engine and membrane monitors), the timestep control and the "
+               "hold's equilibrium test; on their own interval, so that no output interval (history_every, "
+               "snapshots) changes the trajectory"),
+      integer("numerics", "threads", Kind::integer, DEM_PTR(numerics.threads), 0, 1024)
+          .doc("worker threads, 0 = all cores (--threads overrides)"),
+      // [output]
+      integer("output", "history_every", Kind::count, DEM_PTR(output.history_every), 1)
+          .doc("steps between history.csv rows"),
+      real("output", "snapshot_every_strain", DEM_PTR(output.snapshot_every_strain), 0, true)
+          .sane(-kInf, 0.5)
+          .doc("axial strain between VTK snapshots; 0 = no snapshots"),
+      real("output", "checkpoint_every_seconds", DEM_PTR(output.checkpoint_every_seconds), 0, true)
+          .sane(-kInf, 1e7)
+          .doc("wall-clock seconds between checkpoints (generation included); 0 = only at the end of each stage"),
+      integer("output", "measurement_spheres", Kind::count, DEM_PTR(output.measurement_spheres), 0, 9)
+          .doc("measurement spheres (docs/model.md §4.10) on the axis at mid-height and +-H/4 (1: mid only)"),
+      real("output", "measurement_radius_ratio", DEM_PTR(output.measurement_radius_ratio), 0, false, 1, false)
+          .doc("measurement sphere radius / sample radius (capped so a sphere stays between the platens)"),
   };
   return f;
 }
 #undef DEM_PTR
 
+/// The sections in file order, with their one-line description.
+struct Section {
+  const char* name;
+  const char* doc;
+};
+constexpr Section kSections[] = {
+    {"sample", "the sphere sample (docs/model.md §2.2)"},
+    {"bonds", "parallel bonds at every sample-sample contact after generation (docs/model.md §4.5)"},
+    {"membrane", "the flexible bonded-particle membrane (docs/model.md §2.1, §4.11)"},
+    {"platens", "the top and bottom platens (rigid walls with skirts)"},
+    {"loading", "confinement and shear (docs/model.md §2.3)"},
+    {"numerics", "time step, damping, health checks and threads"},
+    {"output", "files in the output folder (--out DIR)"},
+};
+
 const std::vector<std::string>& sections() {
-  static const std::vector<std::string> s = {"sample", "bonds", "membrane", "platens", "loading", "numerics", "output"};
+  static const std::vector<std::string> s = [] {
+    std::vector<std::string> v;
+    for (const Section& x : kSections) v.emplace_back(x.name);
+    return v;
+  }();
   return s;
 }
 
@@ -319,7 +505,8 @@ std::string kind_text(const Field& f) {
     case Kind::boolean: return "true or false";
     case Kind::text: return "a string";
     case Kind::path: return "a string (file path)";
-    case Kind::choice: {
+    case Kind::choice:
+    case Kind::flag: {
       std::string out = "one of ";
       for (std::size_t q = 0; q < f.names.size(); ++q) out += (q ? ", \"" : "\"") + std::string(f.names[q]) + "\"";
       return out;
@@ -372,12 +559,14 @@ void read_value(Scenario& s, const Field& f, const toml::node& n) {
       *static_cast<std::string*>(p) = t->get();
       break;
     }
-    case Kind::choice: {
+    case Kind::choice:
+    case Kind::flag: {
       const auto* t = n.as_string();
       if (!t) wrong_type();
       const auto it = std::find(f.names.begin(), f.names.end(), std::string_view(t->get()));
       if (it == f.names.end()) wrong_type();
-      *static_cast<std::uint8_t*>(p) = static_cast<std::uint8_t>(it - f.names.begin());
+      if (f.kind == Kind::flag) *static_cast<bool*>(p) = it != f.names.begin();
+      else *static_cast<std::uint8_t*>(p) = static_cast<std::uint8_t>(it - f.names.begin());
       break;
     }
   }
@@ -431,6 +620,7 @@ std::string value_text(const Scenario& s, const Field& f) {
       const std::uint8_t v = *static_cast<const std::uint8_t*>(p);
       return v < f.names.size() ? "\"" + std::string(f.names[v]) + "\"" : std::to_string(v);
     }
+    case Kind::flag: return "\"" + std::string(f.names[*static_cast<const bool*>(p) ? 1 : 0]) + "\"";
   }
   return {};
 }
@@ -476,7 +666,8 @@ void validate(const Scenario& s) {
           invalid(f.path(), "\"" + *static_cast<const std::string*>(p) + "\"",
                   "a file path of at most 4096 printable characters, or \"\"");
         break;
-      case Kind::boolean: break;
+      case Kind::boolean:
+      case Kind::flag: break;
     }
   }
   const auto& sm = s.sample;
@@ -555,17 +746,17 @@ Derived check_feasible(const Scenario& s, double physical_memory) {
                       "sample.n_particles");
   }
   // The membrane's ring array, as the Membrane constructor sizes it (membrane.cpp), on sample.height.
-  const double r = 0.5 * m.diameter, d_nom = s.membrane.diameter_ratio * m.d_min;
+  const double r = 0.5 * m.diameter, d_nom = s.membrane.params.diameter_ratio * m.d_min;
   const double cols = std::ceil(2 * std::numbers::pi * (r + 0.5 * d_nom) / d_nom);
   if (!(cols <= 1e6))
-    throw ConfigError("membrane.diameter_ratio = " + fmt_g(s.membrane.diameter_ratio) + " with sample.d_min = " +
+    throw ConfigError("membrane.diameter_ratio = " + fmt_g(s.membrane.params.diameter_ratio) + " with sample.d_min = " +
                           fmt_g(m.d_min) + " and sample.diameter = " + fmt_g(m.diameter) + " gives " + fmt_g(cols) +
                           " membrane balls per ring; allowed: at most 1e6 (a larger membrane.diameter_ratio)",
                       "membrane.diameter_ratio");
   const double sn = dem::det::sin(std::numbers::pi / cols), d_m = 2 * r * sn / (1 - sn), r_c = r + 0.5 * d_m;
   const double chord = 2 * r_c * dem::det::sin(std::numbers::pi / (2.0 * cols));
   const double dz = std::sqrt(d_m * d_m - chord * chord);
-  const double rows = std::ceil((1 + s.membrane.extension) * m.height / dz - 1e-9) + 1;
+  const double rows = std::ceil((1 + s.membrane.params.extension) * m.height / dz - 1e-9) + 1;
   d.membrane_cols = cols, d.membrane_rows = rows, d.n_membrane = rows * cols;
   if (!(d.n_membrane <= kMaxParticles) || !(d.n_membrane + d.n_sample <= kMaxParticles))
     throw ConfigError("the membrane has " + fmt_g(rows) + " rows x " + fmt_g(cols) + " balls = " + fmt_g(d.n_membrane) +
@@ -578,9 +769,9 @@ Derived check_feasible(const Scenario& s, double physical_memory) {
   const double n_all = d.n_sample + d.n_membrane;
   // Neighbour-search cells: edge d_max + skin (1e-4 m) over the membrane's extent.
   const double edge = m.d_max + 1e-4, width = 2 * (r_c + d_m);
-  d.cells = std::min(
-      std::ceil(width / edge) * std::ceil(width / edge) * std::ceil((1 + s.membrane.extension) * m.height / edge + 1),
-      8 * n_all + 1000);
+  d.cells = std::min(std::ceil(width / edge) * std::ceil(width / edge) *
+                         std::ceil((1 + s.membrane.params.extension) * m.height / edge + 1),
+                     8 * n_all + 1000);
   // Memory and checkpoint size, measured on the reference and CI scenes (scenarios/triaxial.cpp
   // state: ~1.3 kB per particle resident, ~1 kB per particle in a checkpoint, which is also built in
   // memory), plus the program itself.
@@ -723,7 +914,8 @@ void apply_override(Scenario& s, std::string_view assignment) {
     } catch (const toml::parse_error&) {
     }
   }
-  const bool stringy = f->kind == Kind::text || f->kind == Kind::choice || f->kind == Kind::path;
+  const bool stringy =
+      f->kind == Kind::text || f->kind == Kind::choice || f->kind == Kind::flag || f->kind == Kind::path;
   if (!parsed || (stringy && !t["v"].is_string())) {
     if (!stringy)
       throw ConfigError(ctx + f->path() + " = " + printable(value) + " is invalid: must be " + kind_text(*f),
@@ -756,6 +948,119 @@ std::string to_toml(const Scenario& s) {
       out += "\n[" + section + "]\n";
     }
     out += std::string(f.key) + " = " + value_text(s, f) + "\n";
+  }
+  return out;
+}
+
+}  // namespace dem::scenarios
+
+namespace dem::scenarios {
+namespace {
+
+/// A bound as the reference file writes it: the shorter of the fixed and the exponent form (1e-6,
+/// 0.5, 1e3, 1024, 1e12), the fixed one on a tie.
+std::string doc_number(double v) {
+  char fixed[64], sci[64];
+  const auto rf = std::to_chars(fixed, fixed + sizeof fixed, v, std::chars_format::fixed);
+  const auto rs = std::to_chars(sci, sci + sizeof sci, v, std::chars_format::scientific);
+  const std::string f(fixed, rf.ptr);
+  std::string e(sci, rs.ptr);  // "1e+03" -> "1e3", "1e-06" -> "1e-6"
+  const auto at = e.find('e');
+  std::string exp = e.substr(at + 1);
+  const bool neg = exp[0] == '-';
+  exp = exp.substr(exp[0] == '-' || exp[0] == '+' ? 1 : 0);
+  exp = exp.substr(std::min(exp.find_first_not_of('0'), exp.size() - 1));
+  e = e.substr(0, at) + "e" + (neg ? "-" : "") + exp;
+  return e.size() < f.size() ? e : f;
+}
+
+/// The key's own range for the reference file, from the table: the physical range, then the sanity
+/// limits ("> 0, <= 10"); a closed physical lower bound and a sanity upper one make one interval
+/// ("in [1e-6, 1]"). Empty for the keys without a numeric range.
+std::string doc_range(const Field& f) {
+  if (f.kind == Kind::count || f.kind == Kind::integer)
+    return f.ihi == kIntMax ? "integer >= " + doc_number(static_cast<double>(f.ilo))
+                            : "integer in [" + doc_number(static_cast<double>(f.ilo)) + ", " +
+                                  doc_number(static_cast<double>(f.ihi)) + "]";
+  if (f.kind != Kind::real) return {};
+  const bool sane_lo = f.sane_lo > f.lo, sane_hi = f.sane_hi < f.hi;
+  if (f.hi == kInf && f.lo_incl && sane_hi && !sane_lo)
+    return "in [" + doc_number(f.lo) + ", " + doc_number(f.sane_hi) + "]";
+  std::string t = f.hi == kInf ? std::string(f.lo_incl ? ">= " : "> ") + doc_number(f.lo)
+                               : std::string("in ") + (f.lo_incl ? "[" : "(") + doc_number(f.lo) + ", " +
+                                     doc_number(f.hi) + (f.hi_incl ? "]" : ")");
+  if (sane_lo && sane_hi) t += ", in [" + doc_number(f.sane_lo) + ", " + doc_number(f.sane_hi) + "]";
+  else if (sane_lo) t += ", >= " + doc_number(f.sane_lo);
+  else if (sane_hi) t += ", <= " + doc_number(f.sane_hi);
+  return t;
+}
+
+constexpr std::size_t kCommentColumn = 32;  ///< where a key's comment starts
+constexpr std::size_t kLineWidth = 130;     ///< the wrap width (characters)
+
+std::size_t utf8_width(std::string_view s) {  // UTF-8 characters
+  return static_cast<std::size_t>(std::count_if(s.begin(), s.end(), [](char c) { return (c & 0xC0) != 0x80; }));
+}
+
+/// `head` (a key = value or a [section]) padded to kCommentColumn, then "# " and `comment`, wrapped at
+/// kLineWidth onto lines that start "#   "; `range` ends the comment ("; " + range), not broken.
+std::string commented_line(const std::string& head, std::string comment, const std::string& range = {}) {
+  constexpr char kKeep = '\x01';  // a space the wrap does not break at
+  if (!range.empty()) {
+    std::string r = (comment.empty() ? "" : "; ") + range;
+    std::replace(r.begin(), r.end(), ' ', kKeep);
+    comment += r;
+  }
+  std::string out = head;
+  if (comment.empty()) return out + "\n";
+  out += std::string(utf8_width(head) + 2 <= kCommentColumn ? kCommentColumn - utf8_width(head) : 2, ' ') + "#";
+  std::size_t col = utf8_width(out);
+  bool first = true;
+  for (std::size_t i = 0; i < comment.size();) {
+    const std::size_t j = std::min(comment.find(' ', i), comment.size());
+    const std::string_view word = std::string_view(comment).substr(i, j - i);
+    if (!first && col + 1 + utf8_width(word) > kLineWidth) {
+      out += "\n#  ";
+      col = 3;
+    }
+    out += " ";
+    for (const char c : word) out += c == kKeep ? ' ' : c;
+    col += 1 + utf8_width(word);
+    first = false;
+    i = j + 1;
+  }
+  return out + "\n";
+}
+
+constexpr const char* kReferenceHeader =
+    "# TriaxDEM reference scenario: every key, with its default, unit, meaning and allowed range.\n"
+    "# Generated from the key table (scenarios/config.cpp) by `triax keys`; its values are exactly the built-in\n"
+    "# defaults, i.e. the paper's bonded 1 MPa test (docs/model.md §2 and §5.1). A unit test checks that this\n"
+    "# file is the generated text.\n"
+    "#\n"
+    "# Rules: TOML, SI units, compression positive. Every key is optional: a missing key keeps the value\n"
+    "# below, so an empty file is this scenario. Unknown sections or keys are errors (the nearest valid key\n"
+    "# is suggested). A real-valued key also accepts an integer (kn = 10000000); an integer-valued key does\n"
+    "# not accept a float; NaN, inf and denormal numbers are rejected, and every size, stiffness, pressure and\n"
+    "# speed has a sanity limit against absurd magnitudes (below). triax check also checks what the keys imply\n"
+    "# (the number of spheres, the membrane's ball count, the memory) and prints it. Any key can be overridden\n"
+    "# on the command line:\n"
+    "#   triax run scenario.toml --set loading.confining_pressure=4e6 --set bonds.enabled=false\n";
+
+}  // namespace
+
+std::string reference_toml() {
+  const Scenario defaults;
+  std::string out = std::string(kReferenceHeader) + "\n";
+  std::string section;
+  for (const Field& f : fields()) {
+    if (section != f.section) {
+      section = f.section;
+      const auto* sec =
+          std::find_if(std::begin(kSections), std::end(kSections), [&](const Section& x) { return section == x.name; });
+      out += "\n" + commented_line("[" + section + "]", sec != std::end(kSections) ? sec->doc : "");
+    }
+    out += commented_line(std::string(f.key) + " = " + value_text(defaults, f), f.help, doc_range(f));
   }
   return out;
 }

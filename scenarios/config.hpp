@@ -1,8 +1,10 @@
 // Scenario files for `triax run` / `triax check` (issue 5): TOML, SI units, compression positive.
 //
 // The defaults below are the project's reference scenario (docs/model.md §2 and §5.1: the paper's bonded
-// 1 MPa test). scenarios/reference.toml lists every key with its default, unit and allowed range; it is
-// the one place the keys are documented, and a test checks that parsing it gives exactly these values.
+// 1 MPa test); the [membrane] keys' are membrane::MembraneParams' own. Every key is declared once, as a
+// row of the key table in config.cpp (section, key, member, range, doc): parsing, --set, validation,
+// to_toml and reference_toml() (`triax keys`, committed as scenarios/reference.toml, which a test
+// compares byte for byte) follow from it.
 //
 // Rules:
 //   * every key is optional; a missing key keeps its default, so an empty file means "all defaults";
@@ -18,6 +20,7 @@
 #include <string_view>
 #include <utility>
 #include <vector>
+#include "dem/membrane/params.hpp"
 
 namespace dem::scenarios {
 
@@ -32,20 +35,10 @@ class ConfigError : public std::runtime_error {
   std::string key_;
 };
 
-enum class AreaConvention : std::uint8_t { centre, inner };  ///< membrane area convention (docs/model.md D2)
-/// The membrane bonds' shear-force rotation (membrane::RingBonds::ShearRotation).
-enum class ShearRotation : std::uint8_t { first_order, exact };
 /// The contact law of the sample's contacts (core::ContactLawKind; docs/model.md §4.1, §4.14).
 enum class ContactLawChoice : std::uint8_t { linear, hertz_mindlin };
-/// What hoop relief changes (docs/model.md D14): the in-row rest lengths (bond radii) or the radii.
-enum class ReliefMode : std::uint8_t { rest_length, radius };
-/// When hoop relief acts: the hoop force against the balls' pressure force, or the paper's gap.
-enum class HoopTrigger : std::uint8_t { force, gap };
 /// The velocity local damping acts against (docs/model.md D13): the platens' axial affine field, or absolute.
 enum class DampingFrame : std::uint8_t { affine, absolute };
-/// The bonds between membrane rows (docs/model.md D14): latex (at rest at the row pitch, slack in
-/// compression) or the paper's linear contact bonds.
-enum class InterrowBonds : std::uint8_t { latex, linear };
 /// Which platens the confinement servo moves (docs/model.md D15).
 enum class ServoPlatens : std::uint8_t { both, top };
 /// How the generation lattice is filled (docs/model.md D15).
@@ -91,31 +84,11 @@ struct Scenario {
 
   struct Membrane {
     bool enabled = true;
-    double diameter_ratio = 2.0 / 3.0;  ///< membrane ball diameter / sample d_min
-    double kn = 0, ks = 0;              ///< [N/m]; 0 = the stiffness rule kn = 400 p d_m (ks = 0: = kn)
-    double tension_ratio = 1;           ///< stretched-bond normal stiffness / kn, in (0, 1] (Fig. 4b model)
-    double density = 1000;              ///< [kg/m^3]
-    double friction = 0;
-    double extension = 0.2;  ///< membrane length beyond the platens, fraction of H0, in total
-    bool hoop_relief = true;
-    double hoop_threshold = 0.01;          ///< fraction of the row's mean radius
-    double hoop_growth = 0.005;            ///< relative radius increment per event
-    bool hoop_shrink = true;               ///< D7: also shrink a row whose mean gap is below -hoop_shrink_threshold
-    double hoop_shrink_threshold = 0.001;  ///< fraction of the row's mean ball radius
-    double hoop_shrink_step = 0.001;       ///< relative radius decrement per shrink event
-    ReliefMode hoop_relief_mode = ReliefMode::rest_length;  ///< D14
-    HoopTrigger hoop_trigger = HoopTrigger::force;
-    double hoop_force_fraction = 0.005;                    ///< force trigger: hoop pull / pressure force of a ball
-    InterrowBonds interrow_bonds = InterrowBonds::linear;  ///< D14 variant: latex (measured: see README)
-    double interrow_compression_ratio =
-        0;                                ///< D14: latex bonds between rows in compression, fraction of kn (0 = slack)
-    bool interrow_shear_elastic = false;  ///< D14: compressed latex bonds between rows keep an elastic shear spring
-    bool meridional_relief = true;        ///< D14: latex bonds' rest spacing takes up the meridian's stretch
-    bool vertical_pressure = true;
-    AreaConvention area_convention = AreaConvention::inner;
-    ShearRotation shear_rotation = ShearRotation::first_order;
-    bool load_overhang = false;           ///< D3 alternative: press the rows beyond the platens onto the skirts
-    bool top_ring_follows_platen = true;  ///< D10: the top O-ring moves with the top platen (false: fixed in space)
+    double kn = 0, ks = 0;  ///< [N/m]; 0 = the stiffness rule kn = 400 p d_m (ks = 0: = kn), onto params.k_n, k_s
+    /// The engine's parameters: the other [membrane] keys point into it, so their defaults are its own
+    /// (interrow_bonds is latex_interrow); k_n, k_s are set from the keys above when the membrane is built,
+    /// and its members without a key (bond_strength, has_skirts, ...) keep their defaults.
+    membrane::MembraneParams params;
     bool operator==(const Membrane&) const = default;
   } membrane;
 
@@ -179,6 +152,9 @@ std::vector<std::string> scenario_differences(const Scenario& a, const Scenario&
 void validate(const Scenario& s);
 /// Every valid key, "name", "seed", "sample.diameter", ... in file order.
 std::vector<std::string> scenario_keys();
+/// The reference scenario file: every section and key with its default, meaning, unit and range, from
+/// the key table (`triax keys` prints it; scenarios/reference.toml is this text).
+std::string reference_toml();
 
 /// The generated sample's height may differ from sample.height by at most this fraction: checked up
 /// front on the height that N spheres fill at sample.porosity (a sample.n_particles at odds with the

@@ -19,10 +19,7 @@ const char* stage_name(std::int32_t s) {
 std::string RunContext::path(const std::string& rel) const {
   return (std::filesystem::path(opt.out_dir) / rel).string();
 }
-membrane::AreaConvention RunContext::conv() const {
-  return sc.membrane.area_convention == AreaConvention::inner ? membrane::AreaConvention::inner
-                                                              : membrane::AreaConvention::centre;
-}
+membrane::AreaConvention RunContext::conv() const { return sc.membrane.params.area_convention; }
 double RunContext::area_ref() const {
   const double a = mem ? mem->mean_area(conv()) : 0.0;
   return a > 0 ? a : std::numbers::pi * 0.25 * sc.sample.diameter * sc.sample.diameter;
@@ -163,33 +160,13 @@ class AssembleStage final : public Stage {
     membrane::MembraneGeometry g;
     g.r_sample = 0.5 * sc.sample.diameter, g.d_min = sc.sample.d_min;
     g.bottom_wall = c.st.w_bot, g.top_wall = c.st.w_top;
-    membrane::MembraneParams mp;
+    // The [membrane] keys are the engine's parameters but the stiffness: the rule (kn = 0) k_m = 400 p d_m
+    // (README "Membrane stiffness rule"); ks = 0: = kn.
     const auto& m = sc.membrane;
-    // The stiffness rule (kn = 0): k_m = 400 p d_m (README "Membrane stiffness rule"); ks = 0: = kn.
-    const double k_rule = 400.0 * sc.loading.confining_pressure * m.diameter_ratio * sc.sample.d_min;
-    mp.diameter_ratio = m.diameter_ratio, mp.extension = m.extension;
+    membrane::MembraneParams mp = m.params;
+    const double k_rule = 400.0 * sc.loading.confining_pressure * mp.diameter_ratio * sc.sample.d_min;
     mp.k_n = m.kn > 0 ? m.kn : k_rule;
     mp.k_s = m.ks > 0 ? m.ks : mp.k_n;
-    mp.hoop_relief_mode = m.hoop_relief_mode == ReliefMode::rest_length
-                              ? membrane::MembraneParams::ReliefMode::rest_length
-                              : membrane::MembraneParams::ReliefMode::radius;
-    mp.hoop_trigger = m.hoop_trigger == HoopTrigger::force ? membrane::MembraneParams::HoopTrigger::force
-                                                           : membrane::MembraneParams::HoopTrigger::gap;
-    mp.hoop_force_fraction = m.hoop_force_fraction;
-    mp.latex_interrow = m.interrow_bonds == InterrowBonds::latex;
-    mp.interrow_compression_ratio = m.interrow_compression_ratio;
-    mp.interrow_shear_elastic = m.interrow_shear_elastic;
-    mp.meridional_relief = m.meridional_relief;
-    mp.tension_ratio = m.tension_ratio;
-    mp.shear_rotation = m.shear_rotation == ShearRotation::exact ? membrane::RingBonds::ShearRotation::exact
-                                                                 : membrane::RingBonds::ShearRotation::first_order;
-    mp.load_overhang = m.load_overhang;
-    mp.top_ring_follows_platen = m.top_ring_follows_platen;
-    mp.density = m.density, mp.friction = m.friction, mp.vertical_pressure = m.vertical_pressure;
-    mp.area_convention = c.conv();
-    mp.hoop_relief = m.hoop_relief, mp.hoop_threshold = m.hoop_threshold, mp.hoop_growth = m.hoop_growth;
-    mp.hoop_shrink = m.hoop_shrink, mp.hoop_shrink_threshold = m.hoop_shrink_threshold;
-    mp.hoop_shrink_step = m.hoop_shrink_step;
     c.mem = std::make_unique<membrane::Membrane>(sim, c.bonds, g, mp);
     c.st.n_membrane = c.mem->n_balls();
     sim.remove_wall(c.st.w_cyl);

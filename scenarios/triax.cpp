@@ -25,8 +25,9 @@ using dem::scenarios::Scenario;
 
 constexpr const char* kFooter =
     "Scenario files are TOML, SI units, compression positive. Every key, its default, unit and allowed\n"
-    "range are listed in scenarios/reference.toml; a missing key keeps its default (an empty file is the\n"
-    "reference test), unknown keys are errors. Override any key with --set section.key=value, e.g.\n"
+    "range are listed by triax keys (the text of scenarios/reference.toml); a missing key keeps its\n"
+    "default (an empty file is the reference test), unknown keys are errors. Override any key with\n"
+    "--set section.key=value, e.g.\n"
     "  triax run --set loading.confining_pressure=4e6 --set bonds.enabled=false\n"
     "Outputs in --out DIR: config.toml, history.csv, summary.json, snapshots/ (ParaView: open\n"
     "snapshots/triax.pvd), plots/, checkpoint/ (continue with triax run --resume DIR), sample.bin.\n"
@@ -149,6 +150,12 @@ int main(int argc, char** argv) {
   check->add_option("--set", check_sets, "override one key: --set section.key=value (repeatable)")
       ->allow_extra_args(false);
 
+  // triax keys
+  auto* keys = app.add_subcommand("keys",
+                                  "print the reference scenario: every key with its default, meaning, unit and "
+                                  "allowed range (scenarios/reference.toml is this output)");
+  keys->footer(kFooter);
+
   // triax demo
   auto* demo =
       app.add_subcommand("demo", "engine demo: spheres settle in a rigid cylinder, then a platen compresses them");
@@ -167,10 +174,14 @@ int main(int argc, char** argv) {
     return rc == 0 ? 0 : 2;
   }
   if (app.get_subcommands().empty()) {
-    std::fprintf(stderr, "triax: a subcommand is required (run, check or demo); see triax --help\n");
+    std::fprintf(stderr, "triax: a subcommand is required (run, check, keys or demo); see triax --help\n");
     return 2;
   }
 
+  if (*keys) {
+    std::fputs(dem::scenarios::reference_toml().c_str(), stdout);
+    return 0;
+  }
   if (*check) {
     try {
       dem::scenarios::Derived d;

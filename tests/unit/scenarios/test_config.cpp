@@ -12,6 +12,8 @@
 
 using namespace dem::scenarios;
 using Catch::Matchers::Contains;
+using dem::membrane::AreaConvention;
+using dem::membrane::ShearRotation;
 
 namespace {
 
@@ -56,12 +58,12 @@ TEST_CASE("defaults are the reference scenario and valid", "[config]") {
   CHECK(s.sample.diameter == 0.05);
   CHECK(s.sample.n_particles == 7250);
   CHECK(s.bonds.kn == 3.183e12);
-  CHECK(s.membrane.diameter_ratio == 2.0 / 3.0);
-  CHECK(s.membrane.area_convention == AreaConvention::inner);  // revised D2 (issue 15): exactly p on the sample
-  CHECK(s.membrane.interrow_bonds == InterrowBonds::linear);
+  CHECK(s.membrane.params.diameter_ratio == 2.0 / 3.0);
+  CHECK(s.membrane.params.area_convention == AreaConvention::inner);  // revised D2 (issue 15): exactly p on the sample
+  CHECK_FALSE(s.membrane.params.latex_interrow);                      // interrow_bonds = "linear"
   CHECK(s.numerics.damping_frame == DampingFrame::affine);
   CHECK(s.sample.layers == SampleLayers::complete);
-  CHECK(s.membrane.shear_rotation == ShearRotation::first_order);
+  CHECK(s.membrane.params.shear_rotation == ShearRotation::first_order);
   CHECK(s.loading.ramp_steps == 100000);
   CHECK(s.numerics.threads == 0);
 }
@@ -88,6 +90,36 @@ TEST_CASE("scenarios/reference.toml gives exactly the built-in defaults and list
   CHECK(keys.size() == 77);  // the key table's size (a new key: reference.toml lists it too)
 }
 
+TEST_CASE("scenarios/reference.toml is the text the key table generates (triax keys)", "[config]") {
+  const std::string committed = read_text(TRIAX_REFERENCE_TOML), generated = reference_toml();
+  INFO(
+      "scenarios/reference.toml differs from the key table's text: regenerate it with "
+      "`build/test/triax keys > scenarios/reference.toml` and commit it");
+  CHECK(committed == generated);
+  // Readable: no line beyond ~130 characters but a key = value that is long itself.
+  std::istringstream in(generated);
+  std::string line;
+  while (std::getline(in, line)) CHECK(line.size() <= 140);
+}
+
+TEST_CASE("the [membrane] keys are the engine's MembraneParams: one default for each", "[config]") {
+  // The keys point into Scenario::Membrane::params, so a default scenario maps to a default
+  // MembraneParams (the stages set k_n, k_s from membrane.kn, ks only).
+  CHECK(Scenario{}.membrane.params == dem::membrane::MembraneParams{});
+  Scenario s;
+  apply_override(s, "membrane.interrow_bonds=latex");
+  apply_override(s, "membrane.hoop_relief_mode=radius");
+  apply_override(s, "membrane.hoop_trigger=gap");
+  apply_override(s, "membrane.hoop_shrink_threshold=0.02");
+  CHECK(s.membrane.params.latex_interrow);
+  CHECK(s.membrane.params.hoop_relief_mode == dem::membrane::MembraneParams::ReliefMode::radius);
+  CHECK(s.membrane.params.hoop_trigger == dem::membrane::MembraneParams::HoopTrigger::gap);
+  CHECK(s.membrane.params.hoop_shrink_threshold == 0.02);
+  CHECK(scenario_differences(Scenario{}, s).size() == 4);
+  CHECK_THAT(to_toml(s), Contains("interrow_bonds = \"latex\"") && Contains("hoop_relief_mode = \"radius\"") &&
+                             Contains("hoop_trigger = \"gap\""));
+}
+
 TEST_CASE("empty file means all defaults", "[config]") {
   CHECK(parse_scenario("", "empty.toml") == Scenario{});
   CHECK(parse_scenario("# only a comment\n\n", "c.toml") == Scenario{});
@@ -100,9 +132,10 @@ TEST_CASE("to_toml round-trips, including non-default values", "[config]") {
   s.sample.n_particles = 0;
   s.sample.d_min = 0.0021;
   s.bonds.enabled = false;
-  s.membrane.diameter_ratio = 0.1 + 0.2;
-  s.membrane.area_convention = AreaConvention::inner;
-  s.membrane.shear_rotation = ShearRotation::exact;
+  s.membrane.params.diameter_ratio = 0.1 + 0.2;
+  s.membrane.params.area_convention = AreaConvention::inner;
+  s.membrane.params.shear_rotation = ShearRotation::exact;
+  s.membrane.params.latex_interrow = true;
   s.loading.confining_pressure = 4e6;
   s.numerics.threads = 2;
   s.output.snapshot_every_strain = 0;
@@ -110,6 +143,7 @@ TEST_CASE("to_toml round-trips, including non-default values", "[config]") {
   CHECK(parse_scenario(text, "rt.toml") == s);
   CHECK_THAT(text, Contains("area_convention = \"inner\""));
   CHECK_THAT(text, Contains("shear_rotation = \"exact\""));
+  CHECK_THAT(text, Contains("interrow_bonds = \"latex\""));
   CHECK(parse_scenario(to_toml(Scenario{}), "d.toml") == Scenario{});
 }
 
@@ -135,8 +169,8 @@ TEST_CASE("overrides set any key, in order", "[config]") {
   apply_override(s, "sample.kn=20000000");
   CHECK(s.loading.confining_pressure == 4e6);
   CHECK_FALSE(s.bonds.enabled);
-  CHECK(s.membrane.area_convention == AreaConvention::inner);
-  CHECK(s.membrane.shear_rotation == ShearRotation::exact);
+  CHECK(s.membrane.params.area_convention == AreaConvention::inner);
+  CHECK(s.membrane.params.shear_rotation == ShearRotation::exact);
   CHECK(s.name == "p4b");
   CHECK(s.seed == 7);
   CHECK(s.sample.n_particles == 3000);
@@ -255,7 +289,7 @@ TEST_CASE("malformed: bad enumerations and out-of-range fractions", "[config][ma
   CHECK_THAT(parse_fail("[membrane]\narea_convention = \"center\"\n").message,
              Contains("membrane.area_convention = \"center\"") && Contains("\"centre\", \"inner\""));
   CHECK_THAT(parse_fail("[membrane]\nshear_rotation = \"second_order\"\n").message,
-             Contains("membrane.shear_rotation = \"second_order\"") && Contains("\"first_order\", \"exact\""));
+             Contains("membrane.shear_rotation = \"second_order\"") && Contains("\"exact\", \"first_order\""));
   CHECK_THAT(parse_fail("[membrane]\nshear_rotation = 1\n").message, Contains("membrane.shear_rotation = 1"));
   CHECK_THAT(parse_fail("[sample]\ndamping = 1.0\n").message,
              Contains("sample.damping = 1 is invalid: must be in [0, 1)"));
@@ -368,9 +402,9 @@ TEST_CASE("issue 16: derived sizes are computed and checked before anything is a
   CHECK_THROWS_WITH(check_feasible(s, 64e9), Contains("N = 2.1") && Contains("e+11 spheres") && Contains("[1, 1e8]"));
   // the membrane's ball count
   s = Scenario{};
-  s.membrane.diameter_ratio = 1e-3;
+  s.membrane.params.diameter_ratio = 1e-3;
   CHECK_THROWS_WITH(check_feasible(s, 64e9), Contains("membrane.diameter_ratio") && Contains("1e8"));
-  s.membrane.diameter_ratio = 1e-7;
+  s.membrane.params.diameter_ratio = 1e-7;
   CHECK_THROWS_WITH(check_feasible(s, 64e9), Contains("balls per ring"));
 }
 
