@@ -399,6 +399,15 @@ TEST_CASE("issue 16 case 22: control characters (NUL) in values do not cut the m
   CHECK_THAT(r.err, Contains("y-tail") && Contains("sample.file"));
 }
 
+TEST_CASE("triax keys prints scenarios/reference.toml, which triax check accepts", "[cli]") {
+  const auto r = triax("keys");
+  CHECK(r.rc == 0);
+  CHECK(r.out == slurp(TRIAX_REFERENCE_TOML));
+  const auto c = triax("check '" + write_file("keys.toml", r.out) + "'");
+  CHECK(c.rc == 0);
+  CHECK_THAT(c.err, Contains("is valid"));
+}
+
 TEST_CASE("triax --version and --help exit 0", "[cli]") {
   auto r = triax("--version");
   CHECK(r.rc == 0);
@@ -408,6 +417,6 @@ TEST_CASE("triax --version and --help exit 0", "[cli]") {
   CHECK_THAT(r.out, Contains("--resume") && Contains("--set") && Contains("Exit codes"));
   r = triax("--help");
   CHECK(r.rc == 0);
-  CHECK_THAT(r.out, Contains("check") && Contains("run") && Contains("demo"));
+  CHECK_THAT(r.out, Contains("check") && Contains("run") && Contains("keys") && Contains("demo"));
   fs::remove_all(work_dir());
 }
