@@ -1,10 +1,10 @@
 // Scenario files for `triax run` / `triax check` (issue 5): TOML, SI units, compression positive.
 //
 // The defaults below are the project's reference scenario (docs/model.md §2 and §5.1: the paper's bonded
-// 1 MPa test); the [membrane] keys' are membrane::MembraneParams' own. Every key is declared once, as a
-// row of the key table in config.cpp (section, key, member, range, doc): parsing, --set, validation,
-// to_toml and reference_toml() (`triax keys`, committed as scenarios/reference.toml, which a test
-// compares byte for byte) follow from it.
+// 1 MPa test); the [membrane] keys' defaults are membrane::MembraneParams' own. Every key is declared
+// once, as a row of the key table in config.cpp (section, key, member, range, doc): parsing, --set,
+// validation, to_toml and reference_toml() (`triax keys`, committed as scenarios/reference.toml, which
+// a test compares byte for byte) follow from it.
 //
 // Rules:
 //   * every key is optional; a missing key keeps its default, so an empty file means "all defaults";
