@@ -257,6 +257,10 @@ const std::vector<Field>& fields() {
                "kept, the full increment -ks v_s dt) instead of scaling the stored force by "
                "interrow_compression_ratio each step, which leaves no shear spring below a ratio of 1 (measured: "
                "penetration at 2.6-2.8 % strain at 1 MPa for ratios 0.1-0.6)"),
+      real("membrane", "interrow_shear_ratio", DEM_PTR(membrane.params.interrow_shear_ratio), 0, false, 1, true)
+          .doc("with interrow_shear_elastic: the compressed bonds' shear stiffness as a fraction of ks (a softer "
+               "spring still holds a ball against the pressure pushing it into a surface void, with a "
+               "displacement p A / (ratio ks))"),
       other("membrane", "meridional_relief", Kind::boolean, DEM_PTR(membrane.params.meridional_relief))
           .doc("latex bonds between rows: a gap whose mean axial tension exceeds hoop_force_fraction x p x its "
                "cross-section takes up its mean stretch in its rest spacing (at most 30 % above the initial pitch), "

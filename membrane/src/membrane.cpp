@@ -75,6 +75,7 @@ Membrane::Membrane(Simulation& sim, core::BondStore& /*bonds*/, const MembraneGe
        "hoop_force_fraction must be finite, > 0");
   need(prm.interrow_compression_ratio >= 0 && prm.interrow_compression_ratio <= 1,
        "interrow_compression_ratio must be in [0, 1]");
+  need(prm.interrow_shear_ratio > 0 && prm.interrow_shear_ratio <= 1, "interrow_shear_ratio must be in (0, 1]");
   need(geom.bottom_wall < sim.n_walls() && geom.top_wall < sim.n_walls(), "platen wall index out of range");
   const Real z_bot = sim.wall(geom.bottom_wall).pz, z_top = sim.wall(geom.top_wall).pz;
   need(z_top > z_bot, "top platen must be above the bottom platen");
@@ -122,6 +123,7 @@ Membrane::Membrane(Simulation& sim, core::BondStore& /*bonds*/, const MembraneGe
   ring_.latex_interrow = prm.latex_interrow;
   ring_.interrow_compression_ratio = prm.interrow_compression_ratio;
   ring_.interrow_shear_elastic = prm.interrow_shear_elastic;
+  ring_.interrow_shear_ratio = prm.interrow_shear_ratio;
   ring_.interrow_dz.assign(rows > 0 ? rows - 1 : 0, dz_);  // diagonal neighbours just touch at this row pitch
   // Platen skirts: outer cylinders of the sample radius on the far side of each platen face.
   if (prm.has_skirts) {

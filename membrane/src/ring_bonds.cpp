@@ -50,6 +50,7 @@ struct Consts {
   Real shear_safe2;  // f2 below this proves |F_s| < strength_s without the square root
   Real cut;          // inter-row bonds in compression: stiffness scale (the Cut variant)
   Real cut_shear;    // ... and the factor on the stored shear force per step (= cut, or 1: elastic shear)
+  Real cut_ks;       // ... and their shear stiffness / k_s (interrow_shear_ratio with elastic shear, else 1)
 };
 
 using k::any_lane;
@@ -207,7 +208,9 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool SlotCu
   Vec3<T> fs{load<T>(s.fs_x + kk), load<T>(s.fs_y + kk), load<T>(s.fs_z + kk)};
   if constexpr (FirstOrder) rotate_shear_first_order<Rotation>(fs, n, g.phi);
   else k::rotate_shear(fs, g.n_old, n, g.phi);
-  const T kdt = T(c.k_s) * T(c.dt);
+  T kdt = T(c.k_s) * T(c.dt);
+  // (a compressed bond between rows: its own shear stiffness, cut_ks x k_s; cut_ks = 1 gives k_s exactly)
+  if constexpr (SlotCut) kdt = k::select(u_n > T(0), T(c.cut_ks) * kdt, kdt);
   fs = Vec3<T>{fs.x - kdt * v_s.x, fs.y - kdt * v_s.y, fs.z - kdt * v_s.z};
   // Normal force K_n U_n; the Tension variant (membrane.tension_ratio < 1, the paper's Fig. 4b
   // model) has a softer spring K_t while the bond is stretched (U_n < 0).
@@ -232,7 +235,11 @@ template <bool Rotation, bool Energy, bool Tension, bool FirstOrder, bool SlotCu
   if constexpr (Energy) {
     T e(0);
     if (c.k_n > 0) e = T(0.5) * fn * fn / k::select(k_eff > T(0), k_eff, T(1));
-    if (c.k_s > 0) e = e + T(0.5) * f2 / T(c.k_s);
+    if (c.k_s > 0) {
+      T ks(c.k_s);
+      if constexpr (SlotCut) ks = k::select(u_n > T(0), T(c.cut_ks) * ks, ks);
+      e = e + T(0.5) * f2 / ks;
+    }
     e_el += e;
   }
   // Breakage (check_bond_breakage): tension if -F_n >= F_n^c, else shear if |F_s| >= F_s^c.
@@ -514,7 +521,8 @@ void RingBonds::block_pass(core::Simulation& sim, std::size_t blk, Apply apply) 
                    k_t_,
                    safe * safe,
                    interrow_compression_ratio,
-                   interrow_shear_elastic ? Real(1) : interrow_compression_ratio};
+                   interrow_shear_elastic ? Real(1) : interrow_compression_ratio,
+                   interrow_shear_elastic ? interrow_shear_ratio : Real(1)};
   // Lane blocks of kLanes columns (whatever the SIMD width W: kLanes / W batches each), so that the
   // columns done in lanes, the scalar ones and the energy sums' order do not depend on the ISA.
   const std::size_t cols = grid_.cols, rows = grid_.rows, L = k::kLanes, W = k::kBatch;
@@ -848,6 +856,7 @@ struct RingBondsFields {
     v("log", r.log_), v("elastic", r.elastic_), v("bond_r", r.bond_r);
     v("interrow_compression_ratio", r.interrow_compression_ratio), v("interrow_dz", r.interrow_dz);
     v("latex_interrow", r.latex_interrow), v("interrow_shear_elastic", r.interrow_shear_elastic);
+    v("interrow_shear_ratio", r.interrow_shear_ratio);
   }
 };
 
@@ -880,9 +889,11 @@ void RingBonds::load_state(core::InArchive& ar) {
   if (latex_interrow && interrow_dz.size() + 1 != grid_.rows)
     throw core::ArchiveError(ar.origin() + ": ring bonds: row spacings of the wrong size");
   const std::size_t m = kSlots * nb_;
-  if (bond_r.size() != nb_ || !(interrow_compression_ratio >= 0 && interrow_compression_ratio <= 1))
+  if (bond_r.size() != nb_ || !(interrow_compression_ratio >= 0 && interrow_compression_ratio <= 1) ||
+      !(interrow_shear_ratio > 0 && interrow_shear_ratio <= 1))
     throw core::ArchiveError(ar.origin() +
-                             ": ring bonds: bond radii of the wrong size or a compression ratio out of [0, 1]");
+                             ": ring bonds: bond radii of the wrong size, a compression ratio out of [0, 1] or a "
+                             "shear ratio out of (0, 1]");
   for (const auto* v : {&fs_x, &fs_y, &fs_z})
     if (v->size() != m) throw core::ArchiveError(ar.origin() + ": ring bonds: slot arrays of the wrong size");
   if (is_intact.size() != m || n_intact_ > size())

@@ -445,19 +445,23 @@ TEST_CASE("ring bonds: a tension spring of its own (tension_ratio < 1, the paper
   CHECK(err_t == 0);
 }
 
-TEST_CASE("ring bonds: compressed latex bonds between rows, shear scaled by the compression ratio or kept elastic",
+TEST_CASE("ring bonds: compressed latex bonds between rows, shear scaled by the compression ratio or kept elastic (of its own stiffness)",
           "[unit][membrane][bonds]") {
   // Row R + 1 of the membrane moved down by 5 % of the row pitch (its latex bonds to row R are
   // compressed) and given a constant tangential velocity v; compute() n times without moving the balls.
   // Elastic shear (interrow_shear_elastic): the stored shear force grows by K_s v dt per call, so
   // |F_s| = n K_s v dt (the turn of the bond between calls is zero: n_old = n). Scaled (the default):
   // F_s <- c (F_s - K_s v dt) each call, a geometric series bounded by c / (1 - c) K_s v dt.
-  const bool elastic = GENERATE(false, true);
-  INFO("interrow_shear_elastic = " << elastic);
+  // With elastic shear and interrow_shear_ratio s: n s K_s v dt.
+  const int variant = GENERATE(0, 1, 2);
+  const bool elastic = variant > 0;
+  const Real ratio = variant == 2 ? 0.25 : 1.0;
+  INFO("interrow_shear_elastic = " << elastic << ", interrow_shear_ratio = " << ratio);
   membrane::MembraneParams mp = ring_params(1e100, 0.0);
   mp.latex_interrow = true;
   mp.interrow_compression_ratio = 0.5;
   mp.interrow_shear_elastic = elastic;
+  mp.interrow_shear_ratio = ratio;
   auto s = make_membrane_scene(mp, false);
   auto& rb = s.mem->ring_bonds();
   rb.keep_overlap = true;
@@ -493,6 +497,6 @@ TEST_CASE("ring bonds: compressed latex bonds between rows, shear scaled by the 
   const Real vt = std::sqrt(kernels::dot(vb, vb) - vn * vn);
   const Real unit = rb.k_s() * vt * dt;
   INFO("|F_s| = " << fs_mag << " N, K_s v_t dt = " << unit << " N");
-  if (elastic) CHECK(fs_mag == Approx(n * unit).epsilon(1e-6));
+  if (elastic) CHECK(fs_mag == Approx(n * ratio * unit).epsilon(1e-6));
   else CHECK(fs_mag == Approx(unit).epsilon(1e-6));  // c / (1 - c) = 1 at c = 0.5, converged after 200 calls
 }

@@ -62,6 +62,7 @@ struct MembraneParams {
   bool latex_interrow = false;
   Real interrow_compression_ratio = 0;
   bool interrow_shear_elastic = false;  ///< RingBonds::interrow_shear_elastic
+  Real interrow_shear_ratio = 1;        ///< RingBonds::interrow_shear_ratio
   bool meridional_relief = true;        ///< latex bonds: a gap's rest spacing takes up its mean axial stretch
   bool top_ring_follows_platen = true;  ///< D10: top O-ring moves with the top platen
   bool has_skirts = true;               ///< platen skirts (outer cylinders moving with the platens)
@@ -85,7 +86,7 @@ struct MembraneParams {
     v("hoop_relief_mode:ReliefMode", hoop_relief_mode), v("hoop_trigger:HoopTrigger", hoop_trigger);
     v("hoop_force_fraction", hoop_force_fraction), v("latex_interrow", latex_interrow);
     v("interrow_compression_ratio", interrow_compression_ratio), v("meridional_relief", meridional_relief);
-    v("interrow_shear_elastic", interrow_shear_elastic);
+    v("interrow_shear_elastic", interrow_shear_elastic), v("interrow_shear_ratio", interrow_shear_ratio);
     v("top_ring_follows_platen", top_ring_follows_platen), v("has_skirts", has_skirts);
     v("load_overhang", load_overhang), v("skirt_length", skirt_length);
   }

@@ -108,6 +108,10 @@ class RingBonds {
   /// the increment is the full -K_s v_s dt) instead of scaling the stored shear force by
   /// interrow_compression_ratio every step (which leaves no shear spring for a ratio < 1).
   bool interrow_shear_elastic = false;
+  /// With interrow_shear_elastic: the compressed inter-row bonds' shear stiffness / K_s, in (0, 1]
+  /// (1: K_s). A softer spring still holds a ball against the pressure pushing it into a surface void
+  /// of the sample (a displacement of p A / (ratio K_s)) while carrying less of the sample's shortening.
+  Real interrow_shear_ratio = 1;
   /// state: rest spacing of rows k and k + 1 [m] (size rows - 1; the initial row pitch, grown by
   /// Membrane's axial relief, D14).
   std::vector<Real> interrow_dz;
