@@ -445,8 +445,9 @@ TEST_CASE("ring bonds: a tension spring of its own (tension_ratio < 1, the paper
   CHECK(err_t == 0);
 }
 
-TEST_CASE("ring bonds: compressed latex bonds between rows, shear scaled by the compression ratio or kept elastic (of its own stiffness)",
-          "[unit][membrane][bonds]") {
+TEST_CASE(
+    "ring bonds: compressed latex bonds between rows, shear scaled by the compression ratio or kept elastic (of its own stiffness)",
+    "[unit][membrane][bonds]") {
   // Row R + 1 of the membrane moved down by 5 % of the row pitch (its latex bonds to row R are
   // compressed) and given a constant tangential velocity v; compute() n times without moving the balls.
   // Elastic shear (interrow_shear_elastic): the stored shear force grows by K_s v dt per call, so
