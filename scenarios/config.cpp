@@ -261,6 +261,11 @@ const std::vector<Field>& fields() {
           .doc("with interrow_shear_elastic: the compressed bonds' shear stiffness as a fraction of ks (a softer "
                "spring still holds a ball against the pressure pushing it into a surface void, with a "
                "displacement p A / (ratio ks))"),
+      other("membrane", "interrow_shear_hoop_relief", Kind::boolean,
+            DEM_PTR(membrane.params.interrow_shear_hoop_relief))
+          .doc("latex bonds between rows: before every step take each row gap's mean hoop tension off their shear "
+               "springs (which a widening ring loads and hoop relief, acting on the in-row bonds, leaves: it "
+               "presses the sleeve on the sample); their local shear stiffness stays"),
       other("membrane", "meridional_relief", Kind::boolean, DEM_PTR(membrane.params.meridional_relief))
           .doc("latex bonds between rows: a gap whose mean axial tension exceeds hoop_force_fraction x p x its "
                "cross-section takes up its mean stretch in its rest spacing (at most 30 % above the initial pitch), "

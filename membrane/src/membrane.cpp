@@ -413,6 +413,59 @@ void Membrane::relieve_hoop_tension() {
   }
 }
 
+void Membrane::relieve_interrow_shear_hoop() {
+  // The shear springs of the bonds between rows k and k + 1 carry hoop tension where the ring widens
+  // (a bond at ~60 deg to the row: the hoop stretch is ~87 % tangential to it), which hoop relief (the
+  // in-row rest lengths) never takes off, and which presses the sleeve on the sample by tension x the
+  // ring's curvature. Before every force evaluation each gap's mean hoop tension in them is taken off:
+  // bond b's stored shear force moves along t_b (in the sheet, normal to the bond) by T / h_b, h_b the
+  // hoop component of t_b (A to B), T the gap's mean; the rest (a twist, a ball sliding along the ring,
+  // the radial shear that holds a ball on the surface) stays.
+  const auto& ps = sim_->particles();
+  const std::size_t n = grid_.cols;
+  k::for_each_block(grid_.rows > 0 ? grid_.rows - 1 : 0, 8, [&](k::BlockRange r) {
+    std::vector<Real> tx(2 * n), ty(2 * n), tz(2 * n), hb(2 * n);
+    for (std::size_t row = r.begin; row < r.end; ++row) {
+      Real sum_t = 0;
+      std::size_t cnt = 0;
+      for (std::size_t c = 0; c < n; ++c)
+        for (std::size_t s = 0; s < 2; ++s) {
+          const std::size_t bb = row * n + c, kk = ring_.slot_index(bb, s + 1), q2 = 2 * c + s;
+          hb[q2] = 0;
+          if (!ring_.is_intact[kk]) continue;
+          const std::size_t a = begin_ + bb, q = begin_ + ring_.partner(bb, s + 1);
+          const Real dx = ps.x[q] - ps.x[a], dy = ps.y[q] - ps.y[a], dz = ps.z[q] - ps.z[a];
+          const Real d = std::sqrt(dx * dx + dy * dy + dz * dz);
+          const Real mx = 0.5 * (ps.x[q] + ps.x[a]), my = 0.5 * (ps.y[q] + ps.y[a]), rm = norm2d(mx, my);
+          if (!(d > 0) || !(rm > 0)) continue;
+          const Real nx = dx / d, ny = dy / d, nz = dz / d, ux = mx / rm, uy = my / rm;
+          Real ex = -uy, ey = ux;  // hoop at the midpoint, from A to B
+          if (dx * ex + dy * ey < 0) ex = -ex, ey = -ey;
+          // t = n x radial: in the sheet, normal to the bond
+          Real t1 = -nz * uy, t2 = nz * ux, t3 = nx * uy - ny * ux;
+          const Real tl = std::sqrt(t1 * t1 + t2 * t2 + t3 * t3);
+          if (!(tl > 0)) continue;
+          t1 /= tl, t2 /= tl, t3 /= tl;
+          const Real h = t1 * ex + t2 * ey;
+          if (!(std::fabs(h) > 0.2)) continue;  // (a bond nearly along the axis: no hoop share)
+          tx[q2] = t1, ty[q2] = t2, tz[q2] = t3, hb[q2] = h;
+          sum_t -= ring_.fs_x[kk] * ex + ring_.fs_y[kk] * ey;  // hoop tension: the pull on B towards A
+          ++cnt;
+        }
+      if (cnt == 0) continue;
+      const Real mean_t = sum_t / static_cast<Real>(cnt);
+      for (std::size_t c = 0; c < n; ++c)
+        for (std::size_t s = 0; s < 2; ++s) {
+          const std::size_t q2 = 2 * c + s;
+          if (hb[q2] == 0) continue;
+          const std::size_t kk = ring_.slot_index(row * n + c, s + 1);
+          const Real delta = mean_t / hb[q2];  // fs + delta t lowers its hoop tension by mean_t
+          ring_.fs_x[kk] += delta * tx[q2], ring_.fs_y[kk] += delta * ty[q2], ring_.fs_z[kk] += delta * tz[q2];
+        }
+    }
+  });
+}
+
 void Membrane::update(bool ball_forces) {
   auto& ps = sim_->particles();
   // End rings clamped to the platens (D10), skirts moving with them.
@@ -431,6 +484,7 @@ void Membrane::update(bool ball_forces) {
   update_geometry();
   if (ball_forces) apply_forces();
   relieve_hoop_tension();  // (radii only: the row forces above and in the ring kernel do not read them)
+  if (prm_.interrow_shear_hoop_relief && ring_.latex_interrow) relieve_interrow_shear_hoop();
 }
 
 std::vector<MonitorEvent> Membrane::check_health() {

@@ -501,3 +501,84 @@ TEST_CASE(
   if (elastic) CHECK(fs_mag == Approx(n * ratio * unit).epsilon(1e-6));
   else CHECK(fs_mag == Approx(unit).epsilon(1e-6));  // c / (1 - c) = 1 at c = 0.5, converged after 200 calls
 }
+
+TEST_CASE("membrane: interrow_shear_hoop_relief takes each row gap's mean hoop tension off the inter-row shear springs",
+          "[unit][membrane][bonds]") {
+  // Stored shear forces of every inter-row bond set to a uniform hoop tension T (the pull on B towards
+  // A along the hoop) plus a bond-by-bond part; one update(). With the relief: (1) each gap's mean hoop
+  // tension is 0 (round-off of the sum, ~1e-12 T); (2) each change lies in the sheet, normal to the bond
+  // (no component along the bond or the radius); (3) the bond-by-bond part stays: every bond of a gap
+  // lost the same hoop tension. Without it: the stored forces are untouched, bit for bit.
+  const bool relief = GENERATE(false, true);
+  INFO("interrow_shear_hoop_relief = " << relief);
+  membrane::MembraneParams mp = ring_params(1e100, 0.0);
+  mp.latex_interrow = true;
+  mp.interrow_shear_hoop_relief = relief;
+  auto s = make_membrane_scene(mp, false);
+  auto& rb = s.mem->ring_bonds();
+  const auto& ps = s.sim->particles();
+  const std::size_t m0 = s.mem->begin(), cols = s.mem->grid().cols, rows = s.mem->grid().rows;
+  using V = kernels::Vec3<Real>;
+  struct Frame {
+    V n, u, e;  // bond direction, radial and hoop (A to B) at the midpoint
+  };
+  auto frame = [&](std::size_t ball, std::size_t slot) {
+    const std::size_t a = m0 + ball, q = m0 + rb.partner(ball, slot);
+    const V dx{ps.x[q] - ps.x[a], ps.y[q] - ps.y[a], ps.z[q] - ps.z[a]};
+    const Real d = std::sqrt(kernels::dot(dx, dx));
+    const Real mx = 0.5 * (ps.x[q] + ps.x[a]), my = 0.5 * (ps.y[q] + ps.y[a]), rm = std::hypot(mx, my);
+    V e{-my / rm, mx / rm, 0};
+    if (dx.x * e.x + dx.y * e.y < 0) e = V{-e.x, -e.y, 0};
+    return Frame{V{dx.x / d, dx.y / d, dx.z / d}, V{mx / rm, my / rm, 0}, e};
+  };
+  const Real T = 0.7;  // [N]
+  std::vector<V> before(rb.fs_x.size());
+  for (std::size_t row = 0; row + 1 < rows; ++row)
+    for (std::size_t c = 0; c < cols; ++c)
+      for (std::size_t slot : {std::size_t(membrane::RingBonds::up_a), std::size_t(membrane::RingBonds::up_b)}) {
+        const std::size_t ball = row * cols + c, kk = rb.slot_index(ball, slot);
+        const Frame f = frame(ball, slot);
+        // in the sheet, normal to the bond: t = n x u, scaled so that its hoop component pulls with T
+        V t = kernels::cross(f.n, f.u);
+        const Real h = kernels::dot(t, f.e);
+        if (std::fabs(h) < 0.2) continue;
+        const Real local = 0.1 * std::sin(0.37 * static_cast<Real>(ball) + static_cast<Real>(slot));
+        const Real a = -(T + local) / h;  // -fs . e = T + local
+        rb.fs_x[kk] = a * t.x, rb.fs_y[kk] = a * t.y, rb.fs_z[kk] = a * t.z;
+        before[kk] = V{rb.fs_x[kk], rb.fs_y[kk], rb.fs_z[kk]};
+      }
+  s.mem->update(/*ball_forces=*/false);
+  Real worst_mean = 0, worst_off_sheet = 0, worst_local = 0, changed = 0;
+  for (std::size_t row = 0; row + 1 < rows; ++row) {
+    Real sum = 0, lost0 = 0;
+    std::size_t cnt = 0;
+    for (std::size_t c = 0; c < cols; ++c)
+      for (std::size_t slot : {std::size_t(membrane::RingBonds::up_a), std::size_t(membrane::RingBonds::up_b)}) {
+        const std::size_t ball = row * cols + c, kk = rb.slot_index(ball, slot);
+        const V now{rb.fs_x[kk], rb.fs_y[kk], rb.fs_z[kk]}, b = before[kk];
+        const V df{now.x - b.x, now.y - b.y, now.z - b.z};
+        changed = std::max(changed, std::sqrt(kernels::dot(df, df)));
+        if (b.x == 0 && b.y == 0 && b.z == 0) continue;
+        const Frame f = frame(ball, slot);
+        worst_off_sheet =
+            std::max({worst_off_sheet, std::fabs(kernels::dot(df, f.n)), std::fabs(kernels::dot(df, f.u))});
+        const Real lost = kernels::dot(df, f.e);  // = the hoop tension it lost (-df . e lowered by it)
+        if (cnt == 0) lost0 = lost;
+        worst_local = std::max(worst_local, std::fabs(lost - lost0));
+        sum += -kernels::dot(now, f.e);
+        ++cnt;
+      }
+    if (cnt > 0) worst_mean = std::max(worst_mean, std::fabs(sum / static_cast<Real>(cnt)));
+  }
+  INFO("max |mean hoop tension| " << worst_mean << " N, off-sheet change " << worst_off_sheet
+                                  << " N, spread of the hoop tension lost " << worst_local << " N, max change "
+                                  << changed << " N");
+  if (relief) {
+    CHECK(worst_mean < 1e-12 * T);
+    CHECK(worst_off_sheet < 1e-12 * T);
+    CHECK(worst_local < 1e-12 * T);
+    CHECK(changed > 0.5 * T);
+  } else {
+    CHECK(changed == 0);
+  }
+}

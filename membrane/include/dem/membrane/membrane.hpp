@@ -142,6 +142,7 @@ class Membrane final : public core::ForceModule {
   void row_ball_forces(std::size_t row, Real* ax, Real* ay, Real* az);
   static void row_force_hook(void* user, std::size_t row, Real* fx, Real* fy, Real* fz);
   void relieve_hoop_tension();
+  void relieve_interrow_shear_hoop();  ///< MembraneParams::interrow_shear_hoop_relief
   Real area_at(Real z, AreaConvention c, std::size_t hint) const;
 
   Simulation* sim_;

@@ -63,6 +63,10 @@ struct MembraneParams {
   Real interrow_compression_ratio = 0;
   bool interrow_shear_elastic = false;  ///< RingBonds::interrow_shear_elastic
   Real interrow_shear_ratio = 1;        ///< RingBonds::interrow_shear_ratio
+  /// Latex bonds between rows: before every force evaluation each row gap's mean hoop tension in
+  /// their shear springs is taken off (Membrane::relieve_interrow_shear_hoop), as hoop relief takes
+  /// the in-row bonds' off; the local shear stiffness stays. false: the shear springs keep it.
+  bool interrow_shear_hoop_relief = false;
   bool meridional_relief = true;        ///< latex bonds: a gap's rest spacing takes up its mean axial stretch
   bool top_ring_follows_platen = true;  ///< D10: top O-ring moves with the top platen
   bool has_skirts = true;               ///< platen skirts (outer cylinders moving with the platens)
@@ -87,6 +91,7 @@ struct MembraneParams {
     v("hoop_force_fraction", hoop_force_fraction), v("latex_interrow", latex_interrow);
     v("interrow_compression_ratio", interrow_compression_ratio), v("meridional_relief", meridional_relief);
     v("interrow_shear_elastic", interrow_shear_elastic), v("interrow_shear_ratio", interrow_shear_ratio);
+    v("interrow_shear_hoop_relief", interrow_shear_hoop_relief);
     v("top_ring_follows_platen", top_ring_follows_platen), v("has_skirts", has_skirts);
     v("load_overhang", load_overhang), v("skirt_length", skirt_length);
   }
