@@ -453,7 +453,10 @@ std::size_t RingBonds::partner(std::size_t ball, std::size_t slot) const noexcep
 k::Vec3<Real> RingBonds::force(std::size_t ball, std::size_t slot) const noexcept {
   const std::size_t kk = slot_index(ball, slot);
   if (overlap.size() <= kk) return {0, 0, 0};  // keep_overlap was off
-  const Real fn = (overlap[kk] < 0 && is_intact[kk] ? k_t_ : k_n_) * overlap[kk];
+  Real k = overlap[kk] < 0 && is_intact[kk] ? k_t_ : k_n_;
+  // a compressed latex bond between rows: its own stiffness, as in the kernel and axial_force_profile
+  if (latex_interrow && slot != east && overlap[kk] > 0 && is_intact[kk]) k = interrow_compression_ratio * k_n_;
+  const Real fn = k * overlap[kk];
   if (!is_intact[kk] && overlap[kk] < 0) return {0, 0, 0};
   return {fn * n_x[kk] + fs_x[kk], fn * n_y[kk] + fs_y[kk], fn * n_z[kk] + fs_z[kk]};  // n_x: with keep_overlap
 }

@@ -491,7 +491,9 @@ TEST_CASE(
   const Real fn = kernels::dot(f, nn);
   const kernels::Vec3<Real> fs{f.x - fn * nn.x, f.y - fn * nn.y, f.z - fn * nn.z};
   const Real fs_mag = std::sqrt(kernels::dot(fs, fs));
-  REQUIRE(rb.overlap[rb.slot_index(ball, membrane::RingBonds::up_a)] > 0);  // compressed
+  const Real u_n = rb.overlap[rb.slot_index(ball, membrane::RingBonds::up_a)];
+  REQUIRE(u_n > 0);                                                                   // compressed
+  CHECK(fn == Approx(mp.interrow_compression_ratio * rb.k_n() * u_n).epsilon(1e-9));  // force(): c K_n U_n
   // the relative tangential velocity of the pair (B's ring velocity, without its normal part)
   const kernels::Vec3<Real> vb{ps.vx[b], ps.vy[b], ps.vz[b]};
   const Real vn = kernels::dot(vb, nn);
