@@ -34,6 +34,10 @@ namespace {
 
 // --- history.csv: the column table -----------------------------------------------------------------
 
+/// history.json "schema_version": 2 = sigma3_membrane_contact over the current lateral surface and the
+/// membrane_lateral_area column (1: over the initial 2 pi R0 H).
+constexpr int kHistorySchemaVersion = 2;
+
 /// One history row's quantities (computed once per row by history_values).
 struct HistoryValues {
   std::uint64_t step = 0;
@@ -43,7 +47,7 @@ struct HistoryValues {
   std::uint64_t contacts = 0, intact = 0, broken = 0;
   double cn = 0, por = 0, ke = 0, unbalanced = 0, dt = 0, sigma1_a0 = 0, q_measured = 0, v_in = 0;
   std::uint64_t broken_tension = 0, broken_shear = 0, growth = 0;
-  double s1m = 0, s3l = 0, srr = 0, s3c = 0, imbalance = 0, f_mem_z = 0, n_mean = 0, n_max = 0, dvz = 0;
+  double s1m = 0, s3l = 0, srr = 0, s3c = 0, imbalance = 0, f_mem_z = 0, n_mean = 0, n_max = 0, dvz = 0, a_lat = 0;
 };
 
 /// A column of history.csv: its name, unit, meaning and the value it prints. The header, every row and
@@ -87,7 +91,8 @@ const Column kColumns[] = {
     {"sigma1_measured", "Pa", "major principal stress, mean of the measurement spheres", &V::s1m},
     {"sigma3_measured_love", "Pa", "minor principal stress of the Love average, measurement spheres", &V::s3l},
     {"sigma_radial_measured", "Pa", "(sigma_xx + sigma_yy) / 2, measurement spheres", &V::srr},
-    {"sigma3_membrane_contact", "Pa", "radial membrane contact force on the sample / lateral area", &V::s3c},
+    {"sigma3_membrane_contact", "Pa",
+     "radial membrane contact force on the sample / its current lateral area (membrane_lateral_area)", &V::s3c},
     {"force_imbalance", "N",
      "F_top - F_bottom (sample spheres on the platens) - membrane axial force on the sample: inertia + damping",
      &V::imbalance},
@@ -95,6 +100,8 @@ const Column kColumns[] = {
     {"membrane_axial_force", "N", "sleeve's axial force, mean over the row gaps between the platens", &V::n_mean},
     {"membrane_axial_force_max", "N", "largest |sleeve axial force| over those row gaps", &V::n_max},
     {"damping_frame_strain_rate", "1/s", "dvz/dz of the damping frame (numerics.damping_frame = affine)", &V::dvz},
+    {"membrane_lateral_area", "m^2", "sample's lateral surface inside the membrane, sum of 2 pi r t over the rows",
+     &V::a_lat},
 };
 
 std::string history_sidecar() {
@@ -116,6 +123,7 @@ std::string history_sidecar() {
   }
   JsonObject j;
   j.add("file", "history.csv");
+  j.add("schema_version", kHistorySchemaVersion);
   j.add("columns", cols);
   return j.str();
 }
@@ -197,7 +205,10 @@ HistoryValues history_values(RunContext& c) {
         if (rr > 0) f_radial -= sg * (pl.f_x[k] * ps.x[s] + pl.f_y[k] * ps.y[s]) / rr;
       }
     }
-  r.s3c = f_radial / (2 * std::numbers::pi * 0.5 * c.sc.sample.diameter * h);
+  // Over the sample's current lateral surface (history schema 2; schema 1 divided by the initial
+  // 2 pi R0 H, which read +9 % at 15 % strain from the area's growth alone: docs/membrane_fidelity.md).
+  r.a_lat = mem.lateral_area();
+  r.s3c = r.a_lat > 0 ? f_radial / r.a_lat : 0.0;
   // The sample's axial balance (D13): F_top - F_bottom (sample spheres on the platens) minus the
   // membrane's axial force on the sample = the sample's inertia and damping forces, which a
   // quasi-static test keeps small against the platen force.

@@ -246,6 +246,15 @@ Real Membrane::mean_area(AreaConvention c) const {
   return h > 0 ? volume(c) / h : 0;
 }
 
+Real Membrane::lateral_area() const {
+  Real a = 0;
+  for (const RowState& st : rows_) {
+    if (st.thickness <= 0) continue;
+    a += 2 * std::numbers::pi * std::sqrt(std::max(Real(0), st.area_inner) / std::numbers::pi) * st.thickness;
+  }
+  return a;
+}
+
 void Membrane::apply_forces() {
   auto& ps = sim_->particles();
   const std::size_t n = grid_.cols;

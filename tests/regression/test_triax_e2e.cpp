@@ -295,6 +295,9 @@ TEST_CASE("triax run: stages in order, compression-positive signs, every output 
       if (at != std::string::npos) pos = at;
     }
     CHECK(side.find("\"index\": " + std::to_string(rows[0].size()) + ",") == std::string::npos);
+    // schema 2: sigma3_membrane_contact over the current lateral surface (membrane_lateral_area)
+    CHECK(side.find("\"schema_version\": 2") != std::string::npos);
+    CHECK(col.count("membrane_lateral_area") == 1);
   }
   // stage order confine -> hold -> shear, steps increasing, strain monotone in shear
   const std::vector<std::string> order = {"confine", "hold", "shear"};

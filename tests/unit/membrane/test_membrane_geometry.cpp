@@ -64,7 +64,13 @@ TEST_CASE("case 14: perfect cylinder: perimeter and area to machine precision, v
     CHECK(row.geom.area == Approx(A).epsilon(1e-13));
   }
   CHECK(m.volume(AreaConvention::centre) == Approx(A * 0.1).epsilon(1e-12));
-  CHECK(A == Approx(0.002).epsilon(0.04));  // the paper's "initial row area ~ 0.002 m^2"
+  CHECK(A == Approx(0.002).epsilon(0.04));
+  // The lateral area 2 pi r_inner H: the inner section of the polygon of centres offset by the ball
+  // radius, its equivalent radius; for 121 sides within 1e-3 of the sample's radius 0.025 m.
+  const Real rm = m.ball_radius0(), a_in = A - L * rm + std::numbers::pi * rm * rm;
+  CHECK(m.lateral_area() == Approx(2 * std::numbers::pi * std::sqrt(a_in / std::numbers::pi) * 0.1).epsilon(1e-12));
+  CHECK(m.lateral_area() ==
+        Approx(2 * std::numbers::pi * 0.025 * 0.1).epsilon(1e-3));  // the paper's "initial row area ~ 0.002 m^2"
 }
 
 TEST_CASE("case 14: barrel volume, row vertical forces p dA/dz dz, sum F_z = 0", "[unit][membrane]") {
@@ -80,6 +86,23 @@ TEST_CASE("case 14: barrel volume, row vertical forces p dA/dz dz, sum F_z = 0",
   const Real c = polygon_area(1.0, n);
   const Real v_exact = c * (R * R * H + 4 * R * a * H / std::numbers::pi + 0.5 * a * a * H);
   CHECK(s.mem->volume(AreaConvention::centre) == Approx(v_exact).epsilon(1e-3));
+  {
+    // The lateral area (the sigma3 contact measure's denominator): integral of 2 pi r_inner(z) dz,
+    // r_inner the equivalent radius of the inner section; to 1e-3 like the volume (row quadrature).
+    const Real rm = s.mem->ball_radius0();
+    Real a_exact = 0;
+    const int m = 4000;
+    for (int k = 0; k < m; ++k) {
+      const Real r = r_of_z((k + 0.5) * H / m);
+      const Real ain = c * r * r -
+                       2 * static_cast<Real>(n) * r * std::sin(std::numbers::pi / static_cast<Real>(n)) * rm +
+                       std::numbers::pi * rm * rm;
+      a_exact += 2 * std::numbers::pi * std::sqrt(ain / std::numbers::pi) * H / m;
+    }
+    CHECK(s.mem->lateral_area() == Approx(a_exact).epsilon(1e-3));
+    // and not the initial cylinder's (the measure schema 1 used): the barrel adds ~ 2 a / (pi R).
+    CHECK(s.mem->lateral_area() > 1.1 * 2 * std::numbers::pi * (R - rm) * H);
+  }
   Real sum_fz = 0, max_fz = 0, max_err = 0;
   for (std::size_t k = 1; k + 1 < s.mem->rows().size(); ++k) {
     const auto& row = s.mem->rows()[k];

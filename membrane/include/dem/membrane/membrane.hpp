@@ -104,6 +104,12 @@ class Membrane final : public core::ForceModule {
   Real volume(AreaConvention c) const;
   /// Mean cross-section V / H between the platens [m^2] (docs/model.md §4.12, D5).
   Real mean_area(AreaConvention c) const;
+  /// The inner (sample-side) lateral surface between the platens, projected on the radial
+  /// direction: sum over loaded rows of 2 pi r_k t_k with r_k = sqrt(A_inner,k / pi), the radius of
+  /// the row's inner cross-section [m^2]. A uniform radial traction s on the sample carries a total
+  /// radial force s x this area (any bulge profile: the radial projection of a surface of revolution
+  /// is 2 pi r dz per dz).
+  Real lateral_area() const;
 
   /// Runs the monitors now and returns new findings (does not stop anything: the caller decides).
   std::vector<MonitorEvent> check_health();
