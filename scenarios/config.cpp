@@ -687,6 +687,34 @@ void validate(const Scenario& s) {
     invalid("sample.d_max", fmt_real(sm.d_max), "< sample.height / 4 (" + fmt_real(sm.height / 4) + ")");
 }
 
+std::vector<std::string> inert_settings(const Scenario& s) {
+  const membrane::MembraneParams& m = s.membrane.params;
+  const membrane::MembraneParams d;  // the defaults (the key table's)
+  std::vector<std::string> out;
+  auto note = [&](bool set, const char* key, const std::string& value, const char* needs) {
+    if (set) out.push_back("membrane." + std::string(key) + " = " + value + " has no effect unless " + needs);
+  };
+  const char* latex = "membrane.interrow_bonds = \"latex\"";
+  if (s.membrane.enabled && !m.latex_interrow) {
+    note(m.interrow_compression_ratio != d.interrow_compression_ratio, "interrow_compression_ratio",
+         fmt_real(m.interrow_compression_ratio), latex);
+    note(m.interrow_shear_elastic != d.interrow_shear_elastic, "interrow_shear_elastic", "true", latex);
+    note(m.interrow_shear_hoop_relief != d.interrow_shear_hoop_relief, "interrow_shear_hoop_relief", "true", latex);
+    note(m.meridional_relief != d.meridional_relief, "meridional_relief", m.meridional_relief ? "true" : "false",
+         latex);
+  }
+  if (s.membrane.enabled && m.latex_interrow && !m.interrow_shear_elastic)
+    note(m.interrow_shear_ratio != d.interrow_shear_ratio, "interrow_shear_ratio", fmt_real(m.interrow_shear_ratio),
+         "membrane.interrow_shear_elastic = true");
+  if (s.membrane.enabled && !m.latex_interrow)
+    note(m.interrow_shear_ratio != d.interrow_shear_ratio, "interrow_shear_ratio", fmt_real(m.interrow_shear_ratio),
+         "membrane.interrow_bonds = \"latex\" and membrane.interrow_shear_elastic = true");
+  if (s.membrane.enabled && m.hoop_trigger != membrane::MembraneParams::HoopTrigger::force)
+    note(m.hoop_force_fraction != d.hoop_force_fraction, "hoop_force_fraction", fmt_real(m.hoop_force_fraction),
+         "membrane.hoop_trigger = \"force\"");
+  return out;
+}
+
 std::size_t particle_count(const Scenario::Sample& m) {
   if (m.n_particles > 0) return static_cast<std::size_t>(m.n_particles);
   const double d3 = m.d_max > m.d_min

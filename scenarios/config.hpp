@@ -150,6 +150,10 @@ std::string to_toml(const Scenario& s);
 std::vector<std::string> scenario_differences(const Scenario& a, const Scenario& b);
 /// Checks every key's range and the cross-key constraints; throws ConfigError on the first failure.
 void validate(const Scenario& s);
+/// Keys set away from their defaults that the rest of the scenario makes inert (e.g. a latex-only
+/// key with interrow_bonds = "linear"): one sentence each, naming the key and the key it needs. Valid
+/// input (a run may carry them, say from a sweep); triax run and triax check print them as notes.
+std::vector<std::string> inert_settings(const Scenario& s);
 /// Every valid key, "name", "seed", "sample.diameter", ... in file order.
 std::vector<std::string> scenario_keys();
 /// The reference scenario file: every section and key with its default, meaning, unit and range, from

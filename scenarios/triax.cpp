@@ -187,6 +187,8 @@ int main(int argc, char** argv) {
       dem::scenarios::Derived d;
       const Scenario s = resolve(check_file, check_sets, d);
       std::fputs(dem::scenarios::to_toml(s).c_str(), stdout);
+      for (const std::string& n : dem::scenarios::inert_settings(s))
+        std::fprintf(stderr, "triax check: note: %s\n", n.c_str());
       std::fprintf(
           stderr, "triax check: %s is valid\ntriax check: derived: %s\n", check_file.c_str(),
           dem::scenarios::describe_derived(
@@ -229,6 +231,8 @@ int main(int argc, char** argv) {
     if (!quiet) {
       std::fprintf(stderr, "triax run: scenario %s (preset %s), %d threads, output in %s\n", s.name.c_str(),
                    preset.c_str(), used, out_dir.c_str());
+      for (const std::string& n : dem::scenarios::inert_settings(s))
+        std::fprintf(stderr, "triax run: note: %s\n", n.c_str());
       if (derived.n_sample + derived.n_membrane >= 1e5 || derived.memory_bytes >= 1e9)
         std::fprintf(stderr, "triax run: a large scene: %s\n", dem::scenarios::describe_derived(derived, used).c_str());
     }

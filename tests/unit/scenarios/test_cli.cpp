@@ -408,6 +408,18 @@ TEST_CASE("triax keys prints scenarios/reference.toml, which triax check accepts
   CHECK_THAT(c.err, Contains("is valid"));
 }
 
+TEST_CASE("triax check and run note a key that the scenario makes inert (valid input, exit 0)", "[cli]") {
+  const auto empty = write_file("inert_empty.toml", "");
+  const auto r = triax_limited("check '" + empty + "' --set membrane.interrow_shear_ratio=0.1", 20);
+  INFO(r.err);
+  CHECK(r.rc == 0);
+  CHECK_THAT(r.err, Contains("triax check: note: membrane.interrow_shear_ratio = 0.1 has no effect unless "
+                             "membrane.interrow_bonds = \"latex\""));
+  const auto r2 = triax_limited("check '" + empty + "'", 20);
+  CHECK(r2.rc == 0);
+  CHECK_THAT(r2.err, !Contains("note:"));
+}
+
 TEST_CASE("triax --version and --help exit 0", "[cli]") {
   auto r = triax("--version");
   CHECK(r.rc == 0);

@@ -451,3 +451,28 @@ TEST_CASE("scenario_differences: compared by value; a key missing from an older 
   CHECK_THAT(d[0], Catch::StartsWith("loading.confining_pressure: "));
   CHECK_THAT(d[0], Catch::Contains(" vs "));
 }
+
+TEST_CASE("inert settings: a key that the rest of the scenario makes inert is named, with the key it needs",
+          "[config]") {
+  CHECK(inert_settings(Scenario{}).empty());  // the defaults
+  CHECK(inert_settings(parse_scenario(read_text(TRIAX_REFERENCE_TOML), "reference.toml")).empty());
+  Scenario s;
+  s.membrane.params.interrow_shear_ratio = 0.1;  // linear bonds between rows: inert
+  s.membrane.params.interrow_shear_hoop_relief = true;
+  auto n = inert_settings(s);
+  REQUIRE(n.size() == 2);
+  CHECK(n[0] == "membrane.interrow_shear_hoop_relief = true has no effect unless membrane.interrow_bonds = \"latex\"");
+  CHECK(n[1].find("membrane.interrow_shear_ratio = 0.1 has no effect unless membrane.interrow_bonds = \"latex\" and "
+                  "membrane.interrow_shear_elastic = true") == 0);
+  s.membrane.params.latex_interrow = true;  // latex, but the compressed shear spring is not elastic
+  n = inert_settings(s);
+  REQUIRE(n.size() == 1);
+  CHECK(n[0] == "membrane.interrow_shear_ratio = 0.1 has no effect unless membrane.interrow_shear_elastic = true");
+  s.membrane.params.interrow_shear_elastic = true;  // now every key acts
+  CHECK(inert_settings(s).empty());
+  s.membrane.params.hoop_trigger = dem::membrane::MembraneParams::HoopTrigger::gap;
+  s.membrane.params.hoop_force_fraction = 0.01;
+  n = inert_settings(s);
+  REQUIRE(n.size() == 1);
+  CHECK(n[0] == "membrane.hoop_force_fraction = 0.01 has no effect unless membrane.hoop_trigger = \"force\"");
+}
