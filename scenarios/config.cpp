@@ -287,6 +287,10 @@ const std::vector<Field>& fields() {
                "as the cell pressure presses a sleeve onto the loading caps (false: unloaded, the reference; then the "
                "sleeve above the moving top platen can balloon and sample spheres squeeze out past the platen rim). "
                "Measured on the fig7 runs: 52-68 % fewer escape (docs/results.md)"),
+      real("membrane", "penetration_depth_limit", DEM_PTR(membrane.params.penetration_depth_limit), 0, false, 2, true)
+          .doc("the penetration monitor stops the run when a sample sphere's centre lies beyond a touching membrane "
+               "ball's local sheet plane (on the sample side) by more than this fraction of the ball radius (a ball "
+               "sunk past the spheres' centres into the sample; history.csv membrane_penetration_depth)"),
       other("membrane", "top_ring_follows_platen", Kind::boolean, DEM_PTR(membrane.params.top_ring_follows_platen))
           .doc("docs/model.md D10: the top O-ring moves with the top platen (false: fixed in space, the sleeve "
                "slides on the skirt)"),
@@ -1095,9 +1099,16 @@ std::string reference_toml() {
       section = f.section;
       const auto* sec =
           std::find_if(std::begin(kSections), std::end(kSections), [&](const Section& x) { return section == x.name; });
-      out += "\n" + commented_line("[" + section + "]", sec != std::end(kSections) ? sec->doc : "");
+      std::string header("[");
+      header.append(section).append("]");
+      out += '\n';
+      out += commented_line(header, sec != std::end(kSections) ? sec->doc : "");
     }
-    out += commented_line(std::string(f.key) + " = " + value_text(defaults, f), f.help, doc_range(f));
+    // (appended, not "[" + section + "]" or key + " = " + ...: GCC 12's -Wrestrict false positive at -O3,
+    // PR 105329)
+    std::string assignment(f.key);
+    assignment.append(" = ").append(value_text(defaults, f));
+    out += commented_line(assignment, f.help, doc_range(f));
   }
   return out;
 }

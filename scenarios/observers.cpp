@@ -35,7 +35,7 @@ namespace {
 // --- history.csv: the column table -----------------------------------------------------------------
 
 /// history.json "schema_version": 2 = sigma3_membrane_contact over the current lateral surface and the
-/// membrane_lateral_area column (1: over the initial 2 pi R0 H).
+/// membrane_lateral_area and membrane_penetration_depth columns (1: over the initial 2 pi R0 H).
 constexpr int kHistorySchemaVersion = 2;
 
 /// One history row's quantities (computed once per row by history_values).
@@ -47,7 +47,8 @@ struct HistoryValues {
   std::uint64_t contacts = 0, intact = 0, broken = 0;
   double cn = 0, por = 0, ke = 0, unbalanced = 0, dt = 0, sigma1_a0 = 0, q_measured = 0, v_in = 0;
   std::uint64_t broken_tension = 0, broken_shear = 0, growth = 0;
-  double s1m = 0, s3l = 0, srr = 0, s3c = 0, imbalance = 0, f_mem_z = 0, n_mean = 0, n_max = 0, dvz = 0, a_lat = 0;
+  double s1m = 0, s3l = 0, srr = 0, s3c = 0, imbalance = 0, f_mem_z = 0, n_mean = 0, n_max = 0, dvz = 0, a_lat = 0,
+         pen = 0;
 };
 
 /// A column of history.csv: its name, unit, meaning and the value it prints. The header, every row and
@@ -102,6 +103,10 @@ const Column kColumns[] = {
     {"damping_frame_strain_rate", "1/s", "dvz/dz of the damping frame (numerics.damping_frame = affine)", &V::dvz},
     {"membrane_lateral_area", "m^2", "sample's lateral surface inside the membrane, sum of 2 pi r t over the rows",
      &V::a_lat},
+    {"membrane_penetration_depth", "-",
+     "largest sample-sphere centre depth beyond a touching ball's sheet plane / ball radius (monitor: "
+     "membrane.penetration_depth_limit; -1 = no contact)",
+     &V::pen},
 };
 
 std::string history_sidecar() {
@@ -209,6 +214,8 @@ HistoryValues history_values(RunContext& c) {
   // 2 pi R0 H, which read +9 % at 15 % strain from the area's growth alone: docs/membrane_fidelity.md).
   r.a_lat = mem.lateral_area();
   r.s3c = r.a_lat > 0 ? f_radial / r.a_lat : 0.0;
+  r.pen = mem.max_penetration_depth();
+  if (!std::isfinite(r.pen)) r.pen = -1;  // no membrane-sample contact
   // The sample's axial balance (D13): F_top - F_bottom (sample spheres on the platens) minus the
   // membrane's axial force on the sample = the sample's inertia and damping forces, which a
   // quasi-static test keeps small against the platen force.

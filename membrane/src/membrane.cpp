@@ -496,6 +496,46 @@ void Membrane::update(bool ball_forces) {
   if (prm_.interrow_shear_hoop_relief && ring_.latex_interrow) relieve_interrow_shear_hoop();
 }
 
+Real Membrane::sheet_depth(std::size_t mb, std::size_t sb) const {
+  const auto& ps = sim_->particles();
+  const std::size_t n = grid_.cols, K = grid_.rows;
+  if (ps.z[mb] < z_bottom() || ps.z[mb] > z_top()) return -std::numeric_limits<Real>::infinity();
+  const std::size_t local = mb - begin_, row = local / n, col = local % n;
+  if (row == 0 || row + 1 >= K) return -std::numeric_limits<Real>::infinity();  // end rings: clamped
+  std::size_t u0 = 0, u1 = 0, d0 = 0, d1 = 0;                                   // RingGrid indices (relative to begin_)
+  grid_.up_neighbours(row, col, u0, u1);
+  grid_.down_neighbours(row, col, d0, d1);
+  u0 += begin_, u1 += begin_, d0 += begin_, d1 += begin_;
+  const std::size_t e = begin_ + grid_.index(row, static_cast<std::ptrdiff_t>(col) + 1);
+  const std::size_t w = begin_ + grid_.index(row, static_cast<std::ptrdiff_t>(col) - 1);
+  const Real t1x = ps.x[e] - ps.x[w], t1y = ps.y[e] - ps.y[w], t1z = ps.z[e] - ps.z[w];
+  const Real t2x = 0.5 * (ps.x[u0] + ps.x[u1] - ps.x[d0] - ps.x[d1]);
+  const Real t2y = 0.5 * (ps.y[u0] + ps.y[u1] - ps.y[d0] - ps.y[d1]);
+  const Real t2z = 0.5 * (ps.z[u0] + ps.z[u1] - ps.z[d0] - ps.z[d1]);
+  Real nx = t1y * t2z - t1z * t2y, ny = t1z * t2x - t1x * t2z, nz = t1x * t2y - t1y * t2x;
+  const Real nn = std::sqrt(nx * nx + ny * ny + nz * nz);
+  if (!(nn > 0)) return -std::numeric_limits<Real>::infinity();
+  const Real sgn = (nx * (ps.x[mb] - rows_[row].geom.cx) + ny * (ps.y[mb] - rows_[row].geom.cy)) < 0 ? -1 : 1;
+  nx *= sgn / nn, ny *= sgn / nn, nz *= sgn / nn;
+  return (ps.x[sb] - ps.x[mb]) * nx + (ps.y[sb] - ps.y[mb]) * ny + (ps.z[sb] - ps.z[mb]) * nz;
+}
+
+Real Membrane::max_penetration_depth() const {
+  const auto& ps = sim_->particles();
+  const auto& pl = sim_->pairs();
+  const std::size_t m0 = begin_, m1 = begin_ + grid_.size();
+  Real out = -std::numeric_limits<Real>::infinity();
+  for (std::size_t c = 0; c < pl.size(); ++c) {
+    if (pl.overlap[c] < 0) continue;
+    const std::size_t a = pl.i[c], b = pl.j[c];
+    const bool a_mem = a >= m0 && a < m1, b_mem = b >= m0 && b < m1;
+    if (a_mem == b_mem) continue;
+    const std::size_t mb = a_mem ? a : b;
+    out = std::max(out, sheet_depth(mb, a_mem ? b : a) / ps.radius[mb]);
+  }
+  return out;
+}
+
 std::vector<MonitorEvent> Membrane::check_health() {
   std::vector<MonitorEvent> out;
   const auto& ps = sim_->particles();
@@ -514,18 +554,15 @@ std::vector<MonitorEvent> Membrane::check_health() {
   }
   // Penetration (Fig. 4a): a membrane ball between the platen faces that has entered the sample, i.e.
   // a sample sphere it touches lies on the outer side of the membrane surface at the ball, by more
-  // than 10 % of the ball's radius (a healthy membrane ball lies outside the spheres it confines).
-  // The surface normal at the ball is the cross product of central differences over its neighbours
-  // (in-row: columns c +- 1; across: the mean of the two up neighbours minus that of the two down
-  // ones), oriented away from the row's centre. (Until 2026-12-15 the radial distance from the axis:
-  // that fired on a healthy fold of a barrelled membrane, fig7_p8 at 8 MPa and 15 % strain, a sphere
-  // resting on a ball from above, 1.7 mm higher and 0.12 mm further out, where the next rows step
-  // out by 1.3 mm over 0.3 mm of height.) The tolerance is for a ball level with a sphere centre in
-  // a surface void of a dilated sample; the failures seen go deeper: 0.34 r_m (k_m = 0.1 MN/m at
-  // 12 MPa, validation case 5) and 0.79 r_m (0.2 MN/m at 1 MPa, 14 % strain). Balls beyond the
-  // platens rest on the skirts and may touch a corner sphere from above or below: they are not
-  // tested.
-  const Real z_lo = z_bottom(), z_hi = z_top();
+  // than penetration_depth_limit (10 %) of the ball's radius (a healthy membrane ball lies outside the spheres it
+  // confines). The surface normal at the ball is the cross product of central differences over its neighbours (in-row:
+  // columns c +- 1; across: the mean of the two up neighbours minus that of the two down ones), oriented away from the
+  // row's centre. (Until 2026-12-15 the radial distance from the axis: that fired on a healthy fold of a barrelled
+  // membrane, fig7_p8 at 8 MPa and 15 % strain, a sphere resting on a ball from above, 1.7 mm higher and 0.12 mm
+  // further out, where the next rows step out by 1.3 mm over 0.3 mm of height.) The tolerance is for a ball level with
+  // a sphere centre in a surface void of a dilated sample; the failures seen go deeper: 0.34 r_m (k_m = 0.1 MN/m at 12
+  // MPa, validation case 5) and 0.79 r_m (0.2 MN/m at 1 MPa, 14 % strain). Balls beyond the platens rest on the skirts
+  // and may touch a corner sphere from above or below: they are not tested.
   {
     const auto& pl = sim_->pairs();
     const std::size_t m0 = begin_, m1 = begin_ + grid_.size();
@@ -543,27 +580,10 @@ std::vector<MonitorEvent> Membrane::check_health() {
         out.push_back({MonitorEvent::penetration, step, (mb - begin_) / n, ps.id[mb], pl.overlap[c], 0.5 * r_min});
         continue;
       }
-      if (ps.z[mb] < z_lo || ps.z[mb] > z_hi) continue;
-      const std::size_t local = mb - begin_, row = local / n, col = local % n;
-      if (row == 0 || row + 1 >= K) continue;      // end rings: clamped to the platens
-      std::size_t u0 = 0, u1 = 0, d0 = 0, d1 = 0;  // RingGrid indices (relative to begin_)
-      grid_.up_neighbours(row, col, u0, u1);
-      grid_.down_neighbours(row, col, d0, d1);
-      u0 += begin_, u1 += begin_, d0 += begin_, d1 += begin_;
-      const std::size_t e = begin_ + grid_.index(row, static_cast<std::ptrdiff_t>(col) + 1);
-      const std::size_t w = begin_ + grid_.index(row, static_cast<std::ptrdiff_t>(col) - 1);
-      const Real t1x = ps.x[e] - ps.x[w], t1y = ps.y[e] - ps.y[w], t1z = ps.z[e] - ps.z[w];
-      const Real t2x = 0.5 * (ps.x[u0] + ps.x[u1] - ps.x[d0] - ps.x[d1]);
-      const Real t2y = 0.5 * (ps.y[u0] + ps.y[u1] - ps.y[d0] - ps.y[d1]);
-      const Real t2z = 0.5 * (ps.z[u0] + ps.z[u1] - ps.z[d0] - ps.z[d1]);
-      Real nx = t1y * t2z - t1z * t2y, ny = t1z * t2x - t1x * t2z, nz = t1x * t2y - t1y * t2x;
-      const Real nn = std::sqrt(nx * nx + ny * ny + nz * nz);
-      if (!(nn > 0)) continue;
-      const Real sgn = (nx * (ps.x[mb] - rows_[row].geom.cx) + ny * (ps.y[mb] - rows_[row].geom.cy)) < 0 ? -1 : 1;
-      nx *= sgn / nn, ny *= sgn / nn, nz *= sgn / nn;
-      const Real depth = (ps.x[sb] - ps.x[mb]) * nx + (ps.y[sb] - ps.y[mb]) * ny + (ps.z[sb] - ps.z[mb]) * nz;
-      const Real limit = 0.1 * ps.radius[mb];
-      if (depth > limit) out.push_back({MonitorEvent::penetration, step, row, ps.id[mb], depth, limit});
+      const Real depth = sheet_depth(mb, sb);
+      if (!(depth > -std::numeric_limits<Real>::infinity())) continue;
+      const Real limit = prm_.penetration_depth_limit * ps.radius[mb];
+      if (depth > limit) out.push_back({MonitorEvent::penetration, step, (mb - begin_) / n, ps.id[mb], depth, limit});
     }
   }
   // Penetration (sample side): a sample sphere centre outside the polygon of the nearest row. Nearest

@@ -113,6 +113,12 @@ class Membrane final : public core::ForceModule {
 
   /// Runs the monitors now and returns new findings (does not stop anything: the caller decides).
   std::vector<MonitorEvent> check_health();
+  /// The penetration monitor's measure, now: the largest depth of a touching sample sphere's centre
+  /// beyond a membrane ball's local sheet plane (on the sample side, between the platens), over the
+  /// ball's radius; about -(1 + r_s / r_m) for a healthy sleeve, 0 for a ball level with a sphere
+  /// centre in a surface void; the monitor stops the run above penetration_depth_limit (-inf: no
+  /// membrane-sample contact).
+  Real max_penetration_depth() const;
 
   const RingGrid& grid() const noexcept { return grid_; }
   std::size_t begin() const noexcept { return begin_; }
@@ -141,6 +147,8 @@ class Membrane final : public core::ForceModule {
   static std::unique_ptr<Membrane> restore(Simulation& sim, core::BondStore& bonds, core::InArchive& ar);
 
  private:
+  /// sheet depth of sample ball sb at membrane ball mb [m] (see max_penetration_depth); -inf when not tested
+  Real sheet_depth(std::size_t mb, std::size_t sb) const;
   explicit Membrane(Simulation& sim) : sim_(&sim) {}  // restore()
   void attach();
   void apply_forces();

@@ -77,6 +77,9 @@ struct MembraneParams {
   /// platen rim (docs/results.md). Needs has_skirts.
   bool load_overhang = false;
   Real skirt_length = 0;  ///< [m]; 0 = membrane overhang + 20 % of H (travel)
+  /// The penetration monitor's depth limit (a sample sphere centre beyond a membrane ball's local
+  /// sheet plane, on the sample side of the sleeve), as a fraction of the ball radius.
+  Real penetration_depth_limit = 0.1;
   bool operator==(const MembraneParams&) const = default;
   /// Checkpoint fields (core/archive.hpp): a new member needs its line here.
   template <class V> void fields(V& v) {
@@ -94,6 +97,7 @@ struct MembraneParams {
     v("interrow_shear_hoop_relief", interrow_shear_hoop_relief);
     v("top_ring_follows_platen", top_ring_follows_platen), v("has_skirts", has_skirts);
     v("load_overhang", load_overhang), v("skirt_length", skirt_length);
+    v("penetration_depth_limit", penetration_depth_limit);
   }
 };
 
