@@ -702,8 +702,11 @@ std::vector<std::string> inert_settings(const Scenario& s) {
   if (s.membrane.enabled && !m.latex_interrow) {
     note(m.interrow_compression_ratio != d.interrow_compression_ratio, "interrow_compression_ratio",
          fmt_real(m.interrow_compression_ratio), latex);
-    note(m.interrow_shear_elastic != d.interrow_shear_elastic, "interrow_shear_elastic", "true", latex);
-    note(m.interrow_shear_hoop_relief != d.interrow_shear_hoop_relief, "interrow_shear_hoop_relief", "true", latex);
+    auto yes = [](bool b) { return std::string(b ? "true" : "false"); };
+    note(m.interrow_shear_elastic != d.interrow_shear_elastic, "interrow_shear_elastic", yes(m.interrow_shear_elastic),
+         latex);
+    note(m.interrow_shear_hoop_relief != d.interrow_shear_hoop_relief, "interrow_shear_hoop_relief",
+         yes(m.interrow_shear_hoop_relief), latex);
     note(m.meridional_relief != d.meridional_relief, "meridional_relief", m.meridional_relief ? "true" : "false",
          latex);
   }

@@ -410,10 +410,11 @@ TEST_CASE("triax keys prints scenarios/reference.toml, which triax check accepts
 
 TEST_CASE("triax check and run note a key that the scenario makes inert (valid input, exit 0)", "[cli]") {
   const auto empty = write_file("inert_empty.toml", "");
-  const auto r = triax_limited("check '" + empty + "' --set membrane.interrow_shear_ratio=0.1", 20);
+  const auto r = triax_limited(
+      "check '" + empty + "' --set membrane.interrow_bonds=linear --set membrane.interrow_shear_ratio=0.3", 20);
   INFO(r.err);
   CHECK(r.rc == 0);
-  CHECK_THAT(r.err, Contains("triax check: note: membrane.interrow_shear_ratio = 0.1 has no effect unless "
+  CHECK_THAT(r.err, Contains("triax check: note: membrane.interrow_shear_ratio = 0.3 has no effect unless "
                              "membrane.interrow_bonds = \"latex\""));
   const auto r2 = triax_limited("check '" + empty + "'", 20);
   CHECK(r2.rc == 0);

@@ -60,7 +60,8 @@ TEST_CASE("defaults are the reference scenario and valid", "[config]") {
   CHECK(s.bonds.kn == 3.183e12);
   CHECK(s.membrane.params.diameter_ratio == 2.0 / 3.0);
   CHECK(s.membrane.params.area_convention == AreaConvention::inner);  // revised D2 (issue 15): exactly p on the sample
-  CHECK_FALSE(s.membrane.params.latex_interrow);                      // interrow_bonds = "linear"
+  CHECK(s.membrane.params.latex_interrow);  // interrow_bonds = "latex" (issue 15: docs/membrane_fidelity.md)
+  CHECK(s.membrane.params.interrow_shear_hoop_relief);
   CHECK(s.numerics.damping_frame == DampingFrame::affine);
   CHECK(s.sample.layers == SampleLayers::complete);
   CHECK(s.membrane.params.shear_rotation == ShearRotation::first_order);
@@ -107,16 +108,16 @@ TEST_CASE("the [membrane] keys are the engine's MembraneParams: one default for 
   // MembraneParams (the stages set k_n, k_s from membrane.kn, ks only).
   CHECK(Scenario{}.membrane.params == dem::membrane::MembraneParams{});
   Scenario s;
-  apply_override(s, "membrane.interrow_bonds=latex");
+  apply_override(s, "membrane.interrow_bonds=linear");
   apply_override(s, "membrane.hoop_relief_mode=radius");
   apply_override(s, "membrane.hoop_trigger=gap");
   apply_override(s, "membrane.hoop_shrink_threshold=0.02");
-  CHECK(s.membrane.params.latex_interrow);
+  CHECK_FALSE(s.membrane.params.latex_interrow);
   CHECK(s.membrane.params.hoop_relief_mode == dem::membrane::MembraneParams::ReliefMode::radius);
   CHECK(s.membrane.params.hoop_trigger == dem::membrane::MembraneParams::HoopTrigger::gap);
   CHECK(s.membrane.params.hoop_shrink_threshold == 0.02);
   CHECK(scenario_differences(Scenario{}, s).size() == 4);
-  CHECK_THAT(to_toml(s), Contains("interrow_bonds = \"latex\"") && Contains("hoop_relief_mode = \"radius\"") &&
+  CHECK_THAT(to_toml(s), Contains("interrow_bonds = \"linear\"") && Contains("hoop_relief_mode = \"radius\"") &&
                              Contains("hoop_trigger = \"gap\""));
 }
 
@@ -457,17 +458,20 @@ TEST_CASE("inert settings: a key that the rest of the scenario makes inert is na
   CHECK(inert_settings(Scenario{}).empty());  // the defaults
   CHECK(inert_settings(parse_scenario(read_text(TRIAX_REFERENCE_TOML), "reference.toml")).empty());
   Scenario s;
-  s.membrane.params.interrow_shear_ratio = 0.1;  // linear bonds between rows: inert
-  s.membrane.params.interrow_shear_hoop_relief = true;
+  s.membrane.params.latex_interrow = false;      // the paper's linear bonds between rows
+  CHECK(inert_settings(s).empty());              // the latex keys at their defaults: nothing to say
+  s.membrane.params.interrow_shear_ratio = 0.3;  // linear bonds between rows: inert
+  s.membrane.params.interrow_shear_hoop_relief = false;
   auto n = inert_settings(s);
   REQUIRE(n.size() == 2);
-  CHECK(n[0] == "membrane.interrow_shear_hoop_relief = true has no effect unless membrane.interrow_bonds = \"latex\"");
-  CHECK(n[1].find("membrane.interrow_shear_ratio = 0.1 has no effect unless membrane.interrow_bonds = \"latex\" and "
+  CHECK(n[0] == "membrane.interrow_shear_hoop_relief = false has no effect unless membrane.interrow_bonds = \"latex\"");
+  CHECK(n[1].find("membrane.interrow_shear_ratio = 0.3 has no effect unless membrane.interrow_bonds = \"latex\" and "
                   "membrane.interrow_shear_elastic = true") == 0);
   s.membrane.params.latex_interrow = true;  // latex, but the compressed shear spring is not elastic
+  s.membrane.params.interrow_shear_elastic = false;
   n = inert_settings(s);
   REQUIRE(n.size() == 1);
-  CHECK(n[0] == "membrane.interrow_shear_ratio = 0.1 has no effect unless membrane.interrow_shear_elastic = true");
+  CHECK(n[0] == "membrane.interrow_shear_ratio = 0.3 has no effect unless membrane.interrow_shear_elastic = true");
   s.membrane.params.interrow_shear_elastic = true;  // now every key acts
   CHECK(inert_settings(s).empty());
   s.membrane.params.hoop_trigger = dem::membrane::MembraneParams::HoopTrigger::gap;

@@ -58,15 +58,17 @@ struct MembraneParams {
   Real hoop_force_fraction = 0.005;
   /// D14: latex bonds between rows (RingBonds::latex_interrow: at rest at the initial row pitch
   /// whatever the ring radius, interrow_compression_ratio of their stiffness in compression, 0 =
-  /// slack); false: the paper's linear contact bonds.
-  bool latex_interrow = false;
-  Real interrow_compression_ratio = 0;
-  bool interrow_shear_elastic = false;  ///< RingBonds::interrow_shear_elastic
-  Real interrow_shear_ratio = 1;        ///< RingBonds::interrow_shear_ratio
+  /// slack); false: the paper's linear contact bonds. The default sleeve (issue 15, measured at 1-12
+  /// MPa in docs/membrane_fidelity.md): latex, 0.1 k_n in compression with an elastic shear spring
+  /// of 0.1 k_s, and the shear springs' hoop tension relieved.
+  bool latex_interrow = true;
+  Real interrow_compression_ratio = 0.1;
+  bool interrow_shear_elastic = true;  ///< RingBonds::interrow_shear_elastic
+  Real interrow_shear_ratio = 0.1;     ///< RingBonds::interrow_shear_ratio
   /// Latex bonds between rows: before every force evaluation each row gap's mean hoop tension in
   /// their shear springs is taken off (Membrane::relieve_interrow_shear_hoop), as hoop relief takes
   /// the in-row bonds' off; the local shear stiffness stays. false: the shear springs keep it.
-  bool interrow_shear_hoop_relief = false;
+  bool interrow_shear_hoop_relief = true;
   bool meridional_relief = true;        ///< latex bonds: a gap's rest spacing takes up its mean axial stretch
   bool top_ring_follows_platen = true;  ///< D10: top O-ring moves with the top platen
   bool has_skirts = true;               ///< platen skirts (outer cylinders moving with the platens)
@@ -103,8 +105,9 @@ struct MembraneParams {
 
 /// The engine's defaults before issue 17 (when the reference values were the scenario's only) for the
 /// members whose default changed: centre areas, the gap-triggered radius relief, no shrink (and its
-/// thresholds then), no meridional relief. Tests and benchmarks built on them start from these, and a
-/// checkpoint written before one of these members existed restores it as this (how it ran).
+/// thresholds then), no meridional relief, and the paper's linear bonds between rows (the latex sleeve
+/// became the default in issue 15: docs/membrane_fidelity.md). Tests and benchmarks built on them start from these, and
+/// a checkpoint written before one of these members existed restores it as this (how it ran).
 inline MembraneParams legacy_defaults() {
   MembraneParams p;
   p.area_convention = AreaConvention::centre;
@@ -112,6 +115,8 @@ inline MembraneParams legacy_defaults() {
   p.hoop_relief_mode = MembraneParams::ReliefMode::radius;
   p.hoop_trigger = MembraneParams::HoopTrigger::gap;
   p.meridional_relief = false;
+  p.latex_interrow = false, p.interrow_compression_ratio = 0, p.interrow_shear_elastic = false;
+  p.interrow_shear_ratio = 1, p.interrow_shear_hoop_relief = false;
   return p;
 }
 
