@@ -286,7 +286,10 @@ HistoryValues history_values(RunContext& c) {
 
 std::string history_header() {
   std::string h;
-  for (const Column& c : kColumns) h += (h.empty() ? "" : ",") + std::string(c.name);
+  for (const Column& c : kColumns) {  // (appended: GCC 12's -Wrestrict false positive at -O3, PR 105329)
+    if (!h.empty()) h += ',';
+    h += c.name;
+  }
   return h + "\n";
 }
 
@@ -518,7 +521,10 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
     const BulgeProfile bp = bulge_profile(*c.mem, c.sim, zb, zt);
     j.add("bulge_index", bp.index);
     std::string t;
-    for (std::size_t k = 0; k < bp.tenths.size(); ++k) t += (k ? "," : "") + fmt(bp.tenths[k]);
+    for (std::size_t k = 0; k < bp.tenths.size(); ++k) {  // (appended: the -Wrestrict false positive)
+      if (k) t += ',';
+      t += fmt(bp.tenths[k]);
+    }
     j.add("bulge_profile_tenths", t);
   }
   j.add("version", std::string(DEM_VERSION) + " (git " + DEM_GIT_HASH + ")");
