@@ -12,8 +12,8 @@
 # trajectory of a chaotic system: another seed, or a round-off perturbation of the timestep, sends it
 # elsewhere. So only claims that held in EVERY run of the measured spread are asserted, each with its
 # spread in a comment (tests/regression/spread.py, 8 runs: seeds 1-6 and timestep_safety
-# 0.8 (1 + k 1e-14), k = 1, 2, with the membrane-fidelity defaults of issue 15; rerun it after a physics
-# change). Claims whose spread
+# 0.8 (1 + k 1e-14), k = 1, 2, remeasured on 2026-12-17 with the latex sleeve default of issue 15; rerun
+# it after a physics change). Claims whose spread
 # straddles the claim at CI size are reported, not asserted (INFORMATIONAL), and so are the paper's claims
 # that do not hold at CI size (KNOWN_FAILURES: a pass is reported as XPASS, never a failure).
 set -u
@@ -75,15 +75,15 @@ check("membrane" in msg or "overlap" in msg, "fig4a_soft diagnosis names membran
 check(g("fig4a_soft", "final_axial_strain") is None, "fig4a_soft stopped before shear (during confinement)")
 # Fig. 4b: the same 12 MPa with the fig7 membrane stiffness but a tension spring 1000 x softer
 # (membrane.tension_ratio = 0.001, the paper's "low tensile stiffness" model): the balls come apart and a
-# membrane monitor stops the run in 7 of the 8 runs of the spread by 5 % strain, not in the eighth: reported
-# below (INFORMATIONAL), not asserted at CI size.
+# membrane monitor stops the run: exit 3 in all 8 runs of the latex sleeve's spread (7 of 8 with the linear
+# sleeve before); reported below (INFORMATIONAL) until a second spread confirms it.
 msg = g("fig4b_slide", "message") or ""
 fig4b_stopped = g("fig4b_slide", "exit_code") == 3 and "membrane monitor" in msg
 
 # --- Fig. 6: hoop relief -------------------------------------------------------------------------------
 # σ3 and q climb without relief (slope fitted over the last 3/4 of the shear, MPa per 1 % strain).
-# Spread (8 runs): σ3 slope norelief 0.046..0.063, noexpand 0.037..0.084; q slope 0.18..0.35 and
-# 0.27..0.43: all > 0. Both climb faster than relief-on: by 0.016..0.071 and 0.031..0.073 MPa/%.
+# Spread (8 runs): σ3 slope norelief 0.018..0.047, noexpand 0.007..0.092; q slope 0.10..0.29 and
+# 0.21..0.38: all > 0. Both climb faster than relief-on: by 0.005..0.056 and 0.020..0.075 MPa/%.
 on_s3 = g("fig6_relief", "sigma3_slope_MPa_per_pct")
 for off in ("fig6_norelief", "fig6_noexpand"):
     s3, q = g(off, "sigma3_slope_MPa_per_pct"), g(off, "q_slope_MPa_per_pct")
@@ -93,7 +93,7 @@ for off in ("fig6_norelief", "fig6_noexpand"):
           "%s: σ3 climbs faster than with relief: %s > %s MPa/%%" % (off, s3, on_s3))
 # fig6_noexpand starts shear in the relief-on state (the D7 shrink on) and only lacks the expansion
 # relief: the paper's mechanism. Its σ3 and q end above the relief-on run's: spread of the ratios
-# 1.069..1.107 (σ3) and 1.116..1.260 (q).
+# 1.049..1.114 (σ3) and 1.059..1.172 (q).
 a, b = g("fig6_noexpand", "sigma3_measured_final"), g("fig6_relief", "sigma3_measured_final")
 check(a is not None and b is not None and a > b, "fig6_noexpand σ3 above relief-on at the end: %s > %s Pa" % (a, b))
 a, b = g("fig6_noexpand", "q_final"), g("fig6_relief", "q_final")
@@ -102,22 +102,22 @@ check(a is not None and b is not None and a > b, "fig6_noexpand q above relief-o
 # --- Fig. 7: bonded sample at 1, 4, 12 MPa ---------------------------------------------------------------
 P = ["fig7_p1", "fig7_p4", "fig7_p12"]
 qp = [g(n, "q_peak") for n in P]
-# q_peak: 1 MPa 7.9..9.2, 4 MPa 8.7..9.9, 12 MPa 11.2..14.8 MPa; ordered in every run (the narrowest
-# 1 vs 4 MPa margin: 0.25 MPa).
+# q_peak: 1 MPa 8.3..9.6, 4 MPa 9.8..10.7, 12 MPa 13.2..16.2 MPa; ordered in every run (the narrowest
+# 1 vs 4 MPa margin: 0.85 MPa).
 check(None not in qp and qp[0] < qp[1] < qp[2], "q_peak increases with p (1, 4, 12 MPa): %s Pa" % qp)
 ea = [g(n, "axial_strain_at_q_peak") for n in P]
-# ε_a at q_peak: 1 MPa 0.277..0.306 %, 12 MPa 1.84..2.0 % (still rising at the end of the 2 % CI shear);
-# 1 < 4 MPa held in every run but by 3e-6 in one: informational.
+# ε_a at q_peak: 1 MPa 0.277..0.328 %, 12 MPa 1.53..2.0 % (still rising at the end of the 2 % CI shear);
+# 1 < 4 MPa (4 MPa 0.329..0.541 %) held in every run, by 2e-6 in one: informational.
 check(None not in ea and ea[0] < ea[2], "axial strain at q_peak higher at 12 MPa than at 1 MPa: %s" % ea)
 pr = [g(n, "q_peak_over_q_final") for n in P]
-# q_peak / q_final: 1 MPa 2.31..3.39, 4 MPa 1.18..1.55, 12 MPa 1.00..1.01; ordered in every run.
+# q_peak / q_final: 1 MPa 2.25..3.64, 4 MPa 1.44..1.72, 12 MPa 1.00..1.03; ordered in every run.
 check(None not in pr and pr[0] > pr[1] > pr[2], "the peak becomes less prominent with p (q_peak / q_final): %s" % pr)
 ev = [g(n, "volumetric_strain_final") for n in P]
-# final ε_v (compression +): 1 MPa 0.30..0.64 %, 4 MPa 1.05..1.33 %, 12 MPa 2.27..2.40 %; ordered in every run.
+# final ε_v (compression +): 1 MPa -0.27..0.01 %, 4 MPa 0.71..1.03 %, 12 MPa 2.04..2.22 %; ordered in every run.
 check(None not in ev and ev[0] < ev[1] < ev[2], "dilation decreases with p (final ε_v, compression +): %s" % ev)
 # Fig. 10: rotation more concentrated at 1 MPa (shear band) than at 12 MPa (share of the total shear-stage
 # rotation carried by the most-rotated 10 % of the sample spheres, snapshot nearest the max dilation rate):
-# 1 MPa 0.73..0.87, 12 MPa 0.57..0.74; 1 > 12 MPa in every run.
+# 1 MPa 0.79..0.89, 12 MPa 0.40..0.73; 1 > 12 MPa in every run (narrowest: 0.867 > 0.732).
 # Not checked at CI size: the strain at the maximum rate of dilation (paper: 1.0 % at 1 MPa, 7.5 % at
 # 12 MPa). The CI samples hardly dilate in 2 % strain and the maximum of -dε_v/dε_a is flat: a round-off
 # change in a kernel moved it from 0.6 % to 1.75 % (the end of the window) at 1 MPa. docs/results.md
@@ -135,7 +135,7 @@ for what, holds in INFORMATIONAL.items():
 # The paper's claims that do not hold at CI size (reported to the owner). If one holds, it is reported as
 # XPASS: better physics never fails the test; move it to the asserted claims once its spread says so.
 KNOWN_FAILURES = {
-    # 0.049..0.117 in the spread (one run of 11 within 5 %): the paper's expansion relief only acts once a
+    # 0.033..0.156 in the latex sleeve's spread (two runs of 8 within 5 %; 0.049..0.117 before): the paper's expansion relief only acts once a
     # row's mean gap exceeds 1 % r_m, so the membrane carries up to (k_m/2)(0.01 r_m)/(p R_c Δz) of p as hoop
     # tension before it grows (5.4 % on the 20 mm CI sample at 0.2 MN/m), on top of the centre-area
     # convention (R_c / R0 = 1.04 here); the deviation is proportional to k_m / p (docs/results.md).

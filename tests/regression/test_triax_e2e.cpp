@@ -328,12 +328,12 @@ TEST_CASE("triax run: stages in order, compression-positive signs, every output 
   // docs/model.md §6 case 16 (hydrostatic hold, measurement spheres): sigma3 near p at the end of the hold.
   // This CI hold is capped at 3,000 steps, not converged, and the state it reaches is one trajectory's:
   // over 8 runs of this scene (seeds 1-6, timestep_safety 0.8 (1 + k 1e-14), k = 1, 2; spread.py with
-  // the membrane-fidelity defaults of issue 15) |sigma3 - p| / p at the end of the hold was 0.1 % .. 7.1 %.
-  // The bound is 1.5 x the largest.
+  // the latex sleeve default of issue 15, 2026-12-17) |sigma3 - p| / p at the end of the hold was
+  // 0.6 % .. 8.0 % (0.1 % .. 7.1 % with the linear sleeve before). The bound is 1.5 x the largest.
   double s3_hold = -1;
   for (std::size_t r = 1; r < rows.size(); ++r)
     if (rows[r][col["stage"]] == "hold") s3_hold = std::stod(rows[r][col["sigma3_measured"]]);
-  CHECK(std::fabs(s3_hold - 1e6) / 1e6 < 0.11);
+  CHECK(std::fabs(s3_hold - 1e6) / 1e6 < 0.12);
   CHECK(last_ea >= 0.01);
 
   const std::string js = slurp(d / "summary.json");
