@@ -228,7 +228,9 @@ class FieldWriter {
         if (define) {
           FieldType t = FieldType::string;
           if constexpr (!std::is_same_v<U, std::string>) t = scalar_type<U>();
-          cols.push_back({prefix + std::string(name), vector_of(t), {}});
+          std::string full(prefix);  // (appended: GCC 12's -Wrestrict false positive at -O3, PR 105329)
+          full.append(name);
+          cols.push_back({std::move(full), vector_of(t), {}});
         } else {
           if (j >= cols.size()) throw std::logic_error("fields() visited more members than before");
           if constexpr (std::is_same_v<U, std::string>) append_string(cols[j].bytes, m);
@@ -272,7 +274,11 @@ class FieldWriter {
       c.j = 0;
       visit_fields(c, const_cast<S&>(e));
     }
-    for (const Column& col : cols) put(base + "." + col.name, col.type, col.bytes);
+    for (const Column& col : cols) {
+      std::string full(base);
+      full.append(".").append(col.name);
+      put(full, col.type, col.bytes);
+    }
   }
   void put(std::string_view name, FieldType type, std::string_view bytes);
 
