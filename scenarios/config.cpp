@@ -692,31 +692,29 @@ void validate(const Scenario& s) {
 }
 
 std::vector<std::string> inert_settings(const Scenario& s) {
+  std::vector<std::string> out;
+  if (!s.membrane.enabled) return out;
   const membrane::MembraneParams& m = s.membrane.params;
   const membrane::MembraneParams d;  // the defaults (the key table's)
-  std::vector<std::string> out;
   auto note = [&](bool set, const char* key, const std::string& value, const char* needs) {
     if (set) out.push_back("membrane." + std::string(key) + " = " + value + " has no effect unless " + needs);
   };
+  auto yes = [](bool b) { return std::string(b ? "true" : "false"); };
   const char* latex = "membrane.interrow_bonds = \"latex\"";
-  if (s.membrane.enabled && !m.latex_interrow) {
+  if (!m.latex_interrow) {
     note(m.interrow_compression_ratio != d.interrow_compression_ratio, "interrow_compression_ratio",
          fmt_real(m.interrow_compression_ratio), latex);
-    auto yes = [](bool b) { return std::string(b ? "true" : "false"); };
     note(m.interrow_shear_elastic != d.interrow_shear_elastic, "interrow_shear_elastic", yes(m.interrow_shear_elastic),
          latex);
     note(m.interrow_shear_hoop_relief != d.interrow_shear_hoop_relief, "interrow_shear_hoop_relief",
          yes(m.interrow_shear_hoop_relief), latex);
-    note(m.meridional_relief != d.meridional_relief, "meridional_relief", m.meridional_relief ? "true" : "false",
-         latex);
+    note(m.meridional_relief != d.meridional_relief, "meridional_relief", yes(m.meridional_relief), latex);
   }
-  if (s.membrane.enabled && m.latex_interrow && !m.interrow_shear_elastic)
+  if (!m.latex_interrow || !m.interrow_shear_elastic)
     note(m.interrow_shear_ratio != d.interrow_shear_ratio, "interrow_shear_ratio", fmt_real(m.interrow_shear_ratio),
-         "membrane.interrow_shear_elastic = true");
-  if (s.membrane.enabled && !m.latex_interrow)
-    note(m.interrow_shear_ratio != d.interrow_shear_ratio, "interrow_shear_ratio", fmt_real(m.interrow_shear_ratio),
-         "membrane.interrow_bonds = \"latex\" and membrane.interrow_shear_elastic = true");
-  if (s.membrane.enabled && m.hoop_trigger != membrane::MembraneParams::HoopTrigger::force)
+         m.latex_interrow ? "membrane.interrow_shear_elastic = true"
+                          : "membrane.interrow_bonds = \"latex\" and membrane.interrow_shear_elastic = true");
+  if (m.hoop_trigger != membrane::MembraneParams::HoopTrigger::force)
     note(m.hoop_force_fraction != d.hoop_force_fraction, "hoop_force_fraction", fmt_real(m.hoop_force_fraction),
          "membrane.hoop_trigger = \"force\"");
   return out;

@@ -580,8 +580,7 @@ std::vector<MonitorEvent> Membrane::check_health() {
         out.push_back({MonitorEvent::penetration, step, (mb - begin_) / n, ps.id[mb], pl.overlap[c], 0.5 * r_min});
         continue;
       }
-      const Real depth = sheet_depth(mb, sb);
-      if (!(depth > -std::numeric_limits<Real>::infinity())) continue;
+      const Real depth = sheet_depth(mb, sb);  // -inf where not tested
       const Real limit = prm_.penetration_depth_limit * ps.radius[mb];
       if (depth > limit) out.push_back({MonitorEvent::penetration, step, (mb - begin_) / n, ps.id[mb], depth, limit});
     }
