@@ -203,13 +203,15 @@ HistoryValues history_values(RunContext& c) {
     if (pl.overlap[k] >= 0) {
       sum_fc += std::sqrt(pl.f_x[k] * pl.f_x[k] + pl.f_y[k] * pl.f_y[k] + pl.f_z[k] * pl.f_z[k]);
       ++n_fc;
-      const Index i = pl.i[k], j = pl.j[k];
-      if ((ps.group[i] == 0) != (ps.group[j] == 0)) {  // membrane-sample: inward force on the sample ball
-        const Index s = ps.group[i] == 0 ? i : j;
-        const double sg = s == j ? 1.0 : -1.0, rr = std::sqrt(ps.x[s] * ps.x[s] + ps.y[s] * ps.y[s]);
-        if (rr > 0) f_radial -= sg * (pl.f_x[k] * ps.x[s] + pl.f_y[k] * ps.y[s]) / rr;
-      }
     }
+  // The membrane-sample contacts: the inward radial force on the sample (sigma_3's traction) and the
+  // membrane's axial force on it (the axial balance below). (pl.f is the force on pl.j.)
+  double f_mem_z = 0;
+  mem.for_each_sample_contact([&](std::size_t k, std::size_t, std::size_t s) {
+    const double sg = s == pl.j[k] ? 1.0 : -1.0, rr = std::sqrt(ps.x[s] * ps.x[s] + ps.y[s] * ps.y[s]);
+    if (rr > 0) f_radial -= sg * (pl.f_x[k] * ps.x[s] + pl.f_y[k] * ps.y[s]) / rr;
+    f_mem_z += sg * pl.f_z[k];
+  });
   // Over the sample's current lateral surface (history schema 2; schema 1 divided by the initial
   // 2 pi R0 H, which read +9 % at 15 % strain from the area's growth alone: docs/membrane_fidelity.md).
   r.a_lat = mem.lateral_area();
@@ -219,12 +221,6 @@ HistoryValues history_values(RunContext& c) {
   // The sample's axial balance (D13): F_top - F_bottom (sample spheres on the platens) minus the
   // membrane's axial force on the sample = the sample's inertia and damping forces, which a
   // quasi-static test keeps small against the platen force.
-  double f_mem_z = 0;
-  for (std::size_t k = 0; k < pl.size(); ++k) {
-    const Index i = pl.i[k], j = pl.j[k];
-    if (pl.overlap[k] < 0 || (ps.group[i] == 0) == (ps.group[j] == 0)) continue;
-    f_mem_z += ps.group[j] == 0 ? pl.f_z[k] : -pl.f_z[k];  // (f is the force on j)
-  }
   double ft_s = 0, fb_s = 0;
   const auto& wl = sim.wall_contacts();
   for (std::size_t k = 0; k < wl.size(); ++k) {

@@ -432,8 +432,14 @@ void Membrane::relieve_interrow_shear_hoop() {
   // the radial shear that holds a ball on the surface) stays.
   const auto& ps = sim_->particles();
   const std::size_t n = grid_.cols;
-  k::for_each_block(grid_.rows > 0 ? grid_.rows - 1 : 0, 8, [&](k::BlockRange r) {
-    std::vector<Real> tx(2 * n), ty(2 * n), tz(2 * n), hb(2 * n);
+  constexpr std::size_t kGrain = 8;
+  const std::size_t gaps = grid_.rows > 0 ? grid_.rows - 1 : 0;
+  const std::size_t per_block = 4 * 2 * n;
+  if (shear_scratch_.size() < per_block * ((gaps + kGrain - 1) / kGrain))  // (first call only)
+    shear_scratch_.resize(per_block * ((gaps + kGrain - 1) / kGrain));
+  k::for_each_block(gaps, kGrain, [&](k::BlockRange r) {
+    Real* const tx = shear_scratch_.data() + per_block * (r.begin / kGrain);
+    Real *const ty = tx + 2 * n, *const tz = ty + 2 * n, *const hb = tz + 2 * n;
     for (std::size_t row = r.begin; row < r.end; ++row) {
       Real sum_t = 0;
       std::size_t cnt = 0;
@@ -522,17 +528,9 @@ Real Membrane::sheet_depth(std::size_t mb, std::size_t sb) const {
 
 Real Membrane::max_penetration_depth() const {
   const auto& ps = sim_->particles();
-  const auto& pl = sim_->pairs();
-  const std::size_t m0 = begin_, m1 = begin_ + grid_.size();
   Real out = -std::numeric_limits<Real>::infinity();
-  for (std::size_t c = 0; c < pl.size(); ++c) {
-    if (pl.overlap[c] < 0) continue;
-    const std::size_t a = pl.i[c], b = pl.j[c];
-    const bool a_mem = a >= m0 && a < m1, b_mem = b >= m0 && b < m1;
-    if (a_mem == b_mem) continue;
-    const std::size_t mb = a_mem ? a : b;
-    out = std::max(out, sheet_depth(mb, a_mem ? b : a) / ps.radius[mb]);
-  }
+  for_each_sample_contact(
+      [&](std::size_t, std::size_t mb, std::size_t sb) { out = std::max(out, sheet_depth(mb, sb) / ps.radius[mb]); });
   return out;
 }
 
@@ -565,25 +563,19 @@ std::vector<MonitorEvent> Membrane::check_health() {
   // and may touch a corner sphere from above or below: they are not tested.
   {
     const auto& pl = sim_->pairs();
-    const std::size_t m0 = begin_, m1 = begin_ + grid_.size();
-    for (std::size_t c = 0; c < pl.size(); ++c) {
-      if (pl.overlap[c] < 0) continue;
-      const std::size_t a = pl.i[c], b = pl.j[c];
-      const bool a_mem = a >= m0 && a < m1, b_mem = b >= m0 && b < m1;
-      if (a_mem == b_mem) continue;
-      const std::size_t mb = a_mem ? a : b, sb = a_mem ? b : a;
+    for_each_sample_contact([&](std::size_t c, std::size_t mb, std::size_t sb) {
       // A membrane ball pressed into a sphere (or platen-corner sphere) by more than half the smaller
       // radius: the Fig. 4a failure on its way in, caught here before the engine's overlap limit
       // (the same 0.5) so that the diagnosis names the membrane.
       const Real r_min = std::min(ps.radius[mb], ps.radius[sb]);
       if (pl.overlap[c] > 0.5 * r_min) {
         out.push_back({MonitorEvent::penetration, step, (mb - begin_) / n, ps.id[mb], pl.overlap[c], 0.5 * r_min});
-        continue;
+        return;
       }
       const Real depth = sheet_depth(mb, sb);  // -inf where not tested
       const Real limit = prm_.penetration_depth_limit * ps.radius[mb];
       if (depth > limit) out.push_back({MonitorEvent::penetration, step, (mb - begin_) / n, ps.id[mb], depth, limit});
-    }
+    });
   }
   // Penetration (sample side): a sample sphere centre outside the polygon of the nearest row. Nearest
   // at the sphere's azimuth, not by mean z: in shear the rows tilt and slope (by 1.6 mm against a

@@ -119,6 +119,20 @@ class Membrane final : public core::ForceModule {
   /// centre in a surface void; the monitor stops the run above penetration_depth_limit (-inf: no
   /// membrane-sample contact).
   Real max_penetration_depth() const;
+  /// Calls fn(c, mb, sb) for every touching pair c of the pair list (overlap >= 0) between a membrane
+  /// ball mb and a particle sb that is not one, in pair-list order (so sums over it are the same bits
+  /// on any ISA and thread count): the membrane-sample contacts that the monitors and the history's
+  /// sigma_3 and axial balance are taken from.
+  template <class Fn> void for_each_sample_contact(Fn&& fn) const {
+    const auto& pl = sim_->pairs();
+    const std::size_t m0 = begin_, m1 = begin_ + grid_.size();
+    for (std::size_t c = 0; c < pl.size(); ++c) {
+      if (pl.overlap[c] < 0) continue;
+      const std::size_t a = pl.i[c], b = pl.j[c];
+      const bool a_mem = a >= m0 && a < m1, b_mem = b >= m0 && b < m1;
+      if (a_mem != b_mem) fn(c, a_mem ? a : b, a_mem ? b : a);
+    }
+  }
 
   const RingGrid& grid() const noexcept { return grid_; }
   std::size_t begin() const noexcept { return begin_; }
@@ -172,6 +186,9 @@ class Membrane final : public core::ForceModule {
   Real skirt_offset_[2] = {0, 0};
   std::size_t n_growth_total_ = 0;
   double own_seconds_ = 0;
+  /// relieve_interrow_shear_hoop's per-block scratch (4 x 2 cols per block of 8 gaps): sized on the
+  /// first call, then reused, so that the step allocates nothing; not state.
+  std::vector<Real> shear_scratch_;
   RingBonds ring_;
 };
 
