@@ -100,8 +100,9 @@ constexpr const char* kHoopTriggerNames[] = {"gap", "force"};
 static_assert(is_u8_enum<MP::HoopTrigger> && static_cast<int>(MP::HoopTrigger::gap) == 0 &&
               static_cast<int>(MP::HoopTrigger::force) == 1);
 constexpr const char* kInterrowNames[] = {"linear", "latex"};  // MembraneParams::latex_interrow false, true
-constexpr const char* kDampingFrameNames[] = {"affine", "absolute"};
-static_assert(static_cast<int>(DampingFrame::affine) == 0 && static_cast<int>(DampingFrame::absolute) == 1);
+constexpr const char* kDampingFrameNames[] = {"affine", "absolute", "affine_radial"};
+static_assert(static_cast<int>(DampingFrame::affine) == 0 && static_cast<int>(DampingFrame::absolute) == 1 &&
+              static_cast<int>(DampingFrame::affine_radial) == 2);
 constexpr const char* kServoPlatensNames[] = {"both", "top"};
 static_assert(static_cast<int>(ServoPlatens::both) == 0 && static_cast<int>(ServoPlatens::top) == 1);
 constexpr const char* kSampleLayersNames[] = {"complete", "bottom_up"};
@@ -334,7 +335,9 @@ const std::vector<Field>& fields() {
       choice("numerics", "damping_frame", DEM_PTR(numerics.damping_frame), kDampingFrameNames)
           .doc("docs/model.md D13: local damping acts against the velocity relative to the axial field the platens "
                "impose (v_z - v_bot - (z - z_bot) (v_top - v_bot) / H), so it does not drag the spheres moving with "
-               "the platen; \"absolute\": PFC's"),
+               "the platen; \"affine_radial\": also against the radial field e_r (x, y) of the sleeve's mean radial "
+               "strain rate e_r (Membrane::radial_strain_rate), so it does not drag a dilating sample inwards either; "
+               "\"absolute\": PFC's"),
       integer("numerics", "check_every", Kind::count, DEM_PTR(numerics.check_every), 1, 100000000)
           .doc("steps between the health checks (engine and membrane monitors), the timestep control and the "
                "hold's equilibrium test; on their own interval, so that no output interval (history_every, "

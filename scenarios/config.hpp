@@ -37,8 +37,9 @@ class ConfigError : public std::runtime_error {
 
 /// The contact law of the sample's contacts (core::ContactLawKind; docs/model.md §4.1, §4.14).
 enum class ContactLawChoice : std::uint8_t { linear, hertz_mindlin };
-/// The velocity local damping acts against (docs/model.md D13): the platens' axial affine field, or absolute.
-enum class DampingFrame : std::uint8_t { affine, absolute };
+/// The velocity local damping acts against (docs/model.md D13): the platens' axial affine field, that
+/// and the sleeve's uniform radial expansion, or absolute.
+enum class DampingFrame : std::uint8_t { affine, absolute, affine_radial };
 /// Which platens the confinement servo moves (docs/model.md D15).
 enum class ServoPlatens : std::uint8_t { both, top };
 /// How the generation lattice is filled (docs/model.md D15).

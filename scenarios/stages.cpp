@@ -198,15 +198,17 @@ class AssembleStage final : public Stage {
 
 // --- the loaded stages ----------------------------------------------------------------------------
 
-/// D13: local damping against the axial velocity field the platens impose (linear between them), or
-/// against absolute velocity.
+/// D13: local damping against the axial velocity field the platens impose (linear between them),
+/// optionally plus the sleeve's uniform radial expansion, or against absolute velocity.
 void apply_damping_frame(RunContext& c) {
-  if (c.sc.numerics.damping_frame == DampingFrame::affine) {
+  const DampingFrame f = c.sc.numerics.damping_frame;
+  if (f == DampingFrame::affine || f == DampingFrame::affine_radial) {
     const auto& wb = c.sim.wall(c.st.w_bot);
     const auto& wt = c.sim.wall(c.st.w_top);
     const double h = wt.pz - wb.pz;
     const double dvz = h > 0 ? (wt.vz - wb.vz) / h : 0.0;
-    c.sim.set_damping_frame(wb.vz - dvz * wb.pz, dvz);
+    const double dvr = f == DampingFrame::affine_radial && c.mem ? c.mem->radial_strain_rate() : 0.0;
+    c.sim.set_damping_frame(wb.vz - dvz * wb.pz, dvz, dvr);
   } else {
     c.sim.set_damping_frame(0, 0);
   }

@@ -123,9 +123,9 @@ void Simulation::set_timestep(Real dt) {
   set_params(p);
 }
 
-void Simulation::set_damping_frame(Real vz0, Real dvz_dz) {
-  require(std::isfinite(vz0) && std::isfinite(dvz_dz), "damping frame must be finite");
-  params_.damping_vz0 = vz0, params_.damping_dvz_dz = dvz_dz;
+void Simulation::set_damping_frame(Real vz0, Real dvz_dz, Real dvr_dr) {
+  require(std::isfinite(vz0) && std::isfinite(dvz_dz) && std::isfinite(dvr_dr), "damping frame must be finite");
+  params_.damping_vz0 = vz0, params_.damping_dvz_dz = dvz_dz, params_.damping_dvr_dr = dvr_dr;
 }
 
 Block Simulation::add_particles(std::span<const ParticleSpec> specs, bool is_sortable) {
@@ -672,7 +672,7 @@ template <class Law, class Features> void step_phases(Simulation& s) {
       iv.itz = ia[5].data();
   }
   iv.gx = prm.gravity[0], iv.gy = prm.gravity[1], iv.gz = prm.gravity[2];
-  iv.frame_vz0 = prm.damping_vz0, iv.frame_dvz_dz = prm.damping_dvz_dz;
+  iv.frame_vz0 = prm.damping_vz0, iv.frame_dvz_dz = prm.damping_dvz_dz, iv.frame_dvr_dr = prm.damping_dvr_dr;
   const Real alpha = prm.local_damping;
   const k::IntegrateStats st = k::reduce_blocks(
       ps.size(), prm.grain_particles, k::IntegrateStats{},

@@ -526,6 +526,18 @@ Real Membrane::sheet_depth(std::size_t mb, std::size_t sb) const {
   return (ps.x[sb] - ps.x[mb]) * nx + (ps.y[sb] - ps.y[mb]) * ny + (ps.z[sb] - ps.z[mb]) * nz;
 }
 
+Real Membrane::radial_strain_rate() const {
+  const auto& ps = sim_->particles();
+  const Real zb = z_bottom(), zt = z_top();
+  Real num = 0, den = 0;
+  for (std::size_t i = begin_; i < begin_ + grid_.size(); ++i) {
+    if (ps.z[i] < zb || ps.z[i] > zt) continue;
+    num += ps.x[i] * ps.vx[i] + ps.y[i] * ps.vy[i];
+    den += ps.x[i] * ps.x[i] + ps.y[i] * ps.y[i];
+  }
+  return den > 0 ? num / den : 0.0;
+}
+
 Real Membrane::max_penetration_depth() const {
   const auto& ps = sim_->particles();
   Real out = -std::numeric_limits<Real>::infinity();

@@ -41,6 +41,44 @@ TEST_CASE("D13 damping frame: no damping force on a sphere moving with the frame
   CHECK(step(0, 0, 0.01, z) == 0.01 + (f - alpha * f) / m * dt);  // zero frame: absolute damping
 }
 
+TEST_CASE("D13 radial damping frame: no drag on a sphere moving with the sleeve's uniform expansion", "[validation][damping]") {
+  // v_ref = (e_r x, e_r y, .): a sphere whose horizontal velocity is the radial field at its position
+  // takes the undamped step in x and y; one slower or faster than the field is dragged towards it; a
+  // zero rate is the axial frame alone, bit for bit (v_ref = +0). Scalar and SIMD lanes agree.
+  const Real dt = 1e-6, alpha = 0.7, m = 2e-5, f = 3e-3, e_r = 0.8;
+  auto step = [&](Real rate, Real x_in, Real y_in, Real vx_in, Real vy_in, bool simd) {
+    const std::size_t n = 2 * k::kLanes;  // every lane the same sphere
+    std::vector<Real> x(n, x_in), y(n, y_in), z(n, 0.05), vx(n, vx_in), vy(n, vy_in), vz(n, 0), w(n, 0), rot(n, 0);
+    std::vector<Real> fx(n, f), fy(n, -f), fz(n, 0), t(n, 0), im(n, 1 / m), ii(n, 1), one(n, 1), x0(n, 0);
+    k::IntegrateView v{x.data(),   y.data(),  z.data(),   vx.data(),  vy.data(),  vz.data(), w.data(),
+                       w.data(),   w.data(),  rot.data(), rot.data(), rot.data(), fx.data(), fy.data(),
+                       fz.data(),  t.data(),  t.data(),   t.data(),   im.data(),  ii.data(), one.data(),
+                       one.data(), x0.data(), x0.data(),  x0.data()};
+    v.frame_dvr_dr = rate;
+    if (simd) k::integrate<false, false>(k::BlockRange{0, n}, v, dt, alpha);
+    else k::integrate<false, false, k::ScalarTag>(k::BlockRange{0, n}, v, dt, alpha);
+    for (std::size_t q = 1; q < n; ++q) REQUIRE((vx[q] == vx[0] && vy[q] == vy[0]));
+    return std::pair{vx[0], vy[0]};
+  };
+  const Real x = 0.02, y = -0.015;
+  for (bool simd : {false, true}) {
+    INFO("simd " << simd);
+    const auto with = step(e_r, x, y, e_r * x, e_r * y, simd);  // moving with the field: undamped
+    CHECK(with.first == e_r * x + f / m * dt);
+    CHECK(with.second == e_r * y + -f / m * dt);
+    const auto fast = step(e_r, x, y, 2 * e_r * x, 2 * e_r * y, simd);  // faster outwards: dragged back
+    CHECK(fast.first == 2 * e_r * x + (f - alpha * f) / m * dt);
+    CHECK(fast.second == 2 * e_r * y + (-f + alpha * f) / m * dt);
+    const auto slow = step(e_r, x, y, 0.5 * e_r * x, 0.5 * e_r * y, simd);  // slower: pushed on
+    CHECK(slow.first == 0.5 * e_r * x + (f + alpha * f) / m * dt);
+    CHECK(slow.second == 0.5 * e_r * y + (-f - alpha * f) / m * dt);
+    // zero rate: absolute damping in x and y, whatever the position (v_ref = +0, even at x < 0)
+    const auto zero = step(0, -x, y, e_r * x, e_r * y, simd);
+    CHECK(zero.first == e_r * x + (f - alpha * f) / m * dt);
+    CHECK(zero.second == e_r * y + (-f + alpha * f) / m * dt);
+  }
+}
+
 TEST_CASE("D15 lattice: complete layers, the surplus removed from the whole column, equal platen clearance",
           "[validation][sample]") {
   core::CylinderSampleSpec sp;

@@ -25,8 +25,10 @@ struct SimParams {
   std::array<Real, 3> gravity{0, 0, 0};  ///< [m/s^2]
   Real local_damping = 0.7;              ///< PFC local damping alpha in [0, 1)
   /// Damping frame (docs/model.md D13): local damping acts against v_z - (damping_vz0 + damping_dvz_dz z),
-  /// the axial velocity field imposed by moving platens; 0, 0 (default) = absolute velocity (PFC).
-  Real damping_vz0 = 0, damping_dvz_dz = 0;
+  /// the axial velocity field imposed by moving platens, and against v_x - damping_dvr_dr x,
+  /// v_y - damping_dvr_dr y, a uniform radial expansion about the z axis (the sleeve's); all 0
+  /// (default) = absolute velocity (PFC).
+  Real damping_vz0 = 0, damping_dvz_dz = 0, damping_dvr_dr = 0;
   bool has_rotation = true;         ///< integrate spins and contact moments
   bool has_viscous = false;         ///< the contact law's dashpots (§4.3; Hertz-Mindlin: §4.14, from its restitution)
   Real beta_n = 0, beta_s = 0;      ///< linear law: dashpot fractions of critical damping, in [0, 1)
@@ -49,7 +51,8 @@ struct SimParams {
   /// Checkpoint fields (archive.hpp): a new member needs its line here.
   template <class V> void fields(V& v) {
     v("dt", dt), v("skin", skin), v("gravity", gravity), v("local_damping", local_damping);
-    v("damping_vz0", damping_vz0), v("damping_dvz_dz", damping_dvz_dz), v("has_rotation", has_rotation);
+    v("damping_vz0", damping_vz0), v("damping_dvz_dz", damping_dvz_dz), v("damping_dvr_dr", damping_dvr_dr);
+    v("has_rotation", has_rotation);
     v("has_viscous", has_viscous), v("beta_n", beta_n), v("beta_s", beta_s),
         v("viscous_no_tension", viscous_no_tension);
     v("contact_law:ContactLawKind", contact_law), v("hertz_mindlin", hertz_mindlin), v("rolling", rolling);
@@ -116,9 +119,10 @@ class Simulation {
   /// Validates and applies new parameters, re-selecting the compiled kernel variant (InvalidInput).
   void set_params(const SimParams& p);
   void set_timestep(Real dt);
-  /// Sets the damping frame v_ref,z = vz0 + dvz_dz z (SimParams::damping_vz0, damping_dvz_dz); both
-  /// finite. Cheap: call it every step from a stage that moves the platens.
-  void set_damping_frame(Real vz0, Real dvz_dz);
+  /// Sets the damping frame v_ref = (dvr_dr x, dvr_dr y, vz0 + dvz_dz z) (SimParams::damping_vz0,
+  /// damping_dvz_dz, damping_dvr_dr); all finite. Cheap: call it every step from a stage that moves the
+  /// platens.
+  void set_damping_frame(Real vz0, Real dvz_dz, Real dvr_dr = 0);
 
   /// Adds particles as one block (see ParticleStore::add_block); returns its index range.
   Block add_particles(std::span<const ParticleSpec> specs, bool is_sortable = true);

@@ -19,10 +19,11 @@ struct IntegrateView {
   const Real* mass = nullptr;
   const Real *ax = nullptr, *ay = nullptr, *az = nullptr;
   Real gx = 0, gy = 0, gz = 0;
-  // Damping frame (docs/model.md D13): local damping acts against v - v_ref with v_ref = (0, 0,
-  // frame_vz0 + frame_dvz_dz z), the axial velocity field that the platens impose. Zero (the
-  // default) is PFC's absolute-velocity damping, bit for bit (v - 0 = v).
-  Real frame_vz0 = 0, frame_dvz_dz = 0;
+  // Damping frame (docs/model.md D13): local damping acts against v - v_ref with v_ref =
+  // (frame_dvr_dr x, frame_dvr_dr y, frame_vz0 + frame_dvz_dz z): the axial velocity field that the
+  // platens impose and a uniform radial expansion about the z axis. Zero (the default) is PFC's
+  // absolute-velocity damping, bit for bit (v_ref = 0 + 0 x = +0, and v - (+0) = v).
+  Real frame_vz0 = 0, frame_dvz_dz = 0, frame_dvr_dr = 0;
   // Applied moments (may be null), read only for the energy ledger.
   const Real *atx = nullptr, *aty = nullptr, *atz = nullptr;
   // The internal part of the applied arrays (bond forces/moments, may be null): their work is
@@ -68,10 +69,12 @@ template <bool Rotation, bool Energy, class T> inline void integrate_lanes(std::
     }
     return d * d;
   };
-  // (v_ref from z(t), read before the z update below)
+  // (v_ref from x(t), y(t), z(t), read before the updates below)
+  const T vx_ref = T(0) + T(s.frame_dvr_dr) * load<T>(s.x + i);
+  const T vy_ref = T(0) + T(s.frame_dvr_dr) * load<T>(s.y + i);
   const T vz_ref = T(s.frame_vz0) + T(s.frame_dvz_dz) * load<T>(s.z + i);
-  max_d2 = vmax(max_d2, step_axis(s.x, s.vx, s.fx, s.x0, s.ax, s.ix, s.gx, T(0)) +
-                            step_axis(s.y, s.vy, s.fy, s.y0, s.ay, s.iy, s.gy, T(0)) +
+  max_d2 = vmax(max_d2, step_axis(s.x, s.vx, s.fx, s.x0, s.ax, s.ix, s.gx, vx_ref) +
+                            step_axis(s.y, s.vy, s.fy, s.y0, s.ay, s.iy, s.gy, vy_ref) +
                             step_axis(s.z, s.vz, s.fz, s.z0, s.az, s.iz, s.gz, vz_ref));
   if constexpr (Rotation) {
     const T fr = load<T>(s.free_r + i);
@@ -101,8 +104,8 @@ template <bool Rotation, bool Energy, class T> inline void integrate_lanes(std::
 }  // namespace detail
 
 /// Advances particles [r.begin, r.end) by one step: v += (F + F_damp)/m dt, x += v dt, and the same
-/// for spin, with F_damp = -alpha |F| sign(v - v_ref) per component (v_ref: the damping frame, zero
-/// but for the axial affine field of IntegrateView::frame_*). Fixed components keep their velocity.
+/// for spin, with F_damp = -alpha |F| sign(v - v_ref) per component (v_ref: the damping frame,
+/// IntegrateView::frame_*: an axial and a radial affine field, zero by default). Fixed components keep their velocity.
 template <bool Rotation, bool Energy, class Path = SimdTag, class T = RealBatch>
 inline IntegrateStats integrate(BlockRange r, const IntegrateView& s, Real dt, Real alpha) noexcept {
   std::size_t i = r.begin;

@@ -119,6 +119,10 @@ class Membrane final : public core::ForceModule {
   /// centre in a surface void; the monitor stops the run above penetration_depth_limit (-inf: no
   /// membrane-sample contact).
   Real max_penetration_depth() const;
+  /// The sleeve's mean radial strain rate about the z axis now [1/s]: the least-squares e_r of
+  /// v_r = e_r r over the balls between the platen faces, sum (x v_x + y v_y) / sum (x^2 + y^2)
+  /// (serial, in ball order; 0 with no ball there). The damping frame affine_radial (D13) uses it.
+  Real radial_strain_rate() const;
   /// Calls fn(c, mb, sb) for every touching pair c of the pair list (overlap >= 0) between a membrane
   /// ball mb and a particle sb that is not one, in pair-list order (so sums over it are the same bits
   /// on any ISA and thread count): the membrane-sample contacts that the monitors and the history's
