@@ -41,7 +41,8 @@ TEST_CASE("D13 damping frame: no damping force on a sphere moving with the frame
   CHECK(step(0, 0, 0.01, z) == 0.01 + (f - alpha * f) / m * dt);  // zero frame: absolute damping
 }
 
-TEST_CASE("D13 radial damping frame: no drag on a sphere moving with the sleeve's uniform expansion", "[validation][damping]") {
+TEST_CASE("D13 radial damping frame: no drag on a sphere moving with the sleeve's uniform expansion",
+          "[validation][damping]") {
   // v_ref = (e_r x, e_r y, .): a sphere whose horizontal velocity is the radial field at its position
   // takes the undamped step in x and y; one slower or faster than the field is dragged towards it; a
   // zero rate is the axial frame alone, bit for bit (v_ref = +0). Scalar and SIMD lanes agree.
