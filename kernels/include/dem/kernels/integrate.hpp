@@ -21,8 +21,8 @@ struct IntegrateView {
   Real gx = 0, gy = 0, gz = 0;
   // Damping frame (docs/model.md D13): local damping acts against v - v_ref with v_ref =
   // (frame_dvr_dr x, frame_dvr_dr y, frame_vz0 + frame_dvz_dz z): the axial velocity field that the
-  // platens impose and a uniform radial expansion about the z axis. Zero (the default) is PFC's
-  // absolute-velocity damping, bit for bit (v_ref = 0 + 0 x = +0, and v - (+0) = v).
+  // platens impose and a uniform radial expansion about the z axis (a zero frame_dvr_dr selects the
+  // variant without it). Zero (the default) is PFC's absolute-velocity damping, bit for bit (v - 0 = v).
   Real frame_vz0 = 0, frame_dvz_dz = 0, frame_dvr_dr = 0;
   // Applied moments (may be null), read only for the energy ledger.
   const Real *atx = nullptr, *aty = nullptr, *atz = nullptr;
@@ -41,9 +41,9 @@ struct IntegrateStats {
 };
 
 namespace detail {
-template <bool Rotation, bool Energy, class T> inline void integrate_lanes(std::size_t i, const IntegrateView& s,
-                                                                           Real dt, Real alpha, T& max_d2, T& w_damp,
-                                                                           T& ke, T& w_body, T& w_int) noexcept {
+template <bool Rotation, bool Energy, bool Radial, class T>
+inline void integrate_lanes(std::size_t i, const IntegrateView& s, Real dt, Real alpha, T& max_d2, T& w_damp, T& ke,
+                            T& w_body, T& w_int) noexcept {
   const T h(dt), a(alpha), half(0.5);
   const T ft = load<T>(s.free_t + i);
   const T im = load<T>(s.inv_m + i);
@@ -70,8 +70,12 @@ template <bool Rotation, bool Energy, class T> inline void integrate_lanes(std::
     return d * d;
   };
   // (v_ref from x(t), y(t), z(t), read before the updates below)
-  const T vx_ref = T(0) + T(s.frame_dvr_dr) * load<T>(s.x + i);
-  const T vy_ref = T(0) + T(s.frame_dvr_dr) * load<T>(s.y + i);
+  // (Radial: a compiled variant, so that the axial frame alone costs nothing more)
+  T vx_ref(0), vy_ref(0);
+  if constexpr (Radial) {
+    vx_ref = T(s.frame_dvr_dr) * load<T>(s.x + i);
+    vy_ref = T(s.frame_dvr_dr) * load<T>(s.y + i);
+  }
   const T vz_ref = T(s.frame_vz0) + T(s.frame_dvz_dz) * load<T>(s.z + i);
   max_d2 = vmax(max_d2, step_axis(s.x, s.vx, s.fx, s.x0, s.ax, s.ix, s.gx, vx_ref) +
                             step_axis(s.y, s.vy, s.fy, s.y0, s.ay, s.iy, s.gy, vy_ref) +
@@ -101,13 +105,9 @@ template <bool Rotation, bool Energy, class T> inline void integrate_lanes(std::
   }
 }
 
-}  // namespace detail
-
-/// Advances particles [r.begin, r.end) by one step: v += (F + F_damp)/m dt, x += v dt, and the same
-/// for spin, with F_damp = -alpha |F| sign(v - v_ref) per component (v_ref: the damping frame,
-/// IntegrateView::frame_*: an axial and a radial affine field, zero by default). Fixed components keep their velocity.
-template <bool Rotation, bool Energy, class Path = SimdTag, class T = RealBatch>
-inline IntegrateStats integrate(BlockRange r, const IntegrateView& s, Real dt, Real alpha) noexcept {
+/// integrate() for one damping-frame variant (Radial: frame_dvr_dr != 0).
+template <bool Rotation, bool Energy, class Path, class T, bool Radial>
+inline IntegrateStats integrate_variant(BlockRange r, const IntegrateView& s, Real dt, Real alpha) noexcept {
   std::size_t i = r.begin;
   IntegrateStats out;
   // Lane blocks of kLanes (whatever the width of T) from r.begin, then a scalar tail: the energy
@@ -118,22 +118,33 @@ inline IntegrateStats integrate(BlockRange r, const IntegrateView& s, Real dt, R
     constexpr std::size_t W = lanes_of<T>;
     for (; i + kLanes <= r.end; i += kLanes)
       for (std::size_t q = 0; q < LaneSums<T>::kParts; ++q)
-        detail::integrate_lanes<Rotation, Energy>(i + q * W, s, dt, alpha, max_d2, w_damp.part[q], ke.part[q],
-                                                  w_body.part[q], w_int.part[q]);
+        detail::integrate_lanes<Rotation, Energy, Radial>(i + q * W, s, dt, alpha, max_d2, w_damp.part[q], ke.part[q],
+                                                          w_body.part[q], w_int.part[q]);
   }
   out.max_disp2 = lane_max(max_d2);
   out.work_damping = w_damp.sum(), out.kinetic = ke.sum(), out.work_body = w_body.sum(),
   out.work_internal = w_int.sum();
   Real max_d2_tail = 0, w_damp_tail = 0, ke_tail = 0, w_body_tail = 0, w_int_tail = 0;
   for (; i < r.end; ++i)
-    detail::integrate_lanes<Rotation, Energy>(i, s, dt, alpha, max_d2_tail, w_damp_tail, ke_tail, w_body_tail,
-                                              w_int_tail);
+    detail::integrate_lanes<Rotation, Energy, Radial>(i, s, dt, alpha, max_d2_tail, w_damp_tail, ke_tail, w_body_tail,
+                                                      w_int_tail);
   out.max_disp2 = vmax(out.max_disp2, max_d2_tail);
   out.work_damping += w_damp_tail;
   out.kinetic += ke_tail;
   out.work_body += w_body_tail;
   out.work_internal += w_int_tail;
   return out;
+}
+}  // namespace detail
+
+/// Advances particles [r.begin, r.end) by one step: v += (F + F_damp)/m dt, x += v dt, and the same
+/// for spin, with F_damp = -alpha |F| sign(v - v_ref) per component (v_ref: the damping frame,
+/// IntegrateView::frame_*: an axial and a radial affine field, zero by default). Fixed components
+/// keep their velocity.
+template <bool Rotation, bool Energy, class Path = SimdTag, class T = RealBatch>
+inline IntegrateStats integrate(BlockRange r, const IntegrateView& s, Real dt, Real alpha) noexcept {
+  return s.frame_dvr_dr != 0 ? detail::integrate_variant<Rotation, Energy, Path, T, true>(r, s, dt, alpha)
+                             : detail::integrate_variant<Rotation, Energy, Path, T, false>(r, s, dt, alpha);
 }
 
 }  // namespace dem::kernels
