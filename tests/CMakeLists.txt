@@ -51,9 +51,15 @@ if(TARGET triax_config)
   # Issue 16: a finished run is never touched, the lock, forged checkpoints, failed writes (smallest scene).
   dem_add_test(test_triax_safety regression regression/test_triax_safety.cpp)
   target_compile_definitions(test_triax_safety PRIVATE TRIAX_EXE="$<TARGET_FILE:triax>"
-                                                       TRIAX_FAULTFS="$<TARGET_FILE:triax_faultfs>")
+                                                       TRIAX_FAULTFS="$<TARGET_FILE:triax_faultfs>"
+                                                       TRIAX_SANITIZER="${DEM_SANITIZER}")
   add_dependencies(test_triax_safety triax triax_faultfs)
-  set_tests_properties(test_triax_safety PROPERTIES TIMEOUT 600)
+  # (a sanitizer build runs 50-300x slower: measured 2026-12-17, ASan, the reference run past 120 s)
+  if(DEM_SANITIZER STREQUAL "none")
+    set_tests_properties(test_triax_safety PROPERTIES TIMEOUT 600)
+  else()
+    set_tests_properties(test_triax_safety PROPERTIES TIMEOUT 12000)
+  endif()
   dem_add_test(test_cli unit unit/scenarios/test_cli.cpp)
   target_compile_definitions(test_cli PRIVATE TRIAX_EXE="$<TARGET_FILE:triax>" TRIAX_SANITIZER="${DEM_SANITIZER}"
                                               TRIAX_REFERENCE_TOML="${PROJECT_SOURCE_DIR}/scenarios/reference.toml")

@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <string_view>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -102,8 +103,9 @@ std::string sf() { return "--set 'sample.file=" + sample_path().string() + "'"; 
 
 /// The fault library's settings for the shell (tests/support/faultfs.cpp).
 std::string fault(const std::string& path, int from = 1) {
-  return "ASAN_OPTIONS=verify_asan_link_order=0 LD_PRELOAD='" + std::string(TRIAX_FAULTFS) + "' TRIAX_FAULT_PATH='" +
-         path + "' TRIAX_FAULT_FROM=" + std::to_string(from) + " ";
+  return "ASAN_OPTIONS=\"${ASAN_OPTIONS:+$ASAN_OPTIONS:}verify_asan_link_order=0\" LD_PRELOAD='" +
+         std::string(TRIAX_FAULTFS) + "' TRIAX_FAULT_PATH='" + path + "' TRIAX_FAULT_FROM=" + std::to_string(from) +
+         " ";
 }
 
 struct Result {
@@ -111,8 +113,12 @@ struct Result {
   std::string err;
 };
 
+/// The wall-time limits below are for an optimised build; a sanitizer build runs 50-300 x slower
+/// (ASan, measured), so its limits are 20 x longer (they catch a hang, not a slow run).
+constexpr int kTimeScale = std::string_view(TRIAX_SANITIZER) == "none" ? 1 : 20;
+
 std::string command(const std::string& args, const fs::path& err, const std::string& prefix, int seconds) {
-  return prefix + "timeout -k 5 " + std::to_string(seconds) + " '" + exe() + "' " + args + " 2>" + q(err) +
+  return prefix + "timeout -k 5 " + std::to_string(kTimeScale * seconds) + " '" + exe() + "' " + args + " 2>" + q(err) +
          " </dev/null";
 }
 
@@ -147,7 +153,7 @@ Background start(const std::string& args, const fs::path& err) {
 /// Waits until the process has written `text` to stderr (true), or has ended, or `seconds` passed.
 bool wait_for(Background& b, const std::string& text, double seconds) {
   const auto t0 = std::chrono::steady_clock::now();
-  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < seconds) {
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < kTimeScale * seconds) {
     if (slurp(b.err).find(text) != std::string::npos) return true;
     if (!b.ended && ::waitpid(b.pid, &b.status, WNOHANG) == b.pid) b.ended = true;
     if (b.ended) return slurp(b.err).find(text) != std::string::npos;
