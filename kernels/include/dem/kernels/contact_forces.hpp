@@ -66,7 +66,6 @@ template <class Law, class Features, class T> [[gnu::flatten]] inline void pair_
   const auto active = (u_n >= T(0)) && has_d;
   store<T>(p.overlap + c, u_n);
 
-  const auto k = Law::template load<T>(p.constants, c);
   // Lever arms: x_c - x_i = l_i n, x_c - x_j = -l_j n (contact point mid-overlap).
   const T l_i = ri - T(0.5) * u_n;
   const T l_j = rj - T(0.5) * u_n;
@@ -104,6 +103,9 @@ template <class Law, class Features, class T> [[gnu::flatten]] inline void pair_
   } else {
     rotate_shear(fs, n_old, n, phi);
   }
+  // The constants are loaded where they are first used: loaded up front they stay live across the
+  // gathers and spill (callgrind: +0.7 % instructions per step in the pair kernel).
+  const auto k = Law::template load<T>(p.constants, c);
   const ContactForce<T> cf =
       contact_force<typename Law::model_type, Features::has_viscous>(k.model, u_n, v_n, v_s, fs, dt, no_tension);
 

@@ -128,7 +128,6 @@ template <class Law, class Features> inline void compute_wall_forces(BlockRange 
       }
       continue;
     }
-    const auto k = Law::template load<Real>(q.constants, c);
     const Real l = b.r[i] - 0.5 * u_n;  // x_c - x_ball = -l n
     Vec3<Real> v{b.vx[i] - w.vx, b.vy[i] - w.vy, b.vz[i] - w.vz};
     Real phi = 0;
@@ -156,6 +155,7 @@ template <class Law, class Features> inline void compute_wall_forces(BlockRange 
     } else {
       rotate_shear(fs, n_old, n, phi);
     }
+    const auto k = Law::template load<Real>(q.constants, c);  // at first use (fewer spills)
     const ContactForce<Real> cf =
         contact_force<typename Law::model_type, Features::has_viscous>(k.model, u_n, v_n, v_s, fs, dt, no_tension);
     q.fs_x[c] = fs.x, q.fs_y[c] = fs.y, q.fs_z[c] = fs.z;
