@@ -48,7 +48,7 @@ struct HistoryValues {
   double cn = 0, por = 0, ke = 0, unbalanced = 0, dt = 0, sigma1_a0 = 0, q_measured = 0, v_in = 0;
   std::uint64_t broken_tension = 0, broken_shear = 0, growth = 0;
   double s1m = 0, s3l = 0, srr = 0, s3c = 0, imbalance = 0, f_mem_z = 0, n_mean = 0, n_max = 0, dvz = 0, a_lat = 0,
-         pen = 0;
+         pen = 0, sh_sample = 0;
 };
 
 /// A column of history.csv: its name, unit, meaning and the value it prints. The header, every row and
@@ -107,6 +107,10 @@ const Column kColumns[] = {
      "largest sample-sphere centre depth beyond a touching ball's sheet plane / ball radius (monitor: "
      "membrane.penetration_depth_limit; -1 = no contact)",
      &V::pen},
+    {"sigma_h_sample", "Pa",
+     "(sigma_xx + sigma_yy) / 2 of the whole sample between the platens (slab stress over the membrane's inner "
+     "volume): the horizontal stress the sample carries, which equilibrium ties to the membrane's traction",
+     &V::sh_sample},
 };
 
 std::string history_sidecar() {
@@ -275,6 +279,10 @@ HistoryValues history_values(RunContext& c) {
   r.cn = cn, r.por = por, r.ke = ke, r.dt = sim.params().dt, r.sigma1_a0 = 0.5 * (r.ft + r.fb) / a0;
   r.q_measured = s1m - s3m, r.broken_tension = st.broken_tension, r.broken_shear = st.broken_shear;
   r.growth = mem.n_growth_events(), r.s1m = s1m, r.s3l = s3l, r.srr = srr, r.dvz = sim.params().damping_dvz_dz;
+  if (r.v_in > 0 && h > 0) {
+    const auto whole = core::slab_stress(sim, &c.bonds, 0, zb, zt, {r.v_in});
+    r.sh_sample = 0.5 * (whole[0].stress[0] + whole[0].stress[4]);
+  }
   return r;
 }
 
@@ -337,9 +345,53 @@ void HistoryObserver::stage_ending(RunContext& c, const Stage&, StageId next) {
 
 // --- snapshots --------------------------------------------------------------------------------------
 
+namespace {
+/// The sample's mean stress per tenth of the height between the platens (core::slab_stress over the
+/// membrane's inner volume of each tenth), next to each snapshot: stress_NNNNN.csv [Pa, compression
+/// positive]. s_h = (sxx + syy) / 2 is the slab's horizontal (confining) stress.
+void write_stress_profile(RunContext& c, const std::string& path) {
+  if (!c.mem) return;
+  const double zb = c.sim.wall(c.st.w_bot).pz, zt = c.sim.wall(c.st.w_top).pz;
+  constexpr std::size_t kSlabs = 10;
+  std::vector<Real> vol(kSlabs);
+  for (std::size_t k = 0; k < kSlabs; ++k) {
+    const double z0 = zb + (zt - zb) * static_cast<double>(k) / kSlabs;
+    const double z1 = zb + (zt - zb) * static_cast<double>(k + 1) / kSlabs;
+    vol[k] = c.mem->volume_between(z0, z1, membrane::AreaConvention::inner);
+    if (!(vol[k] > 0)) return;  // no membrane band there (not reached in a triaxial run)
+  }
+  const auto slabs = core::slab_stress(c.sim, &c.bonds, 0, zb, zt, vol);
+  // The membrane's radial traction on each tenth: the inward force of the membrane-sample contacts on
+  // spheres centred in the tenth over the tenth's lateral area (the slab's boundary pressure; s_h minus
+  // it is the first moment of the shear tractions on the slab's faces).
+  std::vector<double> f_rad(kSlabs, 0.0);
+  const auto& ps = c.sim.particles();
+  const auto& pl = c.sim.pairs();
+  c.mem->for_each_sample_contact([&](std::size_t k, std::size_t, std::size_t s) {
+    const double t = (ps.z[s] - zb) / (zt - zb) * kSlabs, rr = std::sqrt(ps.x[s] * ps.x[s] + ps.y[s] * ps.y[s]);
+    if (!(t >= 0) || !(t < kSlabs) || !(rr > 0)) return;
+    const double sg = s == pl.j[k] ? 1.0 : -1.0;
+    f_rad[static_cast<std::size_t>(t)] -= sg * (pl.f_x[k] * ps.x[s] + pl.f_y[k] * ps.y[s]) / rr;
+  });
+  std::string csv = "slab,z_lo,z_hi,n_spheres,volume,sxx,syy,szz,syz,sxz,sxy,s1,s2,s3,s_h,t_membrane\n";
+  for (std::size_t k = 0; k < slabs.size(); ++k) {
+    const auto& t = slabs[k].stress;
+    csv += std::to_string(k) + "," + fmt(slabs[k].z_lo) + "," + fmt(slabs[k].z_hi) + "," +
+           std::to_string(slabs[k].n_balls) + "," + fmt(vol[k]) + "," + fmt(t[0]) + "," + fmt(t[4]) + "," + fmt(t[8]) +
+           "," + fmt(t[5]) + "," + fmt(t[2]) + "," + fmt(t[1]) + "," + fmt(slabs[k].principal[0]) + "," +
+           fmt(slabs[k].principal[1]) + "," + fmt(slabs[k].principal[2]) + "," + fmt(0.5 * (t[0] + t[4])) + ",";
+    const double a_lat = c.mem->lateral_area_between(slabs[k].z_lo, slabs[k].z_hi);
+    csv += fmt(a_lat > 0 ? f_rad[k] / a_lat : 0.0) + "\n";
+  }
+  write_text_atomic(path, csv);
+}
+}  // namespace
+
 void SnapshotObserver::write(RunContext& c, double time_value) {
   if (c.sc.output.snapshot_every_strain <= 0) return;
   char name[64];
+  std::snprintf(name, sizeof name, "stress_%05llu.csv", static_cast<unsigned long long>(c.st.n_snapshots));
+  write_stress_profile(c, c.path(std::string("snapshots/") + name));
   std::snprintf(name, sizeof name, "snap_%05llu.vtp", static_cast<unsigned long long>(c.st.n_snapshots));
   SnapshotFields f;
   f.bonds_intact = bonds_per_particle(c.sim.particles(), c.bonds);

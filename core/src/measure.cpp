@@ -84,6 +84,82 @@ std::array<Real, 3> symmetric_eigenvalues(const std::array<Real, 9>& m) {
   return ev;
 }
 
+void for_each_contact_force(const Simulation& sim, const BondStore* bonds,
+                            const std::function<void(const ContactForceView&)>& fn) {
+  const ParticleStore& ps = sim.particles();
+  const PairList& pl = sim.pairs();
+  for (std::size_t c = 0; c < pl.size(); ++c) {
+    const Real u = pl.overlap[c];
+    if (!(u >= 0)) continue;
+    fn({false, pl.i[c], pl.j[c], V3{pl.n_x[c], pl.n_y[c], pl.n_z[c]}, V3{pl.f_x[c], pl.f_y[c], pl.f_z[c]}, u, true,
+        true});
+  }
+  const WallContactList& wl = sim.wall_contacts();
+  for (std::size_t c = 0; c < wl.size(); ++c) {
+    const Real u = wl.overlap[c];
+    if (!(u >= 0)) continue;
+    fn({true, wl.p[c], wl.p[c], V3{wl.n_x[c], wl.n_y[c], wl.n_z[c]}, V3{wl.f_x[c], wl.f_y[c], wl.f_z[c]}, u, true,
+        false});
+  }
+  // A parallel bond acts in parallel with the pair-list contact of the same pair: its force is added,
+  // but a touching pair counts once.
+  if (!bonds) return;
+  for (std::size_t c = 0; c < bonds->size(); ++c) {
+    const bool intact = bonds->is_intact[c] != 0;
+    const bool contact_kind = bonds->kind[c] == BondKind::contact;
+    const Real u = bonds->overlap[c];
+    if (!intact && !(contact_kind && u >= 0)) continue;
+    const Index a = ps.index_of(bonds->id_a[c]), b = ps.index_of(bonds->id_b[c]);
+    const bool counts = contact_kind || !pair_touching(pl, std::min(a, b), std::max(a, b));
+    fn({false, a, b, V3{bonds->n_x[c], bonds->n_y[c], bonds->n_z[c]}, V3{bonds->f_x[c], bonds->f_y[c], bonds->f_z[c]},
+        u, counts, contact_kind});
+  }
+}
+
+std::vector<SlabStress> slab_stress(const Simulation& sim, const BondStore* bonds, std::uint8_t group, Real z_bot,
+                                    Real z_top, const std::vector<Real>& volumes) {
+  const std::size_t n_slabs = volumes.size();
+  const Real h = n_slabs ? (z_top - z_bot) / static_cast<Real>(n_slabs) : Real(0);
+  if (n_slabs == 0 || !(h > 0) || !std::isfinite(h))
+    throw InvalidInput("slab_stress: needs at least one slab and z_top > z_bot (z_bot = " + std::to_string(z_bot) +
+                       ", z_top = " + std::to_string(z_top) + ")");
+  for (Real v : volumes)
+    if (!(v > 0) || !std::isfinite(v))
+      throw InvalidInput("slab_stress: every slab volume must be finite and > 0 (got " + std::to_string(v) + ")");
+  const ParticleStore& ps = sim.particles();
+  const std::size_t n = ps.size();
+  constexpr std::size_t kNone = ~std::size_t{0};
+  std::vector<std::size_t> slab(n, kNone);
+  std::vector<SlabStress> out(n_slabs);
+  for (std::size_t k = 0; k < n_slabs; ++k)
+    out[k].z_lo = z_bot + h * static_cast<Real>(k), out[k].z_hi = z_bot + h * static_cast<Real>(k + 1);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (ps.group[i] != group) continue;
+    const Real t = (ps.z[i] - z_bot) / h;
+    if (!(t >= 0) || !(t < static_cast<Real>(n_slabs))) continue;
+    slab[i] = static_cast<std::size_t>(t);
+    ++out[slab[i]].n_balls;
+  }
+  std::vector<Outer> sum(n_slabs);
+  for_each_contact_force(sim, bonds, [&](const ContactForceView& k) {
+    if (k.wall) {
+      if (slab[k.a] == kNone) return;
+      const Real l = ps.radius[k.a] - 0.5 * k.u;
+      sum[slab[k.a]].add(V3{-l * k.n[0], -l * k.n[1], -l * k.n[2]}, k.f);
+      return;
+    }
+    const Real la = ps.radius[k.a] - 0.5 * k.u, lb = ps.radius[k.b] - 0.5 * k.u;
+    if (slab[k.b] != kNone) sum[slab[k.b]].add(V3{-lb * k.n[0], -lb * k.n[1], -lb * k.n[2]}, k.f);
+    if (slab[k.a] != kNone)
+      sum[slab[k.a]].add(V3{la * k.n[0], la * k.n[1], la * k.n[2]}, V3{-k.f[0], -k.f[1], -k.f[2]});
+  });
+  for (std::size_t k = 0; k < n_slabs; ++k) {
+    out[k].stress = symmetrised(sum[k].m, -1 / volumes[k]);
+    out[k].principal = symmetric_eigenvalues(out[k].stress);
+  }
+  return out;
+}
+
 MeasureResult measure(const Simulation& sim, const BondStore* bonds, const MeasureSphere& s,
                       std::uint8_t sample_group) {
   const Real R = s.radius;
@@ -139,44 +215,18 @@ MeasureResult measure(const Simulation& sim, const BondStore* bonds, const Measu
       v_mat -= sphere_intersection_volume(ps.radius[a], ps.radius[b], ps.radius[a] + ps.radius[b] - u);
   };
 
-  // 2. Ball-ball contacts of the pair list (touching: overlap >= 0, the kernel's activity test).
-  const PairList& pl = sim.pairs();
-  for (std::size_t c = 0; c < pl.size(); ++c) {
-    const Real u = pl.overlap[c];
-    if (!(u >= 0)) continue;
-    ball_ball(pl.i[c], pl.j[c], V3{pl.n_x[c], pl.n_y[c], pl.n_z[c]}, u, V3{pl.f_x[c], pl.f_y[c], pl.f_z[c]}, true,
-              true);
-  }
-  // 3. Ball-wall contacts: normal from the wall to the ball, force on the ball, x_c = x_p - l n.
-  const WallContactList& wl = sim.wall_contacts();
-  for (std::size_t c = 0; c < wl.size(); ++c) {
-    const Real u = wl.overlap[c];
-    if (!(u >= 0)) continue;
-    const Index p = wl.p[c];
-    if (ps.group[p] != sample_group) continue;
-    const Real l = ps.radius[p] - 0.5 * u;
-    const V3 nv{wl.n_x[c], wl.n_y[c], wl.n_z[c]}, f{wl.f_x[c], wl.f_y[c], wl.f_z[c]};
-    const V3 arm{-l * nv[0], -l * nv[1], -l * nv[2]};  // x_c - x_p
-    if (inside[p]) pfc.add(arm, f), ++n_all[p], ++n_mech[p];
+  // 2. Every contact: ball-ball (pairs and bonds) and ball-wall (x_c = x_p - l n).
+  for_each_contact_force(sim, bonds, [&](const ContactForceView& k) {
+    if (!k.wall) return ball_ball(k.a, k.b, k.n, k.u, k.f, k.counts, k.lens);
+    const Index p = k.a;
+    if (ps.group[p] != sample_group) return;
+    const Real l = ps.radius[p] - 0.5 * k.u;
+    const V3 arm{-l * k.n[0], -l * k.n[1], -l * k.n[2]};  // x_c - x_p
+    if (inside[p]) pfc.add(arm, k.f), ++n_all[p], ++n_mech[p];
     // Body 1 = wall (at x_c), body 2 = ball: branch vector x_p - x_c.
     if (inside_point(ps.x[p] + arm[0], ps.y[p] + arm[1], ps.z[p] + arm[2]))
-      love.add(f, V3{-arm[0], -arm[1], -arm[2]}), ++n_love;
-  }
-  // 4. Bonds: intact bonds, and broken contact bonds that still touch (frictional contacts owned by
-  // the bond list: their pair is excluded from the pair list). A parallel bond acts in parallel with
-  // the pair-list contact of the same pair: its force is added, but a touching pair counts once.
-  if (bonds) {
-    for (std::size_t c = 0; c < bonds->size(); ++c) {
-      const bool intact = bonds->is_intact[c] != 0;
-      const bool contact_kind = bonds->kind[c] == BondKind::contact;
-      const Real u = bonds->overlap[c];
-      if (!intact && !(contact_kind && u >= 0)) continue;
-      const Index a = ps.index_of(bonds->id_a[c]), b = ps.index_of(bonds->id_b[c]);
-      const bool counts = contact_kind || !pair_touching(pl, std::min(a, b), std::max(a, b));
-      ball_ball(a, b, V3{bonds->n_x[c], bonds->n_y[c], bonds->n_z[c]}, u,
-                V3{bonds->f_x[c], bonds->f_y[c], bonds->f_z[c]}, counts, contact_kind);
-    }
-  }
+      love.add(k.f, V3{-arm[0], -arm[1], -arm[2]}), ++n_love;
+  });
 
   // 5. Results.
   const Real v_sphere = ball_volume(R);

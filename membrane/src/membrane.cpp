@@ -241,6 +241,26 @@ Real Membrane::volume(AreaConvention c) const {
   return v;
 }
 
+Real Membrane::volume_between(Real z0, Real z1, AreaConvention c) const {
+  Real v = 0;
+  for (const RowState& st : rows_) {
+    const Real t = std::min(st.z_hi, z1) - std::max(st.z_lo, z0);
+    if (st.thickness <= 0 || !(t > 0)) continue;
+    v += (c == AreaConvention::centre ? std::fabs(st.geom.area) : st.area_inner) * t;
+  }
+  return v;
+}
+
+Real Membrane::lateral_area_between(Real z0, Real z1) const {
+  Real a = 0;
+  for (const RowState& st : rows_) {
+    const Real t = std::min(st.z_hi, z1) - std::max(st.z_lo, z0);
+    if (st.thickness <= 0 || !(t > 0)) continue;
+    a += 2 * std::numbers::pi * std::sqrt(std::max(Real(0), st.area_inner) / std::numbers::pi) * t;
+  }
+  return a;
+}
+
 Real Membrane::mean_area(AreaConvention c) const {
   const Real h = z_top() - z_bottom();
   return h > 0 ? volume(c) / h : 0;

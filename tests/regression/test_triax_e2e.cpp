@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <algorithm>
 #include <cstdlib>
@@ -362,6 +363,27 @@ TEST_CASE("triax run: stages in order, compression-positive signs, every output 
       const std::string v = slurp(e.path());
       CHECK_THAT(v, Contains("NumberOfPoints=\"" + std::to_string(n_points) + "\""));
       CHECK_THAT(v, Contains("rotation") && Contains("bonds_intact") && Contains("kind"));
+      // beside it, the slab stress profile: ten tenths holding every sample sphere (a centre cannot
+      // leave the space between the platens), finite stresses
+      std::string name = e.path().filename().string();
+      name.replace(0, 4, "stress").replace(name.size() - 4, 4, ".csv");
+      std::istringstream csv(slurp(d / "snapshots" / name));
+      std::string line;
+      std::getline(csv, line);
+      CHECK(line == "slab,z_lo,z_hi,n_spheres,volume,sxx,syy,szz,syz,sxz,sxy,s1,s2,s3,s_h,t_membrane");
+      long n_rows = 0, spheres = 0;
+      while (std::getline(csv, line)) {
+        ++n_rows;
+        std::vector<double> f;
+        std::istringstream ls(line);
+        for (std::string x; std::getline(ls, x, ',');) f.push_back(std::stod(x));
+        REQUIRE(f.size() == 16);
+        spheres += static_cast<long>(f[3]);
+        for (double x : f) CHECK(std::isfinite(x));
+        CHECK(f[4] > 0);
+      }
+      CHECK(n_rows == 10);
+      CHECK(spheres == summary_count("n_sample"));
     }
   CHECK(n_vtp >= 3);  // shear start, 0.5 %, 1 %
   // plots: written when matplotlib is available (the run succeeds without it and says so)

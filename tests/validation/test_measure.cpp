@@ -306,3 +306,35 @@ TEST_CASE("measure: membrane partners, rattlers, and a bonded touching pair coun
   CHECK(m1.n_contacts == 0);
   CHECK(m1.stress_love[0] == 0.0);
 }
+
+TEST_CASE("slab_stress: simple cubic layers under uniform overlap, closed form", "[measure]") {
+  // One lattice layer per slab (slab faces halfway between layers), the layers that have both axial
+  // neighbours. Every z contact carries K_n delta with arm a/2 on each ball: sigma_zz = K_n delta / a^2
+  // over the slab volume (2m+1)^2 a^2 x a. In x and y the lattice's side faces have no outer
+  // neighbour, so each row of 2m + 1 balls holds 2m contacts: sigma_xx = sigma_yy = 2m/(2m+1) K_n delta / a^2.
+  // Closed forms, so the tolerance is rounding (1e-12 relative); forces are axis-aligned, so shear is 0.
+  const Real delta = 1e-6, a = kD - delta, k_series = kKn / 2, half = 6 * kD;
+  const Real sigma = k_series * delta / (a * a);
+  Simulation sim = lattice_simulation(Lattice::simple_cubic, kR, a, half, kKn);
+  const int m = static_cast<int>(std::floor(half / a));
+  const std::size_t n_slabs = static_cast<std::size_t>(2 * m - 1);
+  const Real side = (2 * m + 1) * a;
+  const auto slabs =
+      slab_stress(sim, nullptr, 0, (-m + 0.5) * a, (m - 0.5) * a, std::vector<Real>(n_slabs, side * side * a));
+  REQUIRE(slabs.size() == n_slabs);
+  const Real lateral = Real(2 * m) / Real(2 * m + 1);
+  for (const auto& s : slabs) {
+    CAPTURE(s.z_lo, s.stress[0] / sigma, s.stress[4] / sigma, s.stress[8] / sigma);
+    CHECK(s.n_balls == static_cast<std::size_t>((2 * m + 1) * (2 * m + 1)));
+    CHECK(std::fabs(s.stress[8] / sigma - 1) < 1e-12);
+    CHECK(std::fabs(s.stress[0] / (lateral * sigma) - 1) < 1e-12);
+    CHECK(std::fabs(s.stress[4] / (lateral * sigma) - 1) < 1e-12);
+    for (int i : {1, 2, 3, 5, 6, 7}) CHECK(std::fabs(s.stress[i]) <= 1e-12 * sigma);
+    CHECK(std::fabs(s.principal[0] / sigma - 1) < 1e-12);
+    CHECK(std::fabs(s.principal[2] / (lateral * sigma) - 1) < 1e-12);
+  }
+  // Bad input: a clear error, no crash.
+  CHECK_THROWS_AS(slab_stress(sim, nullptr, 0, 1, 0, {1.0}), InvalidInput);
+  CHECK_THROWS_AS(slab_stress(sim, nullptr, 0, 0, 1, {}), InvalidInput);
+  CHECK_THROWS_AS(slab_stress(sim, nullptr, 0, 0, 1, {1.0, 0.0}), InvalidInput);
+}

@@ -14,6 +14,8 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <vector>
 #include "dem/core/bond_store.hpp"
 #include "dem/core/simulation.hpp"
 
@@ -52,6 +54,40 @@ struct MeasureResult {
 /// store order, O(N + contacts + bonds log(contacts per ball)).
 MeasureResult measure(const Simulation& sim, const BondStore* bonds, const MeasureSphere& s,
                       std::uint8_t sample_group = 0);
+
+/// One force-carrying contact as the stress averages see it (the conventions above): ball-ball (a
+/// pair or a bond: `wall` false, n from a to b, f the force on b) or ball-wall (`wall` true, a = b =
+/// the ball, n from the wall to the ball, f the force on the ball). u: overlap [m]. `counts`: false for a
+/// parallel bond whose pair also touches (a touching pair counts once in coordination numbers).
+/// `lens`: the overlap is material overlap (contacts, not a parallel bond's cement).
+struct ContactForceView {
+  bool wall;
+  Index a, b;
+  std::array<Real, 3> n, f;
+  Real u;
+  bool counts, lens;
+};
+/// Every force-carrying contact in store order: touching pairs (overlap >= 0, the kernel's activity
+/// test), touching wall contacts, and, if `bonds` is non-null, intact bonds plus broken contact bonds
+/// that still touch (the bond list owns those pairs). Deterministic, serial.
+void for_each_contact_force(const Simulation& sim, const BondStore* bonds,
+                            const std::function<void(const ContactForceView&)>& fn);
+
+/// The mean stress of horizontal slabs of a sample: volumes.size() equal slabs between z_bot and
+/// z_top, each sigma = -(1 / V_slab) sum over the balls of `group` whose centre lies in the slab of sum
+/// over their contacts (x_c - x_p) (x) F^{c->p}, symmetrised, compression positive (the particle form
+/// over the slab's volume; volumes[k]: slab k's volume, e.g. the membrane's inner volume between its
+/// faces, Membrane::volume_between).
+/// Its horizontal mean (sxx + syy) / 2 is the confining stress the slab carries: a slab's equilibrium
+/// ties it to the membrane's pressure plus the first moment of the shear tractions on its faces.
+struct SlabStress {
+  Real z_lo = 0, z_hi = 0;          ///< [m]
+  std::array<Real, 9> stress{};     ///< row-major, symmetrised [Pa]
+  std::array<Real, 3> principal{};  ///< eigenvalues, descending [Pa]
+  std::size_t n_balls = 0;          ///< ball centres in the slab
+};
+std::vector<SlabStress> slab_stress(const Simulation& sim, const BondStore* bonds, std::uint8_t group, Real z_bot,
+                                    Real z_top, const std::vector<Real>& volumes);
 
 /// Symmetric 3x3 eigenvalues (cyclic Jacobi, deterministic), descending. `m` is row-major; its
 /// symmetric part (m + m^T)/2 is used.

@@ -104,6 +104,11 @@ class Membrane final : public core::ForceModule {
   Real volume(AreaConvention c) const;
   /// Mean cross-section V / H between the platens [m^2] (docs/model.md §4.12, D5).
   Real mean_area(AreaConvention c) const;
+  /// The part of volume(c) between the heights z0 < z1: each loaded row's band [z_lo, z_hi] clipped
+  /// to [z0, z1] times the row's area [m^3] (a slab of the sample, for its mean stress).
+  Real volume_between(Real z0, Real z1, AreaConvention c) const;
+  /// The part of lateral_area() between the heights z0 < z1 (bands clipped as in volume_between) [m^2].
+  Real lateral_area_between(Real z0, Real z1) const;
   /// The inner (sample-side) lateral surface between the platens, projected on the radial
   /// direction: sum over loaded rows of 2 pi r_k t_k with r_k = sqrt(A_inner,k / pi), the radius of
   /// the row's inner cross-section [m^2]. A uniform radial traction s on the sample carries a total
