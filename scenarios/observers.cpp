@@ -331,7 +331,7 @@ void HistoryObserver::row(RunContext& c) {
   const HistoryValues v = history_values(c);
   if (std::fputs(history_line(v).c_str(), f_) < 0) throw IoError(path_ + ": write failed: " + std::strerror(errno));
   last_row_step_ = v.step;
-  if (c.st.stage == kShear) c.rows.push_back({v.ea, v.ev, v.q, v.s3m, v.s3c});
+  if (c.st.stage == kShear) c.rows.push_back({v.ea, v.ev, v.q, v.s3m, v.s3c, v.sh_sample});
 }
 
 void HistoryObserver::after_step(RunContext& c, const Stage&) {
@@ -544,6 +544,12 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
   for (const auto& r : rows)
     s3c_dev = std::max(s3c_dev, std::fabs(r.s3c - sc.loading.confining_pressure) / sc.loading.confining_pressure);
   j.add("max_sigma3_contact_deviation", s3c_dev);
+  // the whole sample's horizontal stress (reported beside the verdict: a banded sample's local
+  // measure can leave the band while the sample as a whole carries p; docs/membrane_fidelity.md)
+  double sh_dev = 0;
+  for (const auto& r : rows)
+    sh_dev = std::max(sh_dev, std::fabs(r.sh - sc.loading.confining_pressure) / sc.loading.confining_pressure);
+  j.add("max_sigma_h_sample_deviation", sh_dev);
   j.add("sigma3_within_5pct", s3dev <= 0.05 && s3c_dev <= 0.05);
   // the sample's profile at the start of shear (D15): ends against the interior
   j.add("profile_interior_solid_fraction", c.profile0.interior_solid_fraction);

@@ -5,6 +5,7 @@
 // checkpoint written before it existed loads with the member at its default; bump kRunSectionVersion
 // when the meaning of a stored member changes.
 #pragma once
+#include <limits>
 #include <cstdint>
 #include "analysis.hpp"
 #include "dem/core/archive.hpp"
@@ -41,6 +42,9 @@ struct RunState {
 /// One history row of the shear stage, kept for summary.json.
 struct ShearRow {
   double ea, ev, q, s3m, s3c;  // s3c: sigma3 from the membrane's contact traction
+  // The whole sample's (sigma_xx + sigma_yy) / 2 (sigma_h_sample); NaN in rows of a checkpoint written
+  // before it existed (left out of the summary's maximum).
+  double sh = std::numeric_limits<double>::quiet_NaN();
 };
 
 inline constexpr std::uint32_t kRunSectionVersion = 1;     ///< the checkpoint's "run" section
@@ -61,7 +65,7 @@ template <class V, class S> void run_state_fields(V& v, S& s) {
 
 /// ShearRow: one row of the shear (the summary's peak and residual values).
 template <class V, class R> void shear_row_fields(V& v, R& r) {
-  v("ea", r.ea), v("ev", r.ev), v("q", r.q), v("s3m", r.s3m), v("s3c", r.s3c);
+  v("ea", r.ea), v("ev", r.ev), v("q", r.q), v("s3m", r.s3m), v("s3c", r.s3c), v("sh", r.sh);
 }
 
 template <class V> void fields(V& v, RunState& s) { run_state_fields(v, s); }
