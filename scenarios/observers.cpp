@@ -490,12 +490,10 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
   j.add("status", status);
   if (!message.empty()) j.add("message", message);
   // shear-curve results
-  double q_peak = 0, ea_peak = 0, ea_dil = 0, s3dev = 0;
-  for (const auto& r : rows) {
+  double q_peak = 0, ea_peak = 0, ea_dil = 0;
+  for (const auto& r : rows)
     if (r.q > q_peak) q_peak = r.q, ea_peak = r.ea;
-    const double p = sc.loading.confining_pressure;
-    s3dev = std::max(s3dev, std::fabs(r.s3m - p) / p);
-  }
+  const Sigma3Deviations dev = sigma3_deviations(rows, sc.loading.confining_pressure);
   // maximum rate of dilation -d(eps_v)/d(eps_a): eps_v resampled on a 0.05 % strain grid, slope over +-0.25 %
   if (rows.size() >= 2) {
     const double de = 0.0005, half = 0.0025;
@@ -519,7 +517,7 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
   j.add("peak_deviatoric_stress", q_peak);
   j.add("axial_strain_at_peak", ea_peak);
   j.add("axial_strain_at_max_dilation_rate", ea_dil);
-  j.add("max_sigma3_deviation", s3dev);
+  j.add("max_sigma3_deviation", dev.spheres);
   j.add("final_axial_strain", rows.empty() ? 0.0 : rows.back().ea);
   j.add("final_volumetric_strain", rows.empty() ? 0.0 : rows.back().ev);
   j.add("final_deviatoric_stress", rows.empty() ? 0.0 : rows.back().q);
@@ -539,18 +537,12 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
   j.add("hoop_growth_events", static_cast<std::uint64_t>(c.mem ? c.mem->n_growth_events() : 0));
   j.add("monitor_warnings", st.monitor_warnings);
   j.add("density_scaling", sc.numerics.density_scaling);
-  // sigma3 within the paper's 5 % band during shear (measurement spheres and membrane contact traction)
-  double s3c_dev = 0;
-  for (const auto& r : rows)
-    s3c_dev = std::max(s3c_dev, std::fabs(r.s3c - sc.loading.confining_pressure) / sc.loading.confining_pressure);
-  j.add("max_sigma3_contact_deviation", s3c_dev);
-  // the whole sample's horizontal stress (reported beside the verdict: a banded sample's local
+  // sigma3 within the paper's 5 % band during shear (measurement spheres and membrane contact traction);
+  // the whole sample's horizontal stress beside it, not part of the verdict (a banded sample's local
   // measure can leave the band while the sample as a whole carries p; docs/membrane_fidelity.md)
-  double sh_dev = 0;
-  for (const auto& r : rows)
-    sh_dev = std::max(sh_dev, std::fabs(r.sh - sc.loading.confining_pressure) / sc.loading.confining_pressure);
-  j.add("max_sigma_h_sample_deviation", sh_dev);
-  j.add("sigma3_within_5pct", s3dev <= 0.05 && s3c_dev <= 0.05);
+  j.add("max_sigma3_contact_deviation", dev.contact);
+  j.add("max_sigma_h_sample_deviation", dev.sample);
+  j.add("sigma3_within_5pct", dev.within_5pct());
   // the sample's profile at the start of shear (D15): ends against the interior
   j.add("profile_interior_solid_fraction", c.profile0.interior_solid_fraction);
   j.add("profile_max_solid_fraction_dev", c.profile0.max_solid_fraction_dev);

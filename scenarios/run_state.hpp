@@ -6,6 +6,9 @@
 // when the meaning of a stored member changes.
 #pragma once
 #include <limits>
+#include <vector>
+#include <cmath>
+#include <algorithm>
 #include <cstdint>
 #include "analysis.hpp"
 #include "dem/core/archive.hpp"
@@ -61,6 +64,24 @@ template <class V, class S> void run_state_fields(V& v, S& s) {
   v("steps_confine", s.steps_confine), v("steps_hold", s.steps_hold), v("monitor_warnings", s.monitor_warnings);
   v("dt_shear", s.dt_shear), v("servo_v", s.servo_v), v("servo_v_bot", s.servo_v_bot);
   v("wall_seconds", s.wall_seconds), v("steps_timed", s.steps_timed), v("gen", s.gen);
+}
+
+/// The largest |x - p| / p over the shear rows of the measurement spheres' sigma3, the membrane's contact
+/// traction and the whole sample's (sigma_xx + sigma_yy) / 2 (rows without it, NaN, left out): the
+/// summary's max_sigma3_deviation, max_sigma3_contact_deviation, max_sigma_h_sample_deviation and the
+/// end-of-run warning.
+struct Sigma3Deviations {
+  double spheres = 0, contact = 0, sample = 0;
+  bool within_5pct() const { return spheres <= 0.05 && contact <= 0.05; }  // the paper's check (not `sample`)
+};
+inline Sigma3Deviations sigma3_deviations(const std::vector<ShearRow>& rows, double p) {
+  Sigma3Deviations d;
+  for (const ShearRow& r : rows) {
+    d.spheres = std::max(d.spheres, std::fabs(r.s3m - p) / p),
+    d.contact = std::max(d.contact, std::fabs(r.s3c - p) / p);
+    if (std::isfinite(r.sh)) d.sample = std::max(d.sample, std::fabs(r.sh - p) / p);
+  }
+  return d;
 }
 
 /// ShearRow: one row of the shear (the summary's peak and residual values).

@@ -555,18 +555,13 @@ int TriaxialRun::finish() {
     return kExitBadInput;
   }
   {  // say so when sigma3 left the paper's 5 % band (also summary.json: sigma3_within_5pct)
-    const double p = sc_.loading.confining_pressure;
-    double d_m = 0, d_c = 0, d_h = 0;
-    for (const auto& r : rows_) {
-      d_m = std::max(d_m, std::fabs(r.s3m - p) / p), d_c = std::max(d_c, std::fabs(r.s3c - p) / p);
-      d_h = std::max(d_h, std::fabs(r.sh - p) / p);
-    }
-    if (d_m > 0.05 || d_c > 0.05)
+    const Sigma3Deviations d = sigma3_deviations(rows_, sc_.loading.confining_pressure);
+    if (!d.within_5pct())
       std::fprintf(stderr,
                    "[warning] sigma3 left the 5 %% band of p during shear: max |sigma3 - p| / p = %.1f %% (measurement "
                    "spheres), %.1f %% (membrane contact traction); summary.json: sigma3_within_5pct = false (the whole "
                    "sample's (sxx + syy) / 2: %.1f %%)\n",
-                   100 * d_m, 100 * d_c, 100 * d_h);
+                   100 * d.spheres, 100 * d.contact, 100 * d.sample);
   }
   std::string msg;
   const bool plotted = problem.empty() && opt_.plots && run_plots(opt_.out_dir, msg);
