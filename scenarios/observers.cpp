@@ -32,6 +32,13 @@ std::string num4(double v) {
 
 namespace {
 
+/// The inward radial force of membrane-sample contact k on the sample sphere s [N] (0 on the axis).
+/// (pl.f is the force on pl.j.)
+double inward_radial_force(const core::PairList& pl, const core::ParticleStore& ps, std::size_t k, std::size_t s) {
+  const double sg = s == pl.j[k] ? 1.0 : -1.0, rr = std::sqrt(ps.x[s] * ps.x[s] + ps.y[s] * ps.y[s]);
+  return rr > 0 ? -(sg * (pl.f_x[k] * ps.x[s] + pl.f_y[k] * ps.y[s]) / rr) : 0.0;
+}
+
 // --- history.csv: the column table -----------------------------------------------------------------
 
 /// history.json "schema_version": 2 = sigma3_membrane_contact over the current lateral surface and the
@@ -212,9 +219,8 @@ HistoryValues history_values(RunContext& c) {
   // membrane's axial force on it (the axial balance below). (pl.f is the force on pl.j.)
   double f_mem_z = 0;
   mem.for_each_sample_contact([&](std::size_t k, std::size_t, std::size_t s) {
-    const double sg = s == pl.j[k] ? 1.0 : -1.0, rr = std::sqrt(ps.x[s] * ps.x[s] + ps.y[s] * ps.y[s]);
-    if (rr > 0) f_radial -= sg * (pl.f_x[k] * ps.x[s] + pl.f_y[k] * ps.y[s]) / rr;
-    f_mem_z += sg * pl.f_z[k];
+    f_radial += inward_radial_force(pl, ps, k, s);
+    f_mem_z += s == pl.j[k] ? pl.f_z[k] : -pl.f_z[k];
   });
   // Over the sample's current lateral surface (history schema 2; schema 1 divided by the initial
   // 2 pi R0 H, which read +9 % at 15 % strain from the area's growth alone: docs/membrane_fidelity.md).
@@ -353,11 +359,11 @@ void write_stress_profile(RunContext& c, const std::string& path) {
   if (!c.mem) return;
   const double zb = c.sim.wall(c.st.w_bot).pz, zt = c.sim.wall(c.st.w_top).pz;
   constexpr std::size_t kSlabs = 10;
+  const double h = (zt - zb) / kSlabs;  // the slab bounds as core::slab_stress draws them
   std::vector<Real> vol(kSlabs);
   for (std::size_t k = 0; k < kSlabs; ++k) {
-    const double z0 = zb + (zt - zb) * static_cast<double>(k) / kSlabs;
-    const double z1 = zb + (zt - zb) * static_cast<double>(k + 1) / kSlabs;
-    vol[k] = c.mem->volume_between(z0, z1, membrane::AreaConvention::inner);
+    vol[k] = c.mem->volume_between(zb + h * static_cast<double>(k), zb + h * static_cast<double>(k + 1),
+                                   membrane::AreaConvention::inner);
     if (!(vol[k] > 0)) return;  // no membrane band there (not reached in a triaxial run)
   }
   const auto slabs = core::slab_stress(c.sim, &c.bonds, 0, zb, zt, vol);
@@ -368,10 +374,8 @@ void write_stress_profile(RunContext& c, const std::string& path) {
   const auto& ps = c.sim.particles();
   const auto& pl = c.sim.pairs();
   c.mem->for_each_sample_contact([&](std::size_t k, std::size_t, std::size_t s) {
-    const double t = (ps.z[s] - zb) / (zt - zb) * kSlabs, rr = std::sqrt(ps.x[s] * ps.x[s] + ps.y[s] * ps.y[s]);
-    if (!(t >= 0) || !(t < kSlabs) || !(rr > 0)) return;
-    const double sg = s == pl.j[k] ? 1.0 : -1.0;
-    f_rad[static_cast<std::size_t>(t)] -= sg * (pl.f_x[k] * ps.x[s] + pl.f_y[k] * ps.y[s]) / rr;
+    const double t = (ps.z[s] - zb) / h;
+    if (t >= 0 && t < kSlabs) f_rad[static_cast<std::size_t>(t)] += inward_radial_force(pl, ps, k, s);
   });
   std::string csv = "slab,z_lo,z_hi,n_spheres,volume,sxx,syy,szz,syz,sxz,sxy,s1,s2,s3,s_h,t_membrane\n";
   for (std::size_t k = 0; k < slabs.size(); ++k) {

@@ -241,24 +241,25 @@ Real Membrane::volume(AreaConvention c) const {
   return v;
 }
 
-Real Membrane::volume_between(Real z0, Real z1, AreaConvention c) const {
-  Real v = 0;
+template <class F> Real Membrane::sum_over_bands(Real z0, Real z1, F per_height) const {
+  Real sum = 0;
   for (const RowState& st : rows_) {
     const Real t = std::min(st.z_hi, z1) - std::max(st.z_lo, z0);
-    if (st.thickness <= 0 || !(t > 0)) continue;
-    v += (c == AreaConvention::centre ? std::fabs(st.geom.area) : st.area_inner) * t;
+    if (st.thickness > 0 && t > 0) sum += per_height(st) * t;
   }
-  return v;
+  return sum;
+}
+
+Real Membrane::volume_between(Real z0, Real z1, AreaConvention c) const {
+  return sum_over_bands(z0, z1, [c](const RowState& st) {
+    return c == AreaConvention::centre ? std::fabs(st.geom.area) : st.area_inner;
+  });
 }
 
 Real Membrane::lateral_area_between(Real z0, Real z1) const {
-  Real a = 0;
-  for (const RowState& st : rows_) {
-    const Real t = std::min(st.z_hi, z1) - std::max(st.z_lo, z0);
-    if (st.thickness <= 0 || !(t > 0)) continue;
-    a += 2 * std::numbers::pi * std::sqrt(std::max(Real(0), st.area_inner) / std::numbers::pi) * t;
-  }
-  return a;
+  return sum_over_bands(z0, z1, [](const RowState& st) {
+    return 2 * std::numbers::pi * std::sqrt(std::max(Real(0), st.area_inner) / std::numbers::pi);
+  });
 }
 
 Real Membrane::mean_area(AreaConvention c) const {

@@ -181,6 +181,8 @@ class Membrane final : public core::ForceModule {
   void relieve_hoop_tension();
   void relieve_interrow_shear_hoop();  ///< MembraneParams::interrow_shear_hoop_relief
   Real area_at(Real z, AreaConvention c, std::size_t hint) const;
+  /// Sum over the loaded rows of per_height(row) x the row band's length inside [z0, z1].
+  template <class F> Real sum_over_bands(Real z0, Real z1, F per_height) const;
 
   Simulation* sim_;
   friend struct StateFields;  // the checkpoint's fields (membrane_state.cpp)
