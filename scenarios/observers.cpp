@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <numbers>
 #include <string>
 #include <variant>
@@ -111,8 +112,8 @@ const Column kColumns[] = {
     {"membrane_lateral_area", "m^2", "sample's lateral surface inside the membrane, sum of 2 pi r t over the rows",
      &V::a_lat},
     {"membrane_penetration_depth", "-",
-     "largest sample-sphere centre depth beyond a touching ball's sheet plane / ball radius (monitor: "
-     "membrane.penetration_depth_limit; -1 = no contact)",
+     "largest sample-sphere centre depth beyond a touching ball's sheet plane (spheres within a ball radius of "
+     "the ball's radius) / ball radius (monitor: membrane.penetration_depth_limit; -1 = no contact)",
      &V::pen},
     {"sigma_h_sample", "Pa",
      "(sigma_xx + sigma_yy) / 2 of the whole sample between the platens (slab stress over the membrane's inner "
@@ -389,6 +390,47 @@ void write_stress_profile(RunContext& c, const std::string& path) {
   }
   write_text_atomic(path, csv);
 }
+
+/// The sleeve row by row, next to each snapshot: membrane_NNNNN.csv (SI). Per row: its mean height,
+/// whether it has a band between the platens (`loaded`), the radius of its centres' polygon
+/// (sqrt(|A| / pi)), the band's height, the radial pressure force on it and the inward radial force its
+/// balls' contacts put on the sample (and their ratio: what of the row's pressure reaches the sample;
+/// the rest goes to the platens' corners, the neighbouring rows and the hoop), that force over the row's
+/// inner lateral area (the row's traction, Pa), the axial force across the gap to the row above
+/// (compression +; nan for the top row), the hoop tension that hoop relief's force trigger sees
+/// (tension +), its hoop relief events, and the penetration monitor's measure at its balls (nan where no
+/// ball touches the sample).
+void write_membrane_profile(RunContext& c, const std::string& path) {
+  if (!c.mem) return;
+  const membrane::Membrane& mem = *c.mem;
+  const auto& rows = mem.rows();
+  const std::size_t cols = mem.grid().cols;
+  const auto& ps = c.sim.particles();
+  const auto& pl = c.sim.pairs();
+  std::vector<double> f_contact(rows.size(), 0.0);
+  mem.for_each_sample_contact([&](std::size_t k, std::size_t mb, std::size_t s) {
+    f_contact[(mb - mem.begin()) / cols] += inward_radial_force(pl, ps, k, s);
+  });
+  const auto axial = mem.ring_bonds().axial_force_profile(c.sim);
+  const auto depth = mem.row_penetration_depths();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::string csv =
+      "row,z_mean,loaded,r_centre,band,f_pressure,f_contact,contact_over_pressure,traction,axial_force,hoop_tension,"
+      "n_growth,penetration_depth\n";
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const membrane::RowState& st = rows[k];
+    const double f_p = mem.row_pressure_force(k);
+    const double a_lat =
+        2 * std::numbers::pi * std::sqrt(std::max(0.0, st.area_inner) / std::numbers::pi) * st.thickness;
+    csv += std::to_string(k) + "," + fmt(st.geom.z_mean) + "," + (st.thickness > 0 ? "1," : "0,") +
+           fmt(std::sqrt(std::fabs(st.geom.area) / std::numbers::pi)) + "," + fmt(st.thickness) + "," + fmt(f_p) + "," +
+           fmt(f_contact[k]) + "," + fmt(f_p > 0 ? f_contact[k] / f_p : nan) + "," +
+           fmt(a_lat > 0 ? f_contact[k] / a_lat : nan) + "," + fmt(k < axial.size() ? axial[k] : nan) + "," +
+           fmt(mem.row_hoop_tension(k)) + "," + std::to_string(st.n_growth) + "," +
+           fmt(std::isfinite(depth[k]) ? depth[k] : nan) + "\n";
+  }
+  write_text_atomic(path, csv);
+}
 }  // namespace
 
 void SnapshotObserver::write(RunContext& c, double time_value) {
@@ -396,6 +438,8 @@ void SnapshotObserver::write(RunContext& c, double time_value) {
   char name[64];
   std::snprintf(name, sizeof name, "stress_%05llu.csv", static_cast<unsigned long long>(c.st.n_snapshots));
   write_stress_profile(c, c.path(std::string("snapshots/") + name));
+  std::snprintf(name, sizeof name, "membrane_%05llu.csv", static_cast<unsigned long long>(c.st.n_snapshots));
+  write_membrane_profile(c, c.path(std::string("snapshots/") + name));
   std::snprintf(name, sizeof name, "snap_%05llu.vtp", static_cast<unsigned long long>(c.st.n_snapshots));
   SnapshotFields f;
   f.bonds_intact = bonds_per_particle(c.sim.particles(), c.bonds);

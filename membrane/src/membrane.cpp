@@ -387,7 +387,6 @@ void Membrane::relieve_hoop_tension() {
   const std::size_t n = grid_.cols;
   const bool rest = prm_.hoop_relief_mode == MembraneParams::ReliefMode::rest_length;
   const bool by_force = prm_.hoop_trigger == MembraneParams::HoopTrigger::force;
-  const Real k_in_row = ring_.k_n();  // the in-row bonds' series stiffness K_n (K_t when stretched)
   std::vector<Real>& rb = ring_.bond_r;
   bool grew = false;
   for (std::size_t row = 1; row + 1 < grid_.rows; ++row) {
@@ -397,10 +396,10 @@ void Membrane::relieve_hoop_tension() {
     int dir = 0;  // +1 grow, -1 shrink
     if (by_force) {
       // hoop force against the pull limit hoop_force_fraction x f_h / (2 pi) (f_h the row's pressure force)
-      const Real k = g > 0 ? ring_.k_t() : k_in_row;
+      const Real t = row_hoop_tension(row);
       const Real limit = prm_.hoop_force_fraction * st.f_h / (2 * std::numbers::pi);
-      if (k * g > limit) dir = 1;
-      else if (prm_.hoop_shrink && -k * g > limit) dir = -1;
+      if (t > limit) dir = 1;
+      else if (prm_.hoop_shrink && -t > limit) dir = -1;
     } else {
       const Real thr = prm_.hoop_threshold * st.geom.r_mean;
       if (g > thr) dir = 1;
@@ -535,16 +534,12 @@ Real Membrane::sheet_depth(std::size_t mb, std::size_t sb) const {
   u0 += begin_, u1 += begin_, d0 += begin_, d1 += begin_;
   const std::size_t e = begin_ + grid_.index(row, static_cast<std::ptrdiff_t>(col) + 1);
   const std::size_t w = begin_ + grid_.index(row, static_cast<std::ptrdiff_t>(col) - 1);
-  const Real t1x = ps.x[e] - ps.x[w], t1y = ps.y[e] - ps.y[w], t1z = ps.z[e] - ps.z[w];
-  const Real t2x = 0.5 * (ps.x[u0] + ps.x[u1] - ps.x[d0] - ps.x[d1]);
-  const Real t2y = 0.5 * (ps.y[u0] + ps.y[u1] - ps.y[d0] - ps.y[d1]);
-  const Real t2z = 0.5 * (ps.z[u0] + ps.z[u1] - ps.z[d0] - ps.z[d1]);
-  Real nx = t1y * t2z - t1z * t2y, ny = t1z * t2x - t1x * t2z, nz = t1x * t2y - t1y * t2x;
-  const Real nn = std::sqrt(nx * nx + ny * ny + nz * nz);
-  if (!(nn > 0)) return -std::numeric_limits<Real>::infinity();
-  const Real sgn = (nx * (ps.x[mb] - rows_[row].geom.cx) + ny * (ps.y[mb] - rows_[row].geom.cy)) < 0 ? -1 : 1;
-  nx *= sgn / nn, ny *= sgn / nn, nz *= sgn / nn;
-  return (ps.x[sb] - ps.x[mb]) * nx + (ps.y[sb] - ps.y[mb]) * ny + (ps.z[sb] - ps.z[mb]) * nz;
+  const auto at = [&](std::size_t q) { return P3{ps.x[q], ps.y[q], ps.z[q]}; };
+  const auto mean = [&](std::size_t a, std::size_t b) {
+    return P3{0.5 * (ps.x[a] + ps.x[b]), 0.5 * (ps.y[a] + ps.y[b]), 0.5 * (ps.z[a] + ps.z[b])};
+  };
+  return membrane::sheet_depth(at(mb), ps.radius[mb], at(sb), at(w), at(e), mean(u0, u1), mean(d0, d1),
+                               rows_[row].geom.cx, rows_[row].geom.cy);
 }
 
 Real Membrane::radial_strain_rate() const {
@@ -559,12 +554,24 @@ Real Membrane::radial_strain_rate() const {
   return den > 0 ? num / den : 0.0;
 }
 
-Real Membrane::max_penetration_depth() const {
+std::vector<Real> Membrane::row_penetration_depths() const {
   const auto& ps = sim_->particles();
-  Real out = -std::numeric_limits<Real>::infinity();
-  for_each_sample_contact(
-      [&](std::size_t, std::size_t mb, std::size_t sb) { out = std::max(out, sheet_depth(mb, sb) / ps.radius[mb]); });
+  std::vector<Real> out(grid_.rows, -std::numeric_limits<Real>::infinity());
+  for_each_sample_contact([&](std::size_t, std::size_t mb, std::size_t sb) {
+    Real& d = out[(mb - begin_) / grid_.cols];
+    d = std::max(d, sheet_depth(mb, sb) / ps.radius[mb]);
+  });
   return out;
+}
+
+Real Membrane::max_penetration_depth() const {
+  const std::vector<Real> rows = row_penetration_depths();
+  return rows.empty() ? -std::numeric_limits<Real>::infinity() : *std::max_element(rows.begin(), rows.end());
+}
+
+Real Membrane::row_hoop_tension(std::size_t row) const {
+  const Real g = rows_[row].geom.mean_gap;
+  return (g > 0 ? ring_.k_t() : ring_.k_n()) * g;
 }
 
 std::vector<MonitorEvent> Membrane::check_health() {
@@ -584,16 +591,20 @@ std::vector<MonitorEvent> Membrane::check_health() {
       out.push_back({MonitorEvent::self_intersection, step, row, ps.id[begin_ + row * n], 0, 0});
   }
   // Penetration (Fig. 4a): a membrane ball between the platen faces that has entered the sample, i.e.
-  // a sample sphere it touches lies on the outer side of the membrane surface at the ball, by more
-  // than penetration_depth_limit (10 %) of the ball's radius (a healthy membrane ball lies outside the spheres it
-  // confines). The surface normal at the ball is the cross product of central differences over its neighbours (in-row:
-  // columns c +- 1; across: the mean of the two up neighbours minus that of the two down ones), oriented away from the
-  // row's centre. (Until 2026-12-15 the radial distance from the axis: that fired on a healthy fold of a barrelled
-  // membrane, fig7_p8 at 8 MPa and 15 % strain, a sphere resting on a ball from above, 1.7 mm higher and 0.12 mm
-  // further out, where the next rows step out by 1.3 mm over 0.3 mm of height.) The tolerance is for a ball level with
-  // a sphere centre in a surface void of a dilated sample; the failures seen go deeper: 0.34 r_m (k_m = 0.1 MN/m at 12
-  // MPa, validation case 5) and 0.79 r_m (0.2 MN/m at 1 MPa, 14 % strain). Balls beyond the platens rest on the skirts
-  // and may touch a corner sphere from above or below: they are not tested.
+  // a sample sphere it touches lies beyond the sleeve at the ball, by more than penetration_depth_limit
+  // (10 %) of the ball's radius (a healthy membrane ball lies outside the spheres it confines). "Beyond"
+  // is membrane::sheet_depth (row_reductions.hpp): beyond the local sheet plane (the lattice normal,
+  // outward by the ring array's orientation), for spheres not more than a ball radius inside the ball.
+  // History of the measure: until 2026-12-15 the radial distance alone, which fired on a healthy fold
+  // of a barrelled membrane (fig7_p8, 8 MPa, 15 % strain: a sphere resting on a ball from above, 1.7 mm
+  // higher and 0.12 mm further out, where the next rows step out by 1.3 mm over 0.3 mm of height); until
+  // 2026-12-17 the sheet plane with its normal oriented away from the row's centre, which flipped where a
+  // fold of rows sliding over each other tilts the sheet past horizontal, and stopped fig7_p12 at 11-14 %
+  // strain on spheres resting on folds from above, inside the sleeve (docs/membrane_fidelity.md).
+  // The tolerance is for a ball level with a sphere centre in a surface void of a dilated sample; the
+  // failures seen go deeper: 0.34 r_m (k_m = 0.1 MN/m at 12 MPa, validation case 5) and 0.79 r_m
+  // (0.2 MN/m at 1 MPa, 14 % strain). Balls beyond the platens rest on the skirts and may touch a corner
+  // sphere from above or below: they are not tested.
   {
     const auto& pl = sim_->pairs();
     for_each_sample_contact([&](std::size_t c, std::size_t mb, std::size_t sb) {

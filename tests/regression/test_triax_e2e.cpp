@@ -22,6 +22,7 @@
 #include "dem/core/archive.hpp"
 
 using Catch::Matchers::Contains;
+using Catch::Matchers::WithinRel;
 namespace fs = std::filesystem;
 
 namespace {
@@ -386,6 +387,45 @@ TEST_CASE("triax run: stages in order, compression-positive signs, every output 
       CHECK(spheres == summary_count("n_sample"));
     }
   CHECK(n_vtp >= 3);  // shear start, 0.5 %, 1 %
+  // beside each snapshot, the sleeve row by row (membrane_NNNNN.csv). The last is the run's end state,
+  // which the last history row reports too: the rows' contact forces add up to the history's membrane
+  // traction times the lateral area, and the rows' largest penetration measure is the history's (the
+  // same contacts summed by row, so rounding only: 1e-9).
+  {
+    char name[32];
+    std::snprintf(name, sizeof name, "membrane_%05d.csv", n_vtp - 1);
+    std::istringstream csv(slurp(d / "snapshots" / name));
+    std::string line;
+    std::getline(csv, line);
+    CHECK(
+        line ==
+        "row,z_mean,loaded,r_centre,band,f_pressure,f_contact,contact_over_pressure,traction,axial_force,hoop_tension,"
+        "n_growth,penetration_depth");
+    long n_mrows = 0, n_loaded = 0;
+    double f_contact = 0, depth = -1e300, z_prev = -1e300;
+    while (std::getline(csv, line)) {
+      std::vector<double> f;
+      std::istringstream ls(line);
+      for (std::string x; std::getline(ls, x, ',');) f.push_back(std::stod(x));
+      REQUIRE(f.size() == 13);
+      CHECK(f[0] == static_cast<double>(n_mrows++));
+      CHECK(f[1] > z_prev);  // rows in order of height
+      z_prev = f[1];
+      n_loaded += f[2] == 1 ? 1 : 0;
+      CHECK((f[2] == 1) == (f[4] > 0));  // loaded = a band between the platens
+      CHECK(f[3] > 0);
+      CHECK(f[5] >= 0);
+      f_contact += f[6];
+      if (!std::isnan(f[12])) depth = std::max(depth, f[12]);
+    }
+    CHECK(n_loaded > 0);
+    CHECK(summary_count("n_membrane") % n_mrows == 0);
+    const auto& last = rows.back();
+    const double expect =
+        std::stod(last[col["sigma3_membrane_contact"]]) * std::stod(last[col["membrane_lateral_area"]]);
+    CHECK_THAT(f_contact, WithinRel(expect, 1e-9));
+    CHECK_THAT(depth, WithinRel(std::stod(last[col["membrane_penetration_depth"]]), 1e-9));
+  }
   // plots: written when matplotlib is available (the run succeeds without it and says so)
   if (std::system("/usr/bin/python3 -c 'import matplotlib' >/dev/null 2>&1") == 0) {
     for (const char* p : {"q_vs_strain.png", "volumetric_strain.png", "sigma3.png", "bonds_broken.png"})

@@ -306,3 +306,72 @@ TEST_CASE("a membrane of absurdly many balls is refused before it is allocated",
     CHECK(sim.particles().size() == 0);
   }
 }
+
+TEST_CASE("penetration measure: beyond the sheet plane and beyond the ball radially, folds included",
+          "[unit][membrane][monitor]") {
+  // A patch of sleeve at radius R on the x axis (mm, in m): in-row neighbours w, e (counter-clockwise, +y),
+  // the up and down neighbours' means u, d; the row's centre on the axis. Exact arithmetic on these
+  // small multiples of 1e-3 up to rounding: 1e-15 m.
+  using membrane::P3;
+  const Real mm = 1e-3, R = 25 * mm, a = 0.67 * mm, tol = 1e-15;
+  const P3 b{R, 0, 0}, w{R, -a, 0}, e{R, a, 0};
+  const auto depth = [&](P3 s, P3 u, P3 d, P3 ball) { return membrane::sheet_depth(ball, a, s, w, e, u, d, 0, 0); };
+  const P3 up{R, 0, mm}, down{R, 0, -mm};
+  SECTION("a straight sleeve: the sphere's centre inside or outside by its radial distance") {
+    CHECK_THAT(depth({R - 2 * mm, 0, 0}, up, down, b), Catch::Matchers::WithinAbs(-2 * mm, tol));
+    CHECK_THAT(depth({R + 0.5 * mm, 0, 0.3 * mm}, up, down, b), Catch::Matchers::WithinAbs(0.5 * mm, tol));
+  }
+  SECTION("a ball sunk into a surface void: its lateral neighbour sphere reads outside") {
+    const P3 sunk{R - 0.4 * mm, 0, 0};  // its neighbours stay at R
+    CHECK_THAT(depth({R - 0.3 * mm, 0, 1.2 * mm}, up, down, sunk), Catch::Matchers::WithinAbs(0.1 * mm, tol));
+  }
+  SECTION("a fold tilted past horizontal (fig7_p12, 12 MPa, 13.7 %): a sphere resting on it from above is inside") {
+    // rows step out 1 mm each while the row above sits 0.01 mm lower: the lattice normal faces down
+    // with an outward part of -0.01; the sphere 1.85 mm above and 1.45 mm inward. (Oriented away from
+    // the row's centre, as before, the normal flipped and this read +1.84 mm.)
+    const P3 u{R + mm, 0, -0.01 * mm}, d{R - mm, 0, 0.01 * mm};
+    const Real got = depth({R - 1.45 * mm, 0, 1.85 * mm}, u, d, b);
+    CHECK(got < -1.8 * mm);
+  }
+  SECTION("a fold tilted 45 degrees (fig7_p12, 13.6 %): the sphere 1.70 mm above and 1.55 mm inward is inside") {
+    // normal (1, 0, 1) / sqrt 2: the plane alone reads +0.106 mm; capped at 1.55 mm inside - r_m
+    const P3 u{R - mm, 0, mm}, d{R + mm, 0, -mm};
+    CHECK_THAT(depth({R - 1.55 * mm, 0, 1.7 * mm}, u, d, b), Catch::Matchers::WithinAbs(-1.55 * mm + a, tol));
+  }
+  SECTION("a healthy fold of a barrel (fig7_p8, 15 %): a sphere on it from above, slightly further out, is inside") {
+    const P3 u{R + 1.3 * mm, 0, 0.3 * mm}, d{R - 1.3 * mm, 0, -0.3 * mm};  // the radial distance alone reads +0.12 mm
+    CHECK(depth({R + 0.12 * mm, 0, 1.7 * mm}, u, d, b) < -1.5 * mm);
+  }
+}
+
+TEST_CASE("penetration measure: the ring array's lattice normal points outward at every ball as generated",
+          "[unit][membrane][monitor]") {
+  auto s = make_membrane_scene(static_params(), false);
+  const auto& m = *s.mem;
+  const auto& ps = s.sim->particles();
+  const auto& g = m.grid();
+  const auto at = [&](std::size_t q) {
+    return membrane::P3{ps.x[m.begin() + q], ps.y[m.begin() + q], ps.z[m.begin() + q]};
+  };
+  const auto mean = [&](std::size_t p, std::size_t q) {
+    const auto a = at(p), b = at(q);
+    return membrane::P3{0.5 * (a.x + b.x), 0.5 * (a.y + b.y), 0.5 * (a.z + b.z)};
+  };
+  std::size_t n_tested = 0;
+  for (std::size_t row = 1; row + 1 < g.rows; ++row)
+    for (std::size_t col = 0; col < g.cols; ++col) {
+      std::size_t u0 = 0, u1 = 0, d0 = 0, d1 = 0;
+      g.up_neighbours(row, col, u0, u1);
+      g.down_neighbours(row, col, d0, d1);
+      const auto c = static_cast<std::ptrdiff_t>(col);
+      const auto b = at(g.index(row, c));
+      const Real rho = std::sqrt(b.x * b.x + b.y * b.y);
+      // a point 0.1 mm further out along the radius: outside by 0.1 mm (to rounding)
+      const membrane::P3 out{b.x * (1 + 1e-4 / rho), b.y * (1 + 1e-4 / rho), b.z};
+      const Real d = membrane::sheet_depth(b, ps.radius[m.begin()], out, at(g.index(row, c - 1)),
+                                           at(g.index(row, c + 1)), mean(u0, u1), mean(d0, d1), 0, 0);
+      CHECK(d == Approx(1e-4).epsilon(1e-9));
+      ++n_tested;
+    }
+  CHECK(n_tested == 121 * 103);
+}

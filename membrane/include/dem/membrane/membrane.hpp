@@ -124,6 +124,13 @@ class Membrane final : public core::ForceModule {
   /// centre in a surface void; the monitor stops the run above penetration_depth_limit (-inf: no
   /// membrane-sample contact).
   Real max_penetration_depth() const;
+  /// The same measure per row: the largest over the row's balls (-inf where none is tested).
+  std::vector<Real> row_penetration_depths() const;
+  /// The in-row hoop tension of a row as hoop relief's force trigger sees it [N, tension +]: the
+  /// in-row bonds' stiffness (K_t when stretched) times the row's mean gap (RowGeom::mean_gap).
+  Real row_hoop_tension(std::size_t row) const;
+  /// The radial pressure force of a row's band [N] (its share of p over the band; 0 for a row with no band).
+  Real row_pressure_force(std::size_t row) const noexcept { return rows_[row].f_h; }
   /// The sleeve's mean radial strain rate about the z axis now [1/s]: the least-squares e_r of
   /// v_r = e_r r over the balls between the platen faces, sum (x v_x + y v_y) / sum (x^2 + y^2)
   /// (serial, in ball order; 0 with no ball there). The damping frame affine_radial (D13) uses it.

@@ -184,4 +184,37 @@ inline RowGeom reduce_row(const Real* x, const Real* y, const Real* z, const Rea
 /// Returns the permutation (positions into the row) that sorts them.
 std::vector<std::size_t> azimuth_order(const Real* x, const Real* y, std::size_t n, Real cx, Real cy);
 
+/// A point of the membrane's local geometry [m].
+struct P3 {
+  Real x = 0, y = 0, z = 0;
+};
+
+/// The penetration monitor's measure at one membrane ball `b` of radius r_b and a sample sphere centre `s`
+/// touching it (docs/model.md §7 case 5) [m]: how far s lies beyond the sleeve at b on the sample's side,
+/// > 0 when the sphere is outside the sleeve there (the ball has entered the sample). It is the depth of
+/// s beyond the local sheet plane, along the lattice normal (e - w) x (u - d), from the in-row neighbours
+/// w, e (columns c -+ 1) and the means u, d of the two up and two down neighbours. The ring array is
+/// generated counter-clockwise with rows upward, so that normal points outward by construction and keeps
+/// to the sheet's own outer side as the sheet tilts. (Oriented away from the row's centre instead, as
+/// until 2026-12-17, it flipped where a fold tilts the sheet past horizontal, and a sphere resting on the
+/// fold from above read 1.9 mm outside: fig7_p12's stops at 11 and 13.7 % strain.)
+/// A sphere whose centre is more than r_b nearer the row's centre (cx, cy) than the ball's is not counted
+/// (the measure is capped at its radial depth + r_b): a ball that sinks into a surface void is level with
+/// the spheres around it (within about r_b radially), while a sphere that far inside rests on a fold of
+/// rows from above or below, where the local plane is tilted and says little (fig7_p12, 13.6 %: 1.55 mm
+/// inside, 0.106 mm beyond a plane tilted 45 degrees).
+/// Returns -inf for a degenerate patch (coincident neighbours).
+inline Real sheet_depth(const P3& b, Real r_b, const P3& s, const P3& w, const P3& e, const P3& u, const P3& d, Real cx,
+                        Real cy) noexcept {
+  const Real t1x = e.x - w.x, t1y = e.y - w.y, t1z = e.z - w.z;
+  const Real t2x = u.x - d.x, t2y = u.y - d.y, t2z = u.z - d.z;
+  const Real nx = t1y * t2z - t1z * t2y, ny = t1z * t2x - t1x * t2z, nz = t1x * t2y - t1y * t2x;
+  const Real nn = std::sqrt(nx * nx + ny * ny + nz * nz);
+  if (!(nn > 0)) return -std::numeric_limits<Real>::infinity();
+  const Real plane = ((s.x - b.x) * nx + (s.y - b.y) * ny + (s.z - b.z) * nz) / nn;
+  const Real radial = std::sqrt((s.x - cx) * (s.x - cx) + (s.y - cy) * (s.y - cy)) -
+                      std::sqrt((b.x - cx) * (b.x - cx) + (b.y - cy) * (b.y - cy));
+  return std::min(plane, radial + r_b);
+}
+
 }  // namespace dem::membrane
