@@ -7,6 +7,7 @@
 // kn = ks = 1e7, mu = 0.5, local damping 0.7, small random velocities so every bond is loaded.
 // Counters: bonds_per_second (micro), particle_steps_per_second (macro), bonds_per_particle.
 #include <benchmark/benchmark.h>
+#include <algorithm>
 #include <tbb/global_control.h>
 #include <cstdint>
 #include <memory>
@@ -100,6 +101,36 @@ void BM_compute_bond_forces(benchmark::State& state) {
   set_counters(state, sc);
 }
 
+// Micro: the vector kernel as Simulation runs it (compute_bond_forces_simd), with a share of the bonds
+// broken (chosen by a fixed hash of the bond index, restored afterwards): a sheared cemented sample breaks
+// bonds all over the list (the CI sample: 18 % by 0.5 % strain at 1 MPa; full size at 12 MPa: 65 % in
+// confinement), so most SIMD batches hold broken and intact bonds together.
+[[gnu::noinline]] void simd_bond_pass(const k::BodyView& body, const k::BondView& bv, Real dt, std::size_t grain) {
+  k::for_each_block(bv.n_bonds, grain, [&](k::BlockRange r) { k::compute_bond_forces_simd<true>(r, body, bv, dt); });
+}
+void BM_compute_bond_forces_simd(benchmark::State& state) {
+  BondedScene& sc = bonded_scene();
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
+  auto& ps = sc.sim->particles();
+  const k::BodyView body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
+                         ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
+  const k::BondView bv = sc.bonds->view();
+  const std::vector<std::uint8_t> saved(bv.is_intact, bv.is_intact + bv.n_bonds);
+  const auto pct = static_cast<std::uint64_t>(state.range(1));
+  for (std::size_t b = 0; b < bv.n_bonds; ++b)
+    if (((b + 1) * 0x9E3779B97F4A7C15ull >> 40) % 100 < pct) bv.is_intact[b] = 0;
+  const Real dt = sc.sim->params().dt;
+  for (auto _ : state) {
+    simd_bond_pass(body, bv, dt, sc.bonds->grain_bonds);
+    benchmark::DoNotOptimize(bv.f_x[bv.n_bonds / 2]);
+    benchmark::ClobberMemory();
+  }
+  std::copy(saved.begin(), saved.end(), bv.is_intact);
+  state.counters["bonds_per_second"] = benchmark::Counter(
+      static_cast<double>(bv.n_bonds) * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  set_counters(state, sc);
+}
+
 // Micro: the whole compute_bonds phase (forces, breakage checks, removals, per-particle gather).
 void BM_compute_bonds_phase(benchmark::State& state) {
   BondedScene& sc = bonded_scene();
@@ -126,6 +157,14 @@ void BM_bonded_step(benchmark::State& state) {
 }
 
 BENCHMARK(BM_compute_bond_forces)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_compute_bond_forces_simd)
+    ->ArgNames({"threads", "broken_pct"})
+    ->Args({1, 0})
+    ->Args({1, 10})
+    ->Args({1, 50})
+    ->Args({2, 50})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_compute_bonds_phase)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_bonded_step)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 

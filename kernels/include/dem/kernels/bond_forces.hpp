@@ -123,12 +123,29 @@ template <class T> inline T safe_half_sq_over_v(const T& f2, const T& k) noexcep
   return select(pos, T(0.5) * f2 / select(pos, k, T(1)), T(0));
 }
 
-/// SIMD lanes [c, c + lanes) of intact parallel bonds (the cemented sample's): the same arithmetic as
-/// the scalar intact-parallel branch below, lane by lane. ~26 gathers, ~300 flops, 3 sqrt, 1 sincos.
-template <bool Rotation, class T>
-[[gnu::flatten]] inline void intact_parallel_bond_lanes(std::size_t c, const BodyView& b, const BondView& p,
-                                                        Real dt) noexcept {
+/// SIMD lanes [c, c + lanes) of parallel bonds (the cemented sample's): the same arithmetic as the
+/// scalar parallel branches below, lane by lane. ~26 gathers, ~300 flops, 3 sqrt, 1 sincos.
+/// Masked = false: every lane intact. Masked = true: a batch of intact and broken parallel bonds (a
+/// sheared sample breaks them all over the list, and at 12 MPa most break in confinement: without it
+/// nearly every batch took the scalar path). A broken lane computes the intact law and discards it: it
+/// stores what the scalar branch stores (the overlap; zero force, moments, shear force, normal and
+/// energy, the same expressions on zeros, so the same bits, signed zeros included) and leaves F̄_n,
+/// M̄_n, M̄_s as they are.
+template <bool Rotation, bool Masked, class T>
+[[gnu::flatten]] inline void parallel_bond_lanes(std::size_t c, const BodyView& b, const BondView& p,
+                                                 Real dt) noexcept {
   constexpr Real pi = 3.14159265358979323846;
+  [[maybe_unused]] mask_t<T> on{};
+  if constexpr (Masked) {
+    alignas(64) Real flag[lanes_of<T>];
+    for (std::size_t l = 0; l < lanes_of<T>; ++l) flag[l] = p.is_intact[c + l] != 0 ? Real(1) : Real(0);
+    on = load<T>(flag) > T(0);
+  }
+  // keep(a, b): a on the intact lanes, b on the broken ones (a alone without a mask)
+  const auto keep = [&](const T& a, const T& alt) {
+    if constexpr (Masked) return select(on, a, alt);
+    else return (void)alt, a;
+  };
   const auto ii = load_index<T>(p.i + c);
   const auto jj = load_index<T>(p.j + c);
   const Vec3<T> dx{gather<T>(b.x, jj) - gather<T>(b.x, ii), gather<T>(b.y, jj) - gather<T>(b.y, ii),
@@ -170,28 +187,38 @@ template <bool Rotation, class T>
   const T inv_s = T(1) / vsqrt(select(use_mid, n_sum2, T(1)));
   const Vec3<T> n_mid{select(use_mid, inv_s * n_sum.x, n.x), select(use_mid, inv_s * n_sum.y, n.y),
                       select(use_mid, inv_s * n_sum.z, n.z)};
-  const T fn = load<T>(p.fn_bar + c) - kn_a * dot(v_tr, n_mid) * T(dt);
+  const T fn_old = load<T>(p.fn_bar + c);
+  T fn = fn_old - kn_a * dot(v_tr, n_mid) * T(dt);
   const T ksdt = ks_a * T(dt);
   fs = Vec3<T>{fs.x - ksdt * v_s.x, fs.y - ksdt * v_s.y, fs.z - ksdt * v_s.z};
+  const T zero(0);
   T mn(0);
   Vec3<T> ms{T(0), T(0), T(0)}, m{T(0), T(0), T(0)};
   if constexpr (Rotation) {
-    ms = Vec3<T>{load<T>(p.ms_x + c), load<T>(p.ms_y + c), load<T>(p.ms_z + c)};
+    const Vec3<T> ms_old{load<T>(p.ms_x + c), load<T>(p.ms_y + c), load<T>(p.ms_z + c)};
+    ms = ms_old;
     rotate_shear(ms, n_old, n, s_phi, c_phi);
     const Vec3<T> dth{(wj.x - wi.x) * T(dt), (wj.y - wi.y) * T(dt), (wj.z - wi.z) * T(dt)};
     const T dth_n = dot(dth, n);
     const Vec3<T> dth_s{dth.x - dth_n * n.x, dth.y - dth_n * n.y, dth.z - dth_n * n.z};
-    mn = load<T>(p.mn_bar + c) - ks_j * dth_n;
+    const T mn_old = load<T>(p.mn_bar + c);
+    mn = mn_old - ks_j * dth_n;
     ms = Vec3<T>{ms.x - kn_i * dth_s.x, ms.y - kn_i * dth_s.y, ms.z - kn_i * dth_s.z};
-    store<T>(p.mn_bar + c, mn);
-    store<T>(p.ms_x + c, ms.x), store<T>(p.ms_y + c, ms.y), store<T>(p.ms_z + c, ms.z);
-    m = Vec3<T>{mn * n.x + ms.x, mn * n.y + ms.y, mn * n.z + ms.z};
+    store<T>(p.mn_bar + c, keep(mn, mn_old));
+    store<T>(p.ms_x + c, keep(ms.x, ms_old.x)), store<T>(p.ms_y + c, keep(ms.y, ms_old.y)),
+        store<T>(p.ms_z + c, keep(ms.z, ms_old.z));
+    m = Vec3<T>{keep(mn * n.x + ms.x, zero), keep(mn * n.y + ms.y, zero), keep(mn * n.z + ms.z, zero)};
   }
-  store<T>(p.fn_bar + c, fn);
-  const T e_el = safe_half_sq_over_v(fn * fn, kn_a) + safe_half_sq_over_v(dot(fs, fs), ks_a) +
-                 safe_half_sq_over_v(mn * mn, ks_j) + safe_half_sq_over_v(dot(ms, ms), kn_i);
+  store<T>(p.fn_bar + c, keep(fn, fn_old));
+  const T e_el = keep(safe_half_sq_over_v(fn * fn, kn_a) + safe_half_sq_over_v(dot(fs, fs), ks_a) +
+                          safe_half_sq_over_v(mn * mn, ks_j) + safe_half_sq_over_v(dot(ms, ms), kn_i),
+                      zero);
+  if constexpr (Masked) {  // a broken lane carries nothing
+    fn = select(on, fn, zero);
+    fs = Vec3<T>{select(on, fs.x, zero), select(on, fs.y, zero), select(on, fs.z, zero)};
+  }
   store<T>(p.fs_x + c, fs.x), store<T>(p.fs_y + c, fs.y), store<T>(p.fs_z + c, fs.z);
-  store<T>(p.n_x + c, n.x), store<T>(p.n_y + c, n.y), store<T>(p.n_z + c, n.z);
+  store<T>(p.n_x + c, keep(n.x, zero)), store<T>(p.n_y + c, keep(n.y, zero)), store<T>(p.n_z + c, keep(n.z, zero));
   store<T>(p.f_x + c, fn * n.x + fs.x), store<T>(p.f_y + c, fn * n.y + fs.y), store<T>(p.f_z + c, fn * n.z + fs.z);
   if constexpr (Rotation) {
     const Vec3<T> nxf = cross(n, fs);
@@ -208,21 +235,23 @@ template <bool Rotation, class T>
 template <bool Rotation>
 inline void compute_bond_forces(BlockRange r, const BodyView& b, const BondView& p, Real dt) noexcept;
 
-/// Bonds [r.begin, r.end): full SIMD batches of intact bonds of one kind take the vector path, all
-/// others (and tails) the scalar one. Which path a bond takes depends only on the bond list (kinds
-/// and intact flags), never on threads.
+/// Bonds [r.begin, r.end): full SIMD batches of intact contact bonds, and of parallel bonds intact or
+/// broken, take the vector path, all others (and tails) the scalar one. Which path a bond takes depends only on the
+/// bond list (kinds and intact flags), never on threads.
 template <bool Rotation>
 inline void compute_bond_forces_simd(BlockRange r, const BodyView& b, const BondView& p, Real dt) noexcept {
   std::size_t c = r.begin;
   while (c + kBatch <= r.end) {
-    bool all_contact = true, all_parallel = true;
+    bool all_contact = true, all_parallel = true, all_parallel_kind = true;
     for (std::size_t l = 0; l < kBatch; ++l) {
-      const bool intact = p.is_intact[c + l] != 0;
+      const bool intact = p.is_intact[c + l] != 0, parallel = p.kind[c + l] == BondKind::parallel;
       all_contact = all_contact && intact && p.kind[c + l] == BondKind::contact;
-      all_parallel = all_parallel && intact && p.kind[c + l] == BondKind::parallel;
+      all_parallel = all_parallel && intact && parallel;
+      all_parallel_kind = all_parallel_kind && parallel;
     }
     if (all_contact) detail::intact_contact_bond_lanes<Rotation, RealBatch>(c, b, p, dt);
-    else if (all_parallel) detail::intact_parallel_bond_lanes<Rotation, RealBatch>(c, b, p, dt);
+    else if (all_parallel) detail::parallel_bond_lanes<Rotation, false, RealBatch>(c, b, p, dt);
+    else if (all_parallel_kind) detail::parallel_bond_lanes<Rotation, true, RealBatch>(c, b, p, dt);
     else compute_bond_forces<Rotation>(BlockRange{c, c + kBatch}, b, p, dt);
     c += kBatch;
   }
