@@ -291,8 +291,8 @@ const std::vector<Field>& fields() {
       real("membrane", "penetration_depth_limit", DEM_PTR(membrane.params.penetration_depth_limit), 0, false, 2, true)
           .doc("the penetration monitor stops the run when a sample sphere's centre lies beyond a touching membrane "
                "ball's local sheet plane (on the sample side) by more than this fraction of the ball radius (a ball "
-               "sunk past the spheres' centres into the sample; spheres more than a ball radius inside the ball, "
-               "on a fold, are not counted; history.csv membrane_penetration_depth)"),
+               "sunk past the spheres' centres into the sample; a sphere is judged by the ball over whose patch its "
+               "centre lies; history.csv membrane_penetration_depth)"),
       other("membrane", "top_ring_follows_platen", Kind::boolean, DEM_PTR(membrane.params.top_ring_follows_platen))
           .doc("docs/model.md D10: the top O-ring moves with the top platen (false: fixed in space, the sleeve "
                "slides on the skirt)"),

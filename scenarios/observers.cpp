@@ -112,8 +112,8 @@ const Column kColumns[] = {
     {"membrane_lateral_area", "m^2", "sample's lateral surface inside the membrane, sum of 2 pi r t over the rows",
      &V::a_lat},
     {"membrane_penetration_depth", "-",
-     "largest sample-sphere centre depth beyond a touching ball's sheet plane (spheres within a ball radius of "
-     "the ball's radius) / ball radius (monitor: membrane.penetration_depth_limit; -1 = no contact)",
+     "largest sample-sphere centre depth beyond the sheet plane of a touching ball over whose patch it lies / "
+     "ball radius (monitor: membrane.penetration_depth_limit; -1 = no contact)",
      &V::pen},
     {"sigma_h_sample", "Pa",
      "(sigma_xx + sigma_yy) / 2 of the whole sample between the platens (slab stress over the membrane's inner "

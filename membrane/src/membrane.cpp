@@ -538,8 +538,7 @@ Real Membrane::sheet_depth(std::size_t mb, std::size_t sb) const {
   const auto mean = [&](std::size_t a, std::size_t b) {
     return P3{0.5 * (ps.x[a] + ps.x[b]), 0.5 * (ps.y[a] + ps.y[b]), 0.5 * (ps.z[a] + ps.z[b])};
   };
-  return membrane::sheet_depth(at(mb), ps.radius[mb], at(sb), at(w), at(e), mean(u0, u1), mean(d0, d1),
-                               rows_[row].geom.cx, rows_[row].geom.cy);
+  return membrane::sheet_depth(at(mb), at(sb), at(w), at(e), mean(u0, u1), mean(d0, d1));
 }
 
 Real Membrane::radial_strain_rate() const {
@@ -594,7 +593,7 @@ std::vector<MonitorEvent> Membrane::check_health() {
   // a sample sphere it touches lies beyond the sleeve at the ball, by more than penetration_depth_limit
   // (10 %) of the ball's radius (a healthy membrane ball lies outside the spheres it confines). "Beyond"
   // is membrane::sheet_depth (row_reductions.hpp): beyond the local sheet plane (the lattice normal,
-  // outward by the ring array's orientation), for spheres not more than a ball radius inside the ball.
+  // outward by the ring array's orientation) of the ball over whose patch the sphere's centre lies.
   // History of the measure: until 2026-12-15 the radial distance alone, which fired on a healthy fold
   // of a barrelled membrane (fig7_p8, 8 MPa, 15 % strain: a sphere resting on a ball from above, 1.7 mm
   // higher and 0.12 mm further out, where the next rows step out by 1.3 mm over 0.3 mm of height); until

@@ -2,6 +2,7 @@
 // and self-intersecting rows.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include "support/membrane_scenes.hpp"
 
@@ -307,40 +308,54 @@ TEST_CASE("a membrane of absurdly many balls is refused before it is allocated",
   }
 }
 
-TEST_CASE("penetration measure: beyond the sheet plane and beyond the ball radially, folds included",
+TEST_CASE("penetration measure: beyond the plane of the ball over whose patch the sphere lies, folds included",
           "[unit][membrane][monitor]") {
-  // A patch of sleeve at radius R on the x axis (mm, in m): in-row neighbours w, e (counter-clockwise, +y),
-  // the up and down neighbours' means u, d; the row's centre on the axis. Exact arithmetic on these
-  // small multiples of 1e-3 up to rounding: 1e-15 m.
+  // A patch of sleeve at radius R on the x axis (mm, in m): in-row neighbours w, e (counter-clockwise, +y,
+  // 1.34 mm apart), the up and down neighbours' means u, d; the ball's patch half-size h is half the larger
+  // of |e - w| and |u - d|. Exact arithmetic on these small multiples of 1e-3 up to rounding: 1e-15 m.
   using membrane::P3;
   const Real mm = 1e-3, R = 25 * mm, a = 0.67 * mm, tol = 1e-15;
   const P3 b{R, 0, 0}, w{R, -a, 0}, e{R, a, 0};
-  const auto depth = [&](P3 s, P3 u, P3 d, P3 ball) { return membrane::sheet_depth(ball, a, s, w, e, u, d, 0, 0); };
-  const P3 up{R, 0, mm}, down{R, 0, -mm};
+  const auto depth = [&](P3 s, P3 u, P3 d) { return membrane::sheet_depth(b, s, w, e, u, d); };
+  const P3 up{R, 0, mm}, down{R, 0, -mm};  // h = 1 mm
+  const Real untested = -std::numeric_limits<Real>::infinity();
   SECTION("a straight sleeve: the sphere's centre inside or outside by its radial distance") {
-    CHECK_THAT(depth({R - 2 * mm, 0, 0}, up, down, b), Catch::Matchers::WithinAbs(-2 * mm, tol));
-    CHECK_THAT(depth({R + 0.5 * mm, 0, 0.3 * mm}, up, down, b), Catch::Matchers::WithinAbs(0.5 * mm, tol));
+    CHECK_THAT(depth({R - 2 * mm, 0, 0}, up, down), Catch::Matchers::WithinAbs(-2 * mm, tol));
+    CHECK_THAT(depth({R + 0.5 * mm, 0, 0.3 * mm}, up, down), Catch::Matchers::WithinAbs(0.5 * mm, tol));
   }
-  SECTION("a ball sunk into a surface void: its lateral neighbour sphere reads outside") {
-    const P3 sunk{R - 0.4 * mm, 0, 0};  // its neighbours stay at R
-    CHECK_THAT(depth({R - 0.3 * mm, 0, 1.2 * mm}, up, down, sunk), Catch::Matchers::WithinAbs(0.1 * mm, tol));
+  SECTION("a sphere pushing out between the balls: over the ball's patch and beyond its plane") {
+    CHECK_THAT(depth({R + 0.2 * mm, 0.3 * mm, 0.5 * mm}, up, down), Catch::Matchers::WithinAbs(0.2 * mm, tol));
+    CHECK(depth({R + 0.2 * mm, 0, 1.01 * mm}, up, down) == untested);  // over the next row's patch
   }
-  SECTION("a fold tilted past horizontal (fig7_p12, 12 MPa, 13.7 %): a sphere resting on it from above is inside") {
-    // rows step out 1 mm each while the row above sits 0.01 mm lower: the lattice normal faces down
-    // with an outward part of -0.01; the sphere 1.85 mm above and 1.45 mm inward. (Oriented away from
-    // the row's centre, as before, the normal flipped and this read +1.84 mm.)
+  SECTION("a fold tilted past horizontal (fig7_p12, 12 MPa, 13.7 %): a sphere resting on it from above") {
+    // rows step out 1 mm each while the row above sits 0.01 mm lower: the lattice normal faces down with
+    // an outward part of -0.01; the sphere 1.85 mm above and 1.45 mm inward. Oriented away from the
+    // row's centre, as before, the normal flipped and this read +1.84 mm; along the lattice normal it is
+    // -1.84 mm, and the sphere lies 1.47 mm along the sheet from the ball (h = 1 mm): not judged here.
     const P3 u{R + mm, 0, -0.01 * mm}, d{R - mm, 0, 0.01 * mm};
-    const Real got = depth({R - 1.45 * mm, 0, 1.85 * mm}, u, d, b);
-    CHECK(got < -1.8 * mm);
+    CHECK(depth({R - 1.45 * mm, 0, 1.85 * mm}, u, d) == untested);
   }
-  SECTION("a fold tilted 45 degrees (fig7_p12, 13.6 %): the sphere 1.70 mm above and 1.55 mm inward is inside") {
-    // normal (1, 0, 1) / sqrt 2: the plane alone reads +0.106 mm; capped at 1.55 mm inside - r_m
+  SECTION("a fold tilted 45 degrees (fig7_p12, 13.6 %): the sphere 1.70 mm above and 1.55 mm inward") {
+    // normal (1, 0, 1) / sqrt 2: the plane reads +0.106 mm, but the sphere lies 2.30 mm along the sheet
+    // (h = 1.41 mm), over the rows above
     const P3 u{R - mm, 0, mm}, d{R + mm, 0, -mm};
-    CHECK_THAT(depth({R - 1.55 * mm, 0, 1.7 * mm}, u, d, b), Catch::Matchers::WithinAbs(-1.55 * mm + a, tol));
+    CHECK(depth({R - 1.55 * mm, 0, 1.7 * mm}, u, d) == untested);
   }
-  SECTION("a healthy fold of a barrel (fig7_p8, 15 %): a sphere on it from above, slightly further out, is inside") {
+  SECTION("a wrinkle tilted 8 degrees (fig7_p8, 8 MPa, 14.0 %): a sphere 2.0 mm below, 0.18 mm inward") {
+    // normal (cos 8, 0, -sin 8): the plane reads +0.10 mm; the sphere lies 2.0 mm along the sheet (h = 1.15 mm)
+    const Real t = 8 * std::numbers::pi / 180, L = 1.15 * mm;
+    const P3 u{R + L * std::sin(t), 0, L * std::cos(t)}, d{R - L * std::sin(t), 0, -L * std::cos(t)};
+    CHECK(depth({R - 0.18 * mm, 0, -2 * mm}, u, d) == untested);
+  }
+  SECTION("the reversed layer of a sleeve folded over itself (fig7_p8, 14.3 %): not tested") {
+    // the rows above the ball lie below those beneath it: the lattice normal points into the sample
+    const P3 u{R + 0.2 * mm, 0, -0.5 * mm}, d{R - 0.2 * mm, 0, 0.5 * mm};
+    CHECK(depth({R - 0.5 * mm, 0, 0}, u, d) == untested);
+    CHECK(depth({R + 0.5 * mm, 0, 0}, up, down) > 0);  // the same sphere outside an ordered patch
+  }
+  SECTION("a healthy fold of a barrel (fig7_p8, 15 %): a sphere on it from above, slightly further out") {
     const P3 u{R + 1.3 * mm, 0, 0.3 * mm}, d{R - 1.3 * mm, 0, -0.3 * mm};  // the radial distance alone reads +0.12 mm
-    CHECK(depth({R + 0.12 * mm, 0, 1.7 * mm}, u, d, b) < -1.5 * mm);
+    CHECK(depth({R + 0.12 * mm, 0, 1.7 * mm}, u, d) < 0);
   }
 }
 
@@ -368,8 +383,8 @@ TEST_CASE("penetration measure: the ring array's lattice normal points outward a
       const Real rho = std::sqrt(b.x * b.x + b.y * b.y);
       // a point 0.1 mm further out along the radius: outside by 0.1 mm (to rounding)
       const membrane::P3 out{b.x * (1 + 1e-4 / rho), b.y * (1 + 1e-4 / rho), b.z};
-      const Real d = membrane::sheet_depth(b, ps.radius[m.begin()], out, at(g.index(row, c - 1)),
-                                           at(g.index(row, c + 1)), mean(u0, u1), mean(d0, d1), 0, 0);
+      const Real d =
+          membrane::sheet_depth(b, out, at(g.index(row, c - 1)), at(g.index(row, c + 1)), mean(u0, u1), mean(d0, d1));
       CHECK(d == Approx(1e-4).epsilon(1e-9));
       ++n_tested;
     }

@@ -189,32 +189,38 @@ struct P3 {
   Real x = 0, y = 0, z = 0;
 };
 
-/// The penetration monitor's measure at one membrane ball `b` of radius r_b and a sample sphere centre `s`
-/// touching it (docs/model.md §7 case 5) [m]: how far s lies beyond the sleeve at b on the sample's side,
-/// > 0 when the sphere is outside the sleeve there (the ball has entered the sample). It is the depth of
-/// s beyond the local sheet plane, along the lattice normal (e - w) x (u - d), from the in-row neighbours
-/// w, e (columns c -+ 1) and the means u, d of the two up and two down neighbours. The ring array is
-/// generated counter-clockwise with rows upward, so that normal points outward by construction and keeps
-/// to the sheet's own outer side as the sheet tilts. (Oriented away from the row's centre instead, as
-/// until 2026-12-17, it flipped where a fold tilts the sheet past horizontal, and a sphere resting on the
-/// fold from above read 1.9 mm outside: fig7_p12's stops at 11 and 13.7 % strain.)
-/// A sphere whose centre is more than r_b nearer the row's centre (cx, cy) than the ball's is not counted
-/// (the measure is capped at its radial depth + r_b): a ball that sinks into a surface void is level with
-/// the spheres around it (within about r_b radially), while a sphere that far inside rests on a fold of
-/// rows from above or below, where the local plane is tilted and says little (fig7_p12, 13.6 %: 1.55 mm
-/// inside, 0.106 mm beyond a plane tilted 45 degrees).
+/// The penetration monitor's measure at one membrane ball `b` and a sample sphere centre `s` touching it
+/// (docs/model.md §7 case 5) [m]: how far s lies beyond the sleeve at b on the sample's side, > 0 when the
+/// sphere is outside the sleeve there (the ball has entered the sample). It is the depth of s beyond the
+/// local sheet plane, along the lattice normal (e - w) x (u - d), from the in-row neighbours w, e (columns
+/// c -+ 1) and the means u, d of the two up and two down neighbours. The ring array is generated
+/// counter-clockwise with rows upward, so that normal points outward by construction and keeps to the
+/// sheet's own outer side as the sheet tilts. (Oriented away from the row's centre instead, as until
+/// 2026-12-17, it flipped where a fold tilts the sheet past horizontal, and a sphere resting on the fold
+/// from above read 1.9 mm outside: fig7_p12's stops at 11 and 13.7 % strain.)
+/// A sphere is judged by the plane of the ball over whose patch its centre lies: its offset along the
+/// sheet from b must be within the ball's own spacing, h = max(|e - w|, |u - d|) / 2 (about one neighbour
+/// distance); otherwise it is not tested here (-inf). A sphere touching b from above or below lies over
+/// the next rows, where a plane tilted by a wrinkle or a fold reads it as beyond by (offset x tilt):
+/// 0.13 mm for a sphere 2.0 mm below a ball whose sheet tilts by 8 degrees (fig7_p8, 14.0 %), 0.106 mm
+/// for one 1.70 mm above a fold tilted 45 degrees (fig7_p12, 13.6 %), both inside the sleeve. A sphere
+/// pushing out between balls lies over their patches, and theirs judge it.
+/// Where the rows at b are out of order in height (u below d: the sleeve folded over itself at b, rows
+/// having slid past each other as it shortens), the lattice normal of that reversed layer points into
+/// the sample and b is not tested (-inf): fig7_p8 at 14.3 %, a ball of such a layer read a sphere
+/// inside the sleeve as 1.98 mm beyond it.
 /// Returns -inf for a degenerate patch (coincident neighbours).
-inline Real sheet_depth(const P3& b, Real r_b, const P3& s, const P3& w, const P3& e, const P3& u, const P3& d, Real cx,
-                        Real cy) noexcept {
+inline Real sheet_depth(const P3& b, const P3& s, const P3& w, const P3& e, const P3& u, const P3& d) noexcept {
   const Real t1x = e.x - w.x, t1y = e.y - w.y, t1z = e.z - w.z;
   const Real t2x = u.x - d.x, t2y = u.y - d.y, t2z = u.z - d.z;
   const Real nx = t1y * t2z - t1z * t2y, ny = t1z * t2x - t1x * t2z, nz = t1x * t2y - t1y * t2x;
   const Real nn = std::sqrt(nx * nx + ny * ny + nz * nz);
-  if (!(nn > 0)) return -std::numeric_limits<Real>::infinity();
-  const Real plane = ((s.x - b.x) * nx + (s.y - b.y) * ny + (s.z - b.z) * nz) / nn;
-  const Real radial = std::sqrt((s.x - cx) * (s.x - cx) + (s.y - cy) * (s.y - cy)) -
-                      std::sqrt((b.x - cx) * (b.x - cx) + (b.y - cy) * (b.y - cy));
-  return std::min(plane, radial + r_b);
+  if (!(nn > 0) || !(t2z > 0)) return -std::numeric_limits<Real>::infinity();
+  const Real sx = s.x - b.x, sy = s.y - b.y, sz = s.z - b.z;
+  const Real depth = (sx * nx + sy * ny + sz * nz) / nn;
+  const Real h2 = 0.25 * std::max(t1x * t1x + t1y * t1y + t1z * t1z, t2x * t2x + t2y * t2y + t2z * t2z);
+  if (sx * sx + sy * sy + sz * sz - depth * depth > h2) return -std::numeric_limits<Real>::infinity();
+  return depth;
 }
 
 }  // namespace dem::membrane
