@@ -663,12 +663,20 @@ std::vector<MonitorEvent> Membrane::check_health() {
     const Real dx = ps.x[i] - st.geom.cx, dy = ps.y[i] - st.geom.cy;
     const Real rho = norm2d(dx, dy);
     if (rho < st.geom.radial_min * cos_half) continue;
-    const std::size_t o = begin_ + row * n;
-    bool inside = false;
-    for (std::size_t j = 0, q = n - 1; j < n; q = j++) {
-      const Real yj = ps.y[o + j], yq = ps.y[o + q], xj = ps.x[o + j], xq = ps.x[o + q];
-      if ((yj > ps.y[i]) != (yq > ps.y[i]) && ps.x[i] < (xq - xj) * (ps.y[i] - yj) / (yq - yj) + xj) inside = !inside;
-    }
+    // Inside that row's polygon, or either neighbour's: where the sleeve folds, rows cross in height at
+    // the sphere's azimuth and the sleeve at its height is two or three rows, the reversed one inside
+    // the others (fig7_p12 at 14.3 %: a sphere 1.05 mm "outside" row 69). A sphere that has passed
+    // through the sleeve is outside all of them.
+    const auto in_row = [&](std::size_t r) {
+      const std::size_t o = begin_ + r * n;
+      bool in = false;
+      for (std::size_t j = 0, q = n - 1; j < n; q = j++) {
+        const Real yj = ps.y[o + j], yq = ps.y[o + q], xj = ps.x[o + j], xq = ps.x[o + q];
+        if ((yj > ps.y[i]) != (yq > ps.y[i]) && ps.x[i] < (xq - xj) * (ps.y[i] - yj) / (yq - yj) + xj) in = !in;
+      }
+      return in;
+    };
+    const bool inside = in_row(row) || (row > 0 && in_row(row - 1)) || (row + 1 < K && in_row(row + 1));
     if (!inside) out.push_back({MonitorEvent::penetration, step, row, ps.id[i], rho - st.geom.radial_min, 0});
   }
   return out;

@@ -390,3 +390,53 @@ TEST_CASE("penetration measure: the ring array's lattice normal points outward a
     }
   CHECK(n_tested == 121 * 103);
 }
+
+TEST_CASE(
+    "penetration, sample side: a sphere inside a fold's neighbouring row is inside the sleeve; outside all, it is not",
+    "[unit][membrane][monitor]") {
+  // One sample sphere at mid-height and a membrane around it; the row nearest the sphere in height is
+  // pulled 1 mm inward at every azimuth (the reversed layer of a fold), its neighbours stay on the
+  // cylinder. A sphere between the two radii is inside the sleeve (no event: the nearest row's polygon
+  // alone said outside); one beyond the neighbours' radius is outside (an event naming it).
+  for (const Real out_mm : {-0.4, 0.5}) {
+    MembraneScene s;
+    SimParams p;
+    p.dt = 1e-7, p.skin = 2e-4, p.check_timestep = false;
+    s.sim = std::make_unique<Simulation>(p);
+    const std::size_t bot = s.sim->add_disc({0, 0, 0}, {0, 0, 1}, 0.023, 1e8, 1e8, 0.0, "bottom platen");
+    const std::size_t top = s.sim->add_disc({0, 0, 0.1}, {0, 0, -1}, 0.023, 1e8, 1e8, 0.0, "top platen");
+    core::ParticleSpec sp;
+    sp.x = 0, sp.y = 0, sp.z = 0.05, sp.radius = 1e-3, sp.density = 2650, sp.k_n = sp.k_s = 1e7, sp.mu = 0.5;
+    const std::vector<core::ParticleSpec> one{sp};
+    s.sim->add_particles(one);
+    s.bonds = std::make_unique<core::BondStore>(*s.sim);
+    membrane::MembraneGeometry g;
+    g.r_sample = 0.025, g.d_min = 0.002, g.bottom_wall = bot, g.top_wall = top;
+    s.mem = std::make_unique<membrane::Membrane>(*s.sim, *s.bonds, g, static_params());
+    const auto& rows = s.mem->rows();
+    std::size_t near = 0;
+    for (std::size_t r = 0; r < rows.size(); ++r)
+      if (std::fabs(rows[r].geom.z_mean - 0.05) < std::fabs(rows[near].geom.z_mean - 0.05)) near = r;
+    const Real rc = s.mem->centre_radius(), n = static_cast<Real>(s.mem->grid().cols);
+    auto& ps = s.sim->particles();
+    for (std::size_t c = 0; c < s.mem->grid().cols; ++c) {
+      const std::size_t q = s.mem->begin() + near * s.mem->grid().cols + c;
+      const Real th = std::atan2(ps.y[q], ps.x[q]);
+      ps.x[q] = (rc - 1e-3) * std::cos(th), ps.y[q] = (rc - 1e-3) * std::sin(th);
+    }
+    // the sphere at the azimuth of a ball of the nearest row, between the pulled-in row (rc - 1 mm, its
+    // polygon's edge a little further in) and the neighbours' polygons (edges at rc cos(pi / n))
+    const std::size_t q0 = s.mem->begin() + near * s.mem->grid().cols;
+    const Real th0 = std::atan2(ps.y[q0], ps.x[q0]), rho = rc * std::cos(std::numbers::pi / n) + out_mm * 1e-3;
+    ps.x[0] = rho * std::cos(th0), ps.y[0] = rho * std::sin(th0), ps.z[0] = ps.z[q0];
+    s.mem->update_geometry();
+    std::size_t events = 0;
+    for (const auto& e : s.mem->check_health())
+      if (e.kind == membrane::MonitorEvent::penetration) {
+        ++events;
+        CHECK(e.particle_id == ps.id[0]);
+      }
+    INFO("sphere " << out_mm << " mm beyond the neighbours' polygon edge");
+    CHECK(events == (out_mm > 0 ? 1u : 0u));
+  }
+}
