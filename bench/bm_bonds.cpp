@@ -162,6 +162,8 @@ BENCHMARK(BM_compute_bond_forces_simd)
     ->Args({1, 0})
     ->Args({1, 10})
     ->Args({1, 50})
+    ->Args({1, 90})
+    ->Args({1, 100})
     ->Args({2, 50})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);

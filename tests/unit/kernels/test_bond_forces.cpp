@@ -1,6 +1,7 @@
 // Bond kernels called directly on views: balance of linear and angular momentum, zero force in the
 // installation state, and the breakage-mode classification.
 #include <catch2/catch.hpp>
+#include <cstring>
 #include <array>
 #include <cmath>
 #include <vector>
@@ -99,10 +100,14 @@ TEST_CASE("bond kernel: a fresh parallel bond at rest carries nothing; classific
   CHECK(b.mode == BreakMode::none);  // broken bonds are never re-broken
 }
 
-TEST_CASE("bond kernel: the SIMD path of intact parallel bonds equals the scalar path", "[unit][bonds][simd]") {
-  // 3 batches of intact parallel bonds between random bodies, stepped 5 times from a stressed state;
-  // both paths do the same operations lane by lane and nothing is contracted into FMAs
-  // (-ffp-contract=off), so they agree bit for bit (issue 14).
+TEST_CASE("bond kernel: the SIMD path of parallel bonds, intact or broken, equals the scalar path",
+          "[unit][bonds][simd]") {
+  // 3 batches of parallel bonds between random bodies, stepped 5 times from a stressed state; both
+  // paths do the same operations lane by lane and nothing is contracted into FMAs (-ffp-contract=off),
+  // so they agree bit for bit (issue 14), signed zeros included. Broken: none; or every third bond and
+  // the whole second batch (mixed batches take the masked vector path, as does an all-broken one).
+  const bool with_broken = GENERATE(false, true);
+  INFO("with broken bonds: " << with_broken);
   constexpr std::size_t nb = 3 * kBatch + 3, np = nb + 1;  // + a scalar tail
   std::vector<Real> x(np), y(np), z(np), vx(np), vy(np), vz(np), wx(np), wy(np), wz(np), r(np);
   std::uint64_t s = 12345;
@@ -132,7 +137,8 @@ TEST_CASE("bond kernel: the SIMD path of intact parallel bonds equals the scalar
   } a;
   for (std::size_t k = 0; k < nb; ++k) {
     a.i.push_back(static_cast<Index>(k)), a.j.push_back(static_cast<Index>(k + 1));
-    a.kind.push_back(BondKind::parallel), a.intact.push_back(1), a.mode.push_back(BreakMode::none);
+    const bool broken = with_broken && (k % 3 == 1 || (k >= kBatch && k < 2 * kBatch));
+    a.kind.push_back(BondKind::parallel), a.intact.push_back(broken ? 0 : 1), a.mode.push_back(BreakMode::none);
     a.kn.push_back(3.2e12), a.ks.push_back(2.1e12), a.mu.push_back(0.5), a.rb.push_back(1e-3 * (1 + 0.2 * rnd()));
     a.sn.push_back(1e100), a.ss.push_back(1e100), a.fn.push_back(5 * rnd()), a.mn.push_back(1e-3 * rnd());
     for (auto* v : {&a.fsx, &a.fsy, &a.fsz, &a.msx, &a.msy, &a.msz, &a.nx,  &a.ny, &a.nz, &a.fx, &a.fy,
@@ -146,16 +152,18 @@ TEST_CASE("bond kernel: the SIMD path of intact parallel bonds equals the scalar
     compute_bond_forces<true>(BlockRange{0, nb}, body, a.view(), 1e-6);
     compute_bond_forces_simd<true>(BlockRange{0, nb}, body, b.view(), 1e-6);
   }
-  auto close = [](const std::vector<Real>& p, const std::vector<Real>& q) { return p == q; };
-  CHECK(close(a.fx, b.fx));
-  CHECK(close(a.fy, b.fy));
-  CHECK(close(a.fz, b.fz));
-  CHECK(close(a.tix, b.tix));
-  CHECK(close(a.tjz, b.tjz));
-  CHECK(close(a.mn, b.mn));
-  CHECK(close(a.msx, b.msx));
-  CHECK(close(a.fn, b.fn));
-  CHECK(close(a.el, b.el));
+  // bit for bit (memcmp: -0.0 and +0.0 differ), every output and history column
+  auto same_bits = [](const std::vector<Real>& p, const std::vector<Real>& q) {
+    return p.size() == q.size() && std::memcmp(p.data(), q.data(), p.size() * sizeof(Real)) == 0;
+  };
+  const std::vector<Real> Bonds::*cols[] = {
+      &Bonds::fx,  &Bonds::fy, &Bonds::fz,  &Bonds::tix, &Bonds::tiy, &Bonds::tiz, &Bonds::tjx, &Bonds::tjy,
+      &Bonds::tjz, &Bonds::mn, &Bonds::msx, &Bonds::msy, &Bonds::msz, &Bonds::fn,  &Bonds::fsx, &Bonds::fsy,
+      &Bonds::fsz, &Bonds::nx, &Bonds::ny,  &Bonds::nz,  &Bonds::ov,  &Bonds::el,  &Bonds::sl};
+  for (std::size_t q = 0; q < std::size(cols); ++q) {
+    INFO("column " << q);
+    CHECK(same_bits(a.*cols[q], b.*cols[q]));
+  }
   Real fmax = 0;
   for (Real f : a.fx) fmax = std::max(fmax, std::fabs(f));
   CHECK(fmax > 0);  // the bonds do carry load
