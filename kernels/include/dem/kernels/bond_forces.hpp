@@ -230,27 +230,62 @@ template <bool Rotation, bool Masked, class T>
   store<T>(p.e_elastic + c, e_el);
   store<T>(p.e_slip + c, T(0));
 }
+/// SIMD lanes [c, c + lanes) of broken parallel bonds: they carry nothing; the geometry only, for the
+/// overlap and the lever arms of the (zero) moments, and the stores of the scalar branch (the same
+/// expressions on zeros, so the same bits). ~8 gathers, ~30 flops, 1 sqrt.
+template <bool Rotation, class T>
+[[gnu::flatten]] inline void broken_parallel_bond_lanes(std::size_t c, const BodyView& b, const BondView& p) noexcept {
+  const auto ii = load_index<T>(p.i + c);
+  const auto jj = load_index<T>(p.j + c);
+  const Vec3<T> dx{gather<T>(b.x, jj) - gather<T>(b.x, ii), gather<T>(b.y, jj) - gather<T>(b.y, ii),
+                   gather<T>(b.z, jj) - gather<T>(b.z, ii)};
+  const T ri = gather<T>(b.r, ii), rj = gather<T>(b.r, jj);
+  const T d = vsqrt(dot(dx, dx));
+  const auto has_d = d > T(0);
+  const T inv_d = select(has_d, T(1) / select(has_d, d, T(1)), T(0));
+  const Vec3<T> n{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
+  const T u_n = ri + rj - d;
+  store<T>(p.overlap + c, u_n);
+  const T zero(0);
+  const Vec3<T> fs{zero, zero, zero};
+  const T fn = zero;
+  store<T>(p.fs_x + c, zero), store<T>(p.fs_y + c, zero), store<T>(p.fs_z + c, zero);
+  store<T>(p.n_x + c, zero), store<T>(p.n_y + c, zero), store<T>(p.n_z + c, zero);
+  store<T>(p.f_x + c, fn * n.x + fs.x), store<T>(p.f_y + c, fn * n.y + fs.y), store<T>(p.f_z + c, fn * n.z + fs.z);
+  if constexpr (Rotation) {
+    const T l_i = ri - T(0.5) * u_n, l_j = rj - T(0.5) * u_n;
+    const Vec3<T> nxf = cross(n, fs);
+    store<T>(p.ti_x + c, -l_i * nxf.x - zero), store<T>(p.ti_y + c, -l_i * nxf.y - zero),
+        store<T>(p.ti_z + c, -l_i * nxf.z - zero);
+    store<T>(p.tj_x + c, -l_j * nxf.x + zero), store<T>(p.tj_y + c, -l_j * nxf.y + zero),
+        store<T>(p.tj_z + c, -l_j * nxf.z + zero);
+  }
+  store<T>(p.e_elastic + c, zero);
+  store<T>(p.e_slip + c, zero);
+}
 }  // namespace detail
 
 template <bool Rotation>
 inline void compute_bond_forces(BlockRange r, const BodyView& b, const BondView& p, Real dt) noexcept;
 
 /// Bonds [r.begin, r.end): full SIMD batches of intact contact bonds, and of parallel bonds intact or
-/// broken, take the vector path, all others (and tails) the scalar one. Which path a bond takes depends only on the
-/// bond list (kinds and intact flags), never on threads.
+/// broken (all broken: the geometry only), take the vector path, all others (and tails) the scalar one. Which path a
+/// bond takes depends only on the bond list (kinds and intact flags), never on threads.
 template <bool Rotation>
 inline void compute_bond_forces_simd(BlockRange r, const BodyView& b, const BondView& p, Real dt) noexcept {
   std::size_t c = r.begin;
   while (c + kBatch <= r.end) {
-    bool all_contact = true, all_parallel = true, all_parallel_kind = true;
+    bool all_contact = true, all_parallel = true, all_parallel_kind = true, all_broken = true;
     for (std::size_t l = 0; l < kBatch; ++l) {
       const bool intact = p.is_intact[c + l] != 0, parallel = p.kind[c + l] == BondKind::parallel;
       all_contact = all_contact && intact && p.kind[c + l] == BondKind::contact;
       all_parallel = all_parallel && intact && parallel;
       all_parallel_kind = all_parallel_kind && parallel;
+      all_broken = all_broken && !intact;
     }
     if (all_contact) detail::intact_contact_bond_lanes<Rotation, RealBatch>(c, b, p, dt);
     else if (all_parallel) detail::parallel_bond_lanes<Rotation, false, RealBatch>(c, b, p, dt);
+    else if (all_parallel_kind && all_broken) detail::broken_parallel_bond_lanes<Rotation, RealBatch>(c, b, p);
     else if (all_parallel_kind) detail::parallel_bond_lanes<Rotation, true, RealBatch>(c, b, p, dt);
     else compute_bond_forces<Rotation>(BlockRange{c, c + kBatch}, b, p, dt);
     c += kBatch;
