@@ -600,10 +600,10 @@ std::vector<MonitorEvent> Membrane::check_health() {
   // 2026-12-17 the sheet plane with its normal oriented away from the row's centre, which flipped where a
   // fold of rows sliding over each other tilts the sheet past horizontal, and stopped fig7_p12 at 11-14 %
   // strain on spheres resting on folds from above, inside the sleeve (docs/membrane_fidelity.md).
-  // The tolerance is for a ball level with a sphere centre in a surface void of a dilated sample; the
-  // failures seen go deeper: 0.34 r_m (k_m = 0.1 MN/m at 12 MPa, validation case 5) and 0.79 r_m
-  // (0.2 MN/m at 1 MPa, 14 % strain). Balls beyond the platens rest on the skirts and may touch a corner
-  // sphere from above or below: they are not tested.
+  // The tolerance is for a ball level with a sphere centre in a surface void of a dilated sample.
+  // (Validation case 5's far too soft membrane is caught by the gap and scatter monitors; its sheet
+  // measure peaks at -0.05 r_m, the same under the old normal and this one.) Balls beyond the platens
+  // rest on the skirts and may touch a corner sphere from above or below: they are not tested.
   {
     const auto& pl = sim_->pairs();
     for_each_sample_contact([&](std::size_t c, std::size_t mb, std::size_t sb) {
