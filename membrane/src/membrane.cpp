@@ -601,8 +601,9 @@ std::vector<MonitorEvent> Membrane::check_health() {
   // fold of rows sliding over each other tilts the sheet past horizontal, and stopped fig7_p12 at 11-14 %
   // strain on spheres resting on folds from above, inside the sleeve (docs/membrane_fidelity.md).
   // The tolerance is for a ball level with a sphere centre in a surface void of a dilated sample.
-  // (Validation case 5's far too soft membrane is caught by the gap and scatter monitors; its sheet
-  // measure peaks at -0.05 r_m, the same under the old normal and this one.) Balls beyond the platens
+  // (Validation case 5's far too soft membrane is caught by the overlap test below: a ball pressed
+  // 0.36 mm into a sphere, half the smaller radius being 0.33 mm; its sheet measure peaks at -0.05 r_m,
+  // the same under the old normal and this one.) Balls beyond the platens
   // rest on the skirts and may touch a corner sphere from above or below: they are not tested.
   {
     const auto& pl = sim_->pairs();
