@@ -79,13 +79,16 @@ void set_counters(benchmark::State& state, const BondedScene& sc) {
   state.counters["bonds_per_particle"] = 2 * static_cast<double>(sc.bonds->size()) / n;
 }
 
+k::BodyView body_view(const core::ParticleStore& ps) {
+  return {ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
+          ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
+}
+
 // Micro: compute_bond_forces over all bonds (fixed blocks of grain_bonds), as compute() runs it.
 void BM_compute_bond_forces(benchmark::State& state) {
   BondedScene& sc = bonded_scene();
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
-  auto& ps = sc.sim->particles();
-  const k::BodyView body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
-                         ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
+  const k::BodyView body = body_view(sc.sim->particles());
   const k::BondView bv = sc.bonds->view();
   const Real dt = sc.sim->params().dt;
   const std::size_t grain = sc.bonds->grain_bonds;
@@ -111,9 +114,7 @@ void BM_compute_bond_forces(benchmark::State& state) {
 void BM_compute_bond_forces_simd(benchmark::State& state) {
   BondedScene& sc = bonded_scene();
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
-  auto& ps = sc.sim->particles();
-  const k::BodyView body{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(),
-                         ps.vz.data(), ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.radius.data()};
+  const k::BodyView body = body_view(sc.sim->particles());
   const k::BondView bv = sc.bonds->view();
   const std::vector<std::uint8_t> saved(bv.is_intact, bv.is_intact + bv.n_bonds);
   const auto pct = static_cast<std::uint64_t>(state.range(1));
