@@ -442,7 +442,69 @@ void Membrane::relieve_hoop_tension() {
   }
 }
 
-void Membrane::relieve_interrow_shear_hoop() {
+namespace {
+
+/// The bond-between-rows mask of a lane block from its is_intact flags (0 or 1).
+template <class T> inline k::mask_t<T> intact_mask(const std::uint8_t* f) noexcept {
+  if constexpr (k::is_batch<T>::value) {
+    alignas(64) Real v[k::lanes_of<T>];
+    for (std::size_t l = 0; l < k::lanes_of<T>; ++l) v[l] = f[l];
+    return k::load<T>(v) != T(0);
+  } else {
+    return f[0] != 0;
+  }
+}
+
+/// relieve_interrow_shear_hoop's geometry for lanes of one slot: bonds from balls a, a + 1, ... to
+/// their partners b, b + 1, ... (store indices). Writes, per lane, the bond's in-sheet direction t
+/// (normal to the bond), its hoop component h (0: the bond takes no share) and the hoop tension
+/// term fs . e of its stored shear force. The same arithmetic for T = Real and for a SIMD batch, lane
+/// by lane (IEEE sqrt and divide, no contraction), so the two paths give the same bits.
+template <class T> inline void interrow_hoop_lanes(const core::ParticleStore& ps, std::size_t a, std::size_t b,
+                                                   const Real* fsx, const Real* fsy, const std::uint8_t* intact,
+                                                   Real* tx, Real* ty, Real* tz, Real* hb, Real* tt) noexcept {
+  using k::load, k::select, k::store;
+  const T xa = load<T>(&ps.x[a]), ya = load<T>(&ps.y[a]), za = load<T>(&ps.z[a]);
+  const T xb = load<T>(&ps.x[b]), yb = load<T>(&ps.y[b]), zb = load<T>(&ps.z[b]);
+  const T dx = xb - xa, dy = yb - ya, dz = zb - za;
+  const T d = k::vsqrt(dx * dx + dy * dy + dz * dz);
+  const T mx = T(0.5) * (xb + xa), my = T(0.5) * (yb + ya);
+  const T rm = k::vsqrt(mx * mx + my * my);
+  const auto ok = intact_mask<T>(intact) && d > T(0) && rm > T(0);
+  const T ds = select(ok, d, T(1)), rs = select(ok, rm, T(1));
+  const T nx = dx / ds, ny = dy / ds, nz = dz / ds, ux = mx / rs, uy = my / rs;
+  // hoop at the midpoint, from A to B
+  const auto flip = dx * (-uy) + dy * ux < T(0);
+  const T ex = select(flip, uy, -uy), ey = select(flip, -ux, ux);
+  // t = n x radial: in the sheet, normal to the bond
+  T t1 = -nz * uy, t2 = nz * ux, t3 = nx * uy - ny * ux;
+  const T tl = k::vsqrt(t1 * t1 + t2 * t2 + t3 * t3);
+  const auto ok_t = ok && tl > T(0);
+  const T ts = select(ok_t, tl, T(1));
+  t1 = t1 / ts, t2 = t2 / ts, t3 = t3 / ts;
+  const T h = t1 * ex + t2 * ey;
+  const auto use = ok_t && k::vabs(h) > T(0.2);  // (a bond nearly along the axis: no hoop share)
+  store<T>(tx, t1), store<T>(ty, t2), store<T>(tz, t3);
+  store<T>(hb, select(use, h, T(0)));
+  store<T>(tt, load<T>(fsx) * ex + load<T>(fsy) * ey);
+}
+
+/// fs += (mean_t / h) t for the lanes with h != 0 (the others keep their bits, -0 included).
+template <class T> inline void interrow_hoop_shift(Real mean_t, const Real* tx, const Real* ty, const Real* tz,
+                                                   const Real* hb, Real* fsx, Real* fsy, Real* fsz) noexcept {
+  using k::load, k::select, k::store;
+  const T h = load<T>(hb);
+  const auto use = h != T(0);
+  const T delta = T(mean_t) / select(use, h, T(1));  // fs + delta t lowers its hoop tension by mean_t
+  const T fx = load<T>(fsx), fy = load<T>(fsy), fz = load<T>(fsz);
+  store<T>(fsx, select(use, fx + delta * load<T>(tx), fx));
+  store<T>(fsy, select(use, fy + delta * load<T>(ty), fy));
+  store<T>(fsz, select(use, fz + delta * load<T>(tz), fz));
+}
+
+}  // namespace
+
+template <class Path> void Membrane::relieve_interrow_shear_hoop() {
   // The shear springs of the bonds between rows k and k + 1 carry hoop tension where the ring widens
   // (a bond at ~60 deg to the row: the hoop stretch is ~87 % tangential to it), which hoop relief (the
   // in-row rest lengths) never takes off, and which presses the sleeve on the sample by tension x the
@@ -450,56 +512,62 @@ void Membrane::relieve_interrow_shear_hoop() {
   // bond b's stored shear force moves along t_b (in the sheet, normal to the bond) by T / h_b, h_b the
   // hoop component of t_b (A to B), T the gap's mean; the rest (a twist, a ball sliding along the ring,
   // the radial shear that holds a ball on the surface) stays.
+  // Per gap and slot (up_a, up_b) the columns whose partner is the ball + a constant offset (no wrap)
+  // run in SIMD lanes, the rest on the scalar path of the same code; the gap's mean is then summed
+  // serially in (column, slot) order, whatever the SIMD width (docs/determinism.md).
+  using B = std::conditional_t<std::is_same_v<Path, k::SimdTag>, k::RealBatch, Real>;
+  constexpr std::size_t W = k::lanes_of<B>;
   const auto& ps = sim_->particles();
   const std::size_t n = grid_.cols;
   constexpr std::size_t kGrain = 8;
   const std::size_t gaps = grid_.rows > 0 ? grid_.rows - 1 : 0;
-  const std::size_t per_block = 4 * 2 * n;
+  const std::size_t per_block = 5 * 2 * n;
   if (shear_scratch_.size() < per_block * ((gaps + kGrain - 1) / kGrain))  // (first call only)
     shear_scratch_.resize(per_block * ((gaps + kGrain - 1) / kGrain));
   k::for_each_block(gaps, kGrain, [&](k::BlockRange r) {
+    // per slot s (0: up_a, 1: up_b) and column c, at s * n + c
     Real* const tx = shear_scratch_.data() + per_block * (r.begin / kGrain);
-    Real *const ty = tx + 2 * n, *const tz = ty + 2 * n, *const hb = tz + 2 * n;
+    Real *const ty = tx + 2 * n, *const tz = ty + 2 * n, *const hb = tz + 2 * n, *const tt = hb + 2 * n;
     for (std::size_t row = r.begin; row < r.end; ++row) {
+      const std::size_t o = row * n;
+      const bool even = row % 2 == 0;
+      for (std::size_t s = 0; s < 2; ++s) {
+        const std::size_t slot = s + 1, k0 = ring_.slot_index(o, slot), q0 = s * n;
+        // Columns [lo, hi) have the partner at ball + off (no wrap), as in the ring kernel.
+        const std::size_t off = slot == RingBonds::up_a ? (even ? n - 1 : n) : (even ? n : n + 1);
+        const std::size_t lo = slot == RingBonds::up_a && even ? 1 : 0;
+        const std::size_t hi = slot == RingBonds::up_b && !even ? n - 1 : n;
+        const std::size_t c_end = lo + (hi - lo) / W * W;
+        auto one = [&]<class T>(std::size_t c, std::size_t partner_ball) {
+          interrow_hoop_lanes<T>(ps, begin_ + o + c, begin_ + partner_ball, &ring_.fs_x[k0 + c], &ring_.fs_y[k0 + c],
+                                 &ring_.is_intact[k0 + c], tx + q0 + c, ty + q0 + c, tz + q0 + c, hb + q0 + c,
+                                 tt + q0 + c);
+        };
+        for (std::size_t c = 0; c < lo; ++c) one.template operator()<Real>(c, ring_.partner(o + c, slot));
+        for (std::size_t c = lo; c < c_end; c += W) one.template operator()<B>(c, o + c + off);
+        for (std::size_t c = c_end; c < n; ++c) one.template operator()<Real>(c, ring_.partner(o + c, slot));
+      }
       Real sum_t = 0;
       std::size_t cnt = 0;
       for (std::size_t c = 0; c < n; ++c)
-        for (std::size_t s = 0; s < 2; ++s) {
-          const std::size_t bb = row * n + c, kk = ring_.slot_index(bb, s + 1), q2 = 2 * c + s;
-          hb[q2] = 0;
-          if (!ring_.is_intact[kk]) continue;
-          const std::size_t a = begin_ + bb, q = begin_ + ring_.partner(bb, s + 1);
-          const Real dx = ps.x[q] - ps.x[a], dy = ps.y[q] - ps.y[a], dz = ps.z[q] - ps.z[a];
-          const Real d = std::sqrt(dx * dx + dy * dy + dz * dz);
-          const Real mx = 0.5 * (ps.x[q] + ps.x[a]), my = 0.5 * (ps.y[q] + ps.y[a]), rm = norm2d(mx, my);
-          if (!(d > 0) || !(rm > 0)) continue;
-          const Real nx = dx / d, ny = dy / d, nz = dz / d, ux = mx / rm, uy = my / rm;
-          Real ex = -uy, ey = ux;  // hoop at the midpoint, from A to B
-          if (dx * ex + dy * ey < 0) ex = -ex, ey = -ey;
-          // t = n x radial: in the sheet, normal to the bond
-          Real t1 = -nz * uy, t2 = nz * ux, t3 = nx * uy - ny * ux;
-          const Real tl = std::sqrt(t1 * t1 + t2 * t2 + t3 * t3);
-          if (!(tl > 0)) continue;
-          t1 /= tl, t2 /= tl, t3 /= tl;
-          const Real h = t1 * ex + t2 * ey;
-          if (!(std::fabs(h) > 0.2)) continue;  // (a bond nearly along the axis: no hoop share)
-          tx[q2] = t1, ty[q2] = t2, tz[q2] = t3, hb[q2] = h;
-          sum_t -= ring_.fs_x[kk] * ex + ring_.fs_y[kk] * ey;  // hoop tension: the pull on B towards A
-          ++cnt;
-        }
+        for (std::size_t s = 0; s < 2; ++s)
+          if (hb[s * n + c] != 0) sum_t -= tt[s * n + c], ++cnt;  // hoop tension: the pull on B towards A
       if (cnt == 0) continue;
       const Real mean_t = sum_t / static_cast<Real>(cnt);
-      for (std::size_t c = 0; c < n; ++c)
-        for (std::size_t s = 0; s < 2; ++s) {
-          const std::size_t q2 = 2 * c + s;
-          if (hb[q2] == 0) continue;
-          const std::size_t kk = ring_.slot_index(row * n + c, s + 1);
-          const Real delta = mean_t / hb[q2];  // fs + delta t lowers its hoop tension by mean_t
-          ring_.fs_x[kk] += delta * tx[q2], ring_.fs_y[kk] += delta * ty[q2], ring_.fs_z[kk] += delta * tz[q2];
-        }
+      for (std::size_t s = 0; s < 2; ++s) {
+        const std::size_t k0 = ring_.slot_index(o, s + 1), q0 = s * n, c_end = n / W * W;
+        auto shift = [&]<class T>(std::size_t c) {
+          interrow_hoop_shift<T>(mean_t, tx + q0 + c, ty + q0 + c, tz + q0 + c, hb + q0 + c, &ring_.fs_x[k0 + c],
+                                 &ring_.fs_y[k0 + c], &ring_.fs_z[k0 + c]);
+        };
+        for (std::size_t c = 0; c < c_end; c += W) shift.template operator()<B>(c);
+        for (std::size_t c = c_end; c < n; ++c) shift.template operator()<Real>(c);
+      }
     }
   });
 }
+template void Membrane::relieve_interrow_shear_hoop<k::SimdTag>();
+template void Membrane::relieve_interrow_shear_hoop<k::ScalarTag>();
 
 void Membrane::update(bool ball_forces) {
   auto& ps = sim_->particles();

@@ -5,6 +5,7 @@
 #include <tbb/global_control.h>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <vector>
 #include "support/membrane_scenes.hpp"
@@ -583,4 +584,47 @@ TEST_CASE("membrane: interrow_shear_hoop_relief takes each row gap's mean hoop t
   } else {
     CHECK(changed == 0);
   }
+}
+
+TEST_CASE("membrane: interrow_shear_hoop_relief gives the same bits on the SIMD and the scalar path",
+          "[unit][membrane][bonds][determinism]") {
+  // Two copies of one sleeve, wrinkled and bulged (so that bonds of every orientation, hoop flips and
+  // near-axial bonds occur), with every third inter-row bond broken, stored shear forces of mixed
+  // sign (some -0), relieved once on each path: the stored forces must agree bit for bit, and move.
+  membrane::MembraneParams mp = ring_params(1e100, 0.0);
+  mp.latex_interrow = true;
+  mp.interrow_shear_hoop_relief = true;
+  auto simd = make_membrane_scene(mp, false), scalar = make_membrane_scene(mp, false);
+  const std::size_t m0 = simd.mem->begin(), cols = simd.mem->grid().cols, rows = simd.mem->grid().rows;
+  for (auto* s : {&simd, &scalar}) {
+    auto& ps = s->sim->particles();
+    auto& rb = s->mem->ring_bonds();
+    for (std::size_t b = 0; b < cols * rows; ++b) {
+      const std::size_t i = m0 + b;
+      const Real t = static_cast<Real>(b);
+      const Real scale = 1 + 0.04 * std::sin(0.05 * t) + 0.01 * std::sin(1.3 * t);  // bulge + wrinkles
+      ps.x[i] *= scale, ps.y[i] *= scale;
+      ps.z[i] += 2e-4 * std::sin(0.9 * t);
+    }
+    for (std::size_t kk = 0; kk < rb.fs_x.size(); ++kk) {
+      const Real t = static_cast<Real>(kk);
+      rb.fs_x[kk] = kk % 11 == 0 ? -0.0 : 0.3 * std::sin(0.71 * t);
+      rb.fs_y[kk] = 0.3 * std::cos(0.43 * t), rb.fs_z[kk] = 0.1 * std::sin(0.17 * t);
+    }
+    for (std::size_t row = 0; row + 1 < rows; ++row)
+      for (std::size_t c = 0; c < cols; c += 3)
+        rb.is_intact[rb.slot_index(row * cols + c, membrane::RingBonds::up_a)] = 0;
+  }
+  const auto before = simd.mem->ring_bonds().fs_x;
+  simd.mem->relieve_interrow_shear_hoop<kernels::SimdTag>();
+  scalar.mem->relieve_interrow_shear_hoop<kernels::ScalarTag>();
+  const auto &a = simd.mem->ring_bonds(), &b = scalar.mem->ring_bonds();
+  const std::size_t bytes = a.fs_x.size() * sizeof(Real);
+  CHECK(std::memcmp(a.fs_x.data(), b.fs_x.data(), bytes) == 0);
+  CHECK(std::memcmp(a.fs_y.data(), b.fs_y.data(), bytes) == 0);
+  CHECK(std::memcmp(a.fs_z.data(), b.fs_z.data(), bytes) == 0);
+  std::size_t moved = 0;
+  for (std::size_t kk = 0; kk < before.size(); ++kk) moved += a.fs_x[kk] != before[kk];
+  INFO("SIMD lanes " << kernels::kBatch << ", stored shear forces moved: " << moved << " of " << before.size());
+  CHECK(moved > before.size() / 3);
 }

@@ -176,6 +176,12 @@ class Membrane final : public core::ForceModule {
   /// the same checkpoint: adds no particles, bonds or walls; registers the module again.
   static std::unique_ptr<Membrane> restore(Simulation& sim, core::BondStore& bonds, core::InArchive& ar);
 
+  /// MembraneParams::interrow_shear_hoop_relief, run by update() before every force evaluation:
+  /// takes each gap's mean hoop tension off the shear springs of its bonds between rows. Path:
+  /// kernels::SimdTag (update's) or kernels::ScalarTag (every column on the scalar path: the same
+  /// bits, the tests' reference).
+  template <class Path = kernels::SimdTag> void relieve_interrow_shear_hoop();
+
  private:
   /// sheet depth of sample ball sb at membrane ball mb [m] (see max_penetration_depth); -inf when not tested
   Real sheet_depth(std::size_t mb, std::size_t sb) const;
@@ -186,7 +192,6 @@ class Membrane final : public core::ForceModule {
   void row_ball_forces(std::size_t row, Real* ax, Real* ay, Real* az);
   static void row_force_hook(void* user, std::size_t row, Real* fx, Real* fy, Real* fz);
   void relieve_hoop_tension();
-  void relieve_interrow_shear_hoop();  ///< MembraneParams::interrow_shear_hoop_relief
   Real area_at(Real z, AreaConvention c, std::size_t hint) const;
   /// Sum over the loaded rows of per_height(row) x the row band's length inside [z0, z1].
   template <class F> Real sum_over_bands(Real z0, Real z1, F per_height) const;
