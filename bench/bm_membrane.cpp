@@ -12,6 +12,9 @@
 // BM_bonds_compute / BM_bond_kernel: the bond store's phase, now the sample's parallel bonds only.
 // BM_triax_step: a full Simulation::step() of the scene (everything). The membrane's share of a
 // step is BM_membrane_own / BM_triax_step (or (update + ring bonds) / step); one run gives both.
+// BM_membrane_own_product / BM_triax_step_product: the same on the product's membrane
+// (MembraneParams{}: latex bonds between rows, inter-row shear hoop relief), the others keep
+// legacy_defaults() for comparable numbers across the project's history.
 // BM_membrane_share: the same ratio timed inside full steps (the membrane's hook replicated with a
 // clock around update + ring bonds): the in-step cost with the caches as a step leaves them, and a
 // ratio immune to the VM's speed drifting between benchmarks. It runs last (it keeps its hook).
@@ -34,46 +37,56 @@ struct TriaxScene {
   std::size_t n_parallel = 0;
 };
 
+TriaxScene build_scene(const membrane::MembraneParams& mp) {
+  TriaxScene t;
+  const auto t0 = std::chrono::steady_clock::now();
+  core::SimParams p;
+  p.skin = 2e-4;
+  p.check_timestep = false;
+  t.sim = std::make_unique<core::Simulation>(p);
+  core::CylinderSampleSpec spec;
+  spec.n_particles = 7250;
+  spec.radius = 0.025;
+  spec.max_consolidation_steps = 20000;  // the timing needs a dense sample, not a perfect one
+  const auto smp = core::prepare_cylinder_sample(*t.sim, spec);
+  t.bonds = std::make_unique<core::BondStore>(*t.sim);
+  core::ParallelBondParams pb;
+  pb.r_bar = 1e-3;
+  pb.k_n_bar = pb.k_s_bar = 1e7 / (3.141592653589793 * 1e-6);
+  pb.sigma_c = pb.tau_c = 15.915e6;
+  t.n_parallel = t.bonds->install_parallel_bonds(0, 0, 1e-6, pb);
+  membrane::MembraneGeometry g;
+  g.r_sample = 0.025;
+  g.d_min = 0.002;
+  g.bottom_wall = smp.bottom;
+  g.top_wall = smp.top;
+  t.mem = std::make_unique<membrane::Membrane>(*t.sim, *t.bonds, g, mp);
+  t.sim->remove_wall(smp.cylinder);
+  t.sim->step();
+  core::SimParams q = t.sim->params();
+  q.dt = 0.8 * t.sim->critical_timestep();
+  t.sim->set_params(q);
+  t.mem->set_pressure(1e6);
+  t.sim->run(2000);
+  std::fprintf(
+      stderr,
+      "triax scene: %zu particles (%zu membrane), %zu bonds (%zu parallel, %zu membrane ring), built in %.1f s\n",
+      t.sim->particles().size(), t.mem->n_balls(), t.bonds->size() + t.mem->ring_bonds().size(), t.bonds->size(),
+      t.mem->ring_bonds().size(), std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  return t;
+}
+
+// MembraneParams' defaults before issue 17 (linear bonds between rows): the scene every benchmark
+// here has measured since, comparable numbers.
 TriaxScene& scene() {
-  static TriaxScene s = [] {
-    TriaxScene t;
-    const auto t0 = std::chrono::steady_clock::now();
-    core::SimParams p;
-    p.skin = 2e-4;
-    p.check_timestep = false;
-    t.sim = std::make_unique<core::Simulation>(p);
-    core::CylinderSampleSpec spec;
-    spec.n_particles = 7250;
-    spec.radius = 0.025;
-    spec.max_consolidation_steps = 20000;  // the timing needs a dense sample, not a perfect one
-    const auto smp = core::prepare_cylinder_sample(*t.sim, spec);
-    t.bonds = std::make_unique<core::BondStore>(*t.sim);
-    core::ParallelBondParams pb;
-    pb.r_bar = 1e-3;
-    pb.k_n_bar = pb.k_s_bar = 1e7 / (3.141592653589793 * 1e-6);
-    pb.sigma_c = pb.tau_c = 15.915e6;
-    t.n_parallel = t.bonds->install_parallel_bonds(0, 0, 1e-6, pb);
-    membrane::MembraneGeometry g;
-    g.r_sample = 0.025;
-    g.d_min = 0.002;
-    g.bottom_wall = smp.bottom;
-    g.top_wall = smp.top;
-    // MembraneParams' defaults before issue 17: the same scene, comparable numbers.
-    t.mem = std::make_unique<membrane::Membrane>(*t.sim, *t.bonds, g, membrane::legacy_defaults());
-    t.sim->remove_wall(smp.cylinder);
-    t.sim->step();
-    core::SimParams q = t.sim->params();
-    q.dt = 0.8 * t.sim->critical_timestep();
-    t.sim->set_params(q);
-    t.mem->set_pressure(1e6);
-    t.sim->run(2000);
-    std::fprintf(
-        stderr,
-        "triax scene: %zu particles (%zu membrane), %zu bonds (%zu parallel, %zu membrane ring), built in %.1f s\n",
-        t.sim->particles().size(), t.mem->n_balls(), t.bonds->size() + t.mem->ring_bonds().size(), t.bonds->size(),
-        t.mem->ring_bonds().size(), std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-    return t;
-  }();
+  static TriaxScene s = build_scene(membrane::legacy_defaults());
+  return s;
+}
+
+// The product's membrane (MembraneParams{}: latex bonds between rows with their compression cut,
+// the inter-row shear hoop relief, the force trigger): what a triax run steps. Built on first use.
+TriaxScene& product_scene() {
+  static TriaxScene s = build_scene(membrane::MembraneParams{});
   return s;
 }
 
@@ -109,6 +122,19 @@ void BM_membrane_own(benchmark::State& state) {
   auto& rb = s.mem->ring_bonds();
   for (auto _ : state) {
     s.mem->update(/*ball_forces=*/false);  // as Membrane::compute: the ring kernel assigns pressure + bonds
+    rb.compute(*s.sim, s.mem->fused_ring_apply());
+    benchmark::DoNotOptimize(s.sim->particles().ax.data());
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<benchmark::IterationCount>(s.mem->n_balls()));
+}
+
+// The same with the product's membrane (product_scene: what a triax run's membrane costs).
+void BM_membrane_own_product(benchmark::State& state) {
+  auto& s = product_scene();
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
+  auto& rb = s.mem->ring_bonds();
+  for (auto _ : state) {
+    s.mem->update(/*ball_forces=*/false);
     rb.compute(*s.sim, s.mem->fused_ring_apply());
     benchmark::DoNotOptimize(s.sim->particles().ax.data());
   }
@@ -151,6 +177,16 @@ void BM_triax_step(benchmark::State& state) {
   state.counters["particle_steps_per_second"] =
       benchmark::Counter(n * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
   state.counters["particles"] = n;
+}
+
+// A full step of the product's membrane scene.
+void BM_triax_step_product(benchmark::State& state) {
+  auto& s = product_scene();
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
+  for (auto _ : state) s.sim->step();
+  const double n = static_cast<double>(s.sim->particles().size());
+  state.counters["particle_steps_per_second"] =
+      benchmark::Counter(n * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
 // In-step timing: the membrane's force module replicated (Membrane::compute) with a clock between
@@ -216,6 +252,14 @@ BENCHMARK_CAPTURE(BM_bond_kernel, sample, "sample")
     ->UseRealTime()
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_triax_step)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond)
+    ->MinTime(2.0);
+BENCHMARK(BM_membrane_own_product)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_triax_step_product)
     ->ArgName("threads")
     ->Arg(1)
     ->Arg(2)
