@@ -14,6 +14,10 @@ Usage:
 A quick check of the script itself (minutes, not a measurement):
   bench/speed_vs_error.py --out /tmp/sve --scenario SMALL.toml --pressures 1 --strain 0.002 \
       --only fast_preset,sensitivity --reference-set numerics.density_scaling=100
+Comparing runs that already exist (any strains; every measure is taken over the shear up to the
+smallest final strain among them, so a fast run to 15 % compares with a reference run to 8 %):
+  bench/speed_vs_error.py --compare REF_DIR RUN_DIR [RUN_DIR ...] [--markdown]
+  (cost: shear steps to that strain x bodies, and the shear's wall time scaled to it)
 Writes DIR/speed_vs_error.csv, DIR/speed_vs_error.md (the table) and DIR/speed_vs_error.png (wall time
 against the RMS error of the q-eps_a curve). Runs already complete in DIR are reused (delete one to redo
 it). Not in CI: hours (the reference at density x1 dominates).
@@ -112,9 +116,63 @@ def rms_difference(a, b, strain):
     return math.sqrt(sum(d) / len(d))
 
 
+def history_rows(outdir):
+    with open(os.path.join(outdir, "history.csv"), newline="") as f:
+        return [r for r in csv.DictReader(f) if r["stage"] == "shear"]
+
+
+def truncated_metrics(outdir, strain):
+    """The measures over the shear up to `strain`, from history.csv (summary.json's are over the whole run)."""
+    with open(os.path.join(outdir, "summary.json")) as f:
+        s = json.load(f)
+    rows = [r for r in history_rows(outdir) if float(r["axial_strain"]) <= strain * (1 + 1e-6)]
+    ea = [float(r["axial_strain"]) for r in rows]
+    q = [float(r["deviatoric_stress"]) for r in rows]
+    ev = [float(r["volumetric_strain"]) for r in rows]
+    p = s["confining_pressure"]
+    k = max(range(len(q)), key=lambda i: q[i])
+    dev = lambda col: max(abs(float(r[col]) - p) / p for r in rows)  # noqa: E731
+    steps = int(rows[-1]["step"]) - int(rows[0]["step"])
+    wall = s.get("timing_shear_step_seconds", math.nan) * steps / max(1, s.get("timing_shear_steps", 1))
+    return {"q_peak": q[k], "ea_peak": ea[k], "ev_at": interp(min(0.10, strain), ea, ev),
+            "s3_sph": dev("sigma3_measured"), "s3_con": dev("sigma3_membrane_contact"),
+            "curve": (ea, q), "steps": steps, "bodies": s["n_sample"] + s["n_membrane"], "wall": wall,
+            "density": s.get("density_scaling", math.nan)}
+
+
+def compare(ref_dir, run_dirs, markdown):
+    strain = min(max(float(r["axial_strain"]) for r in history_rows(d)) for d in [ref_dir] + run_dirs)
+    ref = truncated_metrics(ref_dir, strain)
+    cols = ["run", "density", "shear steps", "particle-steps", "shear wall s", "cost / ref", "q_peak MPa",
+            "d q_peak %", "ea_peak %", "d ea_peak (points)", "ev at %.0f %% (points from ref)" % (100 * min(0.1, strain)),
+            "s3 dev sph / con %", "RMS q diff MPa"]
+    out = []
+    for d in [ref_dir] + run_dirs:
+        m = truncated_metrics(d, strain)
+        out.append([os.path.basename(os.path.normpath(d)), "%g" % m["density"], "%d" % m["steps"],
+                    "%.3g" % (m["steps"] * m["bodies"]), "%.0f" % m["wall"], "%.3f" % (m["steps"] / ref["steps"]),
+                    "%.2f" % (1e-6 * m["q_peak"]), "%+.1f" % (100 * (m["q_peak"] / ref["q_peak"] - 1)),
+                    "%.2f" % (100 * m["ea_peak"]), "%+.2f" % (100 * (m["ea_peak"] - ref["ea_peak"])),
+                    "%+.2f" % (100 * (m["ev_at"] - ref["ev_at"])),
+                    "%.1f / %.1f" % (100 * m["s3_sph"], 100 * m["s3_con"]),
+                    "%.3f" % (1e-6 * rms_difference(m["curve"], ref["curve"], strain))])
+    print("common strain %.2f %%, reference %s" % (100 * strain, ref_dir))
+    if markdown:
+        print("| " + " | ".join(cols) + " |\n|" + "---|" * len(cols))
+        for r in out:
+            print("| " + " | ".join(r) + " |")
+    else:
+        w = csv.writer(sys.stdout)
+        w.writerow(cols)
+        w.writerows(out)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--compare", nargs="+", metavar="DIR",
+                    help="REF_DIR RUN_DIR...: compare existing runs (no runs made)")
+    ap.add_argument("--markdown", action="store_true", help="with --compare: a Markdown table")
+    ap.add_argument("--out")
     ap.add_argument("--triax", default=os.path.join(ROOT, "build", "release", "triax"))
     ap.add_argument("--pressures", default="1,12")
     ap.add_argument("--strain", type=float, default=0.05)
@@ -126,6 +184,12 @@ def main():
     ap.add_argument("--scenario", default=os.path.join(ROOT, "scenarios", "paper", "fig7_p{p}.toml"),
                     help="scenario file, {p} = the pressure in MPa (default: the paper's fig7_p{p}.toml)")
     a = ap.parse_args()
+    if a.compare:
+        if len(a.compare) < 2:
+            ap.error("--compare needs REF_DIR and at least one RUN_DIR")
+        return compare(a.compare[0], a.compare[1:], a.markdown)
+    if not a.out:
+        ap.error("--out is required (or --compare)")
     REFERENCE.extend(a.reference_set)
     os.makedirs(a.out, exist_ok=True)
     names = [n for n in VARIANTS if not a.only or n in a.only.split(",") or n == "reference"]
