@@ -267,6 +267,9 @@ const std::vector<Field>& fields() {
           .doc("latex bonds between rows: before every step take each row gap's mean hoop tension off their shear "
                "springs (which a widening ring loads and hoop relief, acting on the in-row bonds, leaves: it "
                "presses the sleeve on the sample); their local shear stiffness stays"),
+      other("membrane", "self_contact", Kind::boolean, DEM_PTR(membrane.params.self_contact))
+          .doc("contacts between the sleeve's own balls beyond their lattice neighbours (a fold lies on itself "
+               "instead of passing through itself); false: no membrane-membrane contact (the paper's scheme)"),
       other("membrane", "meridional_relief", Kind::boolean, DEM_PTR(membrane.params.meridional_relief))
           .doc("latex bonds between rows: a gap whose mean axial tension exceeds hoop_force_fraction x p x its "
                "cross-section takes up its mean stretch in its rest spacing (at most 30 % above the initial pitch), "

@@ -116,9 +116,24 @@ Membrane::Membrane(Simulation& sim, core::BondStore& /*bonds*/, const MembraneGe
     }
   const core::Block blk = sim.add_particles(specs, /*is_sortable=*/false);
   begin_ = blk.begin;
-  sim.exclude_group_pair(group, group);  // topology gives the membrane-membrane bonds
   // Contact bonds east, up_a, up_b of every ball (RingGrid::up_neighbours), in the ring kernel.
   ring_.init(sim, begin_, grid_, prm.bond_strength, prm.bond_strength, prm.tension_ratio);
+  if (prm.self_contact) {
+    // Only the ring kernel's pairs (bonded, or broken and then its frictional contacts) are excluded:
+    // any other two balls that touch (a fold lying on itself) meet in the pair list.
+    const auto& ids = sim.particles().id;
+    std::vector<std::uint64_t> keys;
+    keys.reserve(RingBonds::kSlots * grid_.size());
+    for (std::size_t b = 0; b < grid_.size(); ++b)
+      for (std::size_t s = 0; s < RingBonds::kSlots; ++s) {
+        if (!ring_.has_slot(b, s)) continue;
+        const std::uint64_t ia = ids[begin_ + b], ib = ids[begin_ + ring_.partner(b, s)];
+        keys.push_back(ia < ib ? (ia << 32) | ib : (ib << 32) | ia);
+      }
+    sim.exclude_pairs(keys);
+  } else {
+    sim.exclude_group_pair(group, group);  // topology gives the membrane-membrane bonds
+  }
   ring_.shear_rotation = prm.shear_rotation;
   ring_.latex_interrow = prm.latex_interrow;
   ring_.interrow_compression_ratio = prm.interrow_compression_ratio;

@@ -628,3 +628,51 @@ TEST_CASE("membrane: interrow_shear_hoop_relief gives the same bits on the SIMD 
   INFO("SIMD lanes " << kernels::kBatch << ", stored shear forces moved: " << moved << " of " << before.size());
   CHECK(moved > before.size() / 3);
 }
+
+TEST_CASE("membrane: self_contact lets a fold lie on itself; lattice neighbours stay the ring kernel's",
+          "[unit][membrane][bonds]") {
+  // Ball B, four rows above ball A, is moved to lie on A (radially outside it, overlapping by 10 % of
+  // a ball diameter): a fold of the sleeve onto itself. With self_contact the pair (A, B) is in the
+  // pair list with that overlap and a repulsive force K U (K: the two balls' springs in series, the
+  // law's linear rule); without it there is no membrane-membrane pair at all. Either way no pair of
+  // lattice neighbours is in the list (their bonds are the ring kernel's).
+  const bool self = GENERATE(false, true);
+  INFO("self_contact = " << self);
+  membrane::MembraneParams mp = ring_params(1e100, 0.0);
+  mp.self_contact = self;
+  auto s = make_membrane_scene(mp, false);
+  auto& ps = s.sim->particles();
+  const auto& rb = s.mem->ring_bonds();
+  const std::size_t m0 = s.mem->begin(), cols = s.mem->grid().cols, n = s.mem->n_balls();
+  const std::size_t a = m0 + 40 * cols + 7, b = m0 + 44 * cols + 7;
+  const Real d_m = ps.radius[a] + ps.radius[b];
+  const Real ra = std::hypot(ps.x[a], ps.y[a]), ux = ps.x[a] / ra, uy = ps.y[a] / ra;
+  ps.x[b] = ps.x[a] + 0.9 * d_m * ux, ps.y[b] = ps.y[a] + 0.9 * d_m * uy, ps.z[b] = ps.z[a];
+  s.sim->request_rebuild();
+  s.sim->step();
+  const auto& pl = s.sim->pairs();
+  std::size_t mem_pairs = 0, neighbour_pairs = 0, found = 0;
+  for (std::size_t c = 0; c < pl.size(); ++c) {
+    const std::size_t i = pl.i[c], j = pl.j[c];
+    if (i < m0 || i >= m0 + n || j < m0 || j >= m0 + n) continue;
+    ++mem_pairs;
+    for (std::size_t slot = 0; slot < membrane::RingBonds::kSlots; ++slot)
+      for (const auto& [p, q] : {std::pair{i, j}, std::pair{j, i}})
+        if (rb.has_slot(p - m0, slot) && rb.partner(p - m0, slot) + m0 == q) ++neighbour_pairs;
+    if ((i == a && j == b) || (i == b && j == a)) {
+      ++found;
+      const Real u = pl.overlap[c];
+      const Real f_n = pl.f_x[c] * pl.n_x[c] + pl.f_y[c] * pl.n_y[c] + pl.f_z[c] * pl.n_z[c];  // on j, along i -> j
+      const Real k = ps.k_n[a] * ps.k_n[b] / (ps.k_n[a] + ps.k_n[b]);
+      INFO("overlap " << u << " m (expected ~" << 0.1 * d_m << "), normal force " << f_n << " N, K U = " << k * u);
+      CHECK(u == Approx(0.1 * d_m).epsilon(0.05));  // one step of motion from the placed overlap
+      CHECK(f_n == Approx(k * u).epsilon(1e-9));
+    }
+  }
+  CHECK(neighbour_pairs == 0);
+  if (self) {
+    CHECK(found == 1);
+  } else {
+    CHECK(mem_pairs == 0);
+  }
+}

@@ -71,7 +71,12 @@ struct MembraneParams {
   bool interrow_shear_hoop_relief = true;
   bool meridional_relief = true;        ///< latex bonds: a gap's rest spacing takes up its mean axial stretch
   bool top_ring_follows_platen = true;  ///< D10: top O-ring moves with the top platen
-  bool has_skirts = true;               ///< platen skirts (outer cylinders moving with the platens)
+  /// Contacts between the sleeve's own balls beyond their lattice neighbours (the ring kernel's bonded
+  /// pairs stay excluded from the pair list): a wrinkle or fold then lies on itself, frictionless at
+  /// the membrane's friction, instead of passing through itself. false (the paper's scheme and the
+  /// default): no membrane-membrane pair at all.
+  bool self_contact = false;
+  bool has_skirts = true;  ///< platen skirts (outer cylinders moving with the platens)
   /// D3 alternative: also press the rows wholly beyond the platen faces (but the end rings, over
   /// their whole band 0.5 (|z_{k+1} - z_k| + |z_k - z_{k-1}|)) onto the skirts, as the cell pressure
   /// presses a sleeve onto the loading caps. Off (the reference): those rows are unloaded, and the
@@ -99,7 +104,7 @@ struct MembraneParams {
     v("interrow_shear_hoop_relief", interrow_shear_hoop_relief);
     v("top_ring_follows_platen", top_ring_follows_platen), v("has_skirts", has_skirts);
     v("load_overhang", load_overhang), v("skirt_length", skirt_length);
-    v("penetration_depth_limit", penetration_depth_limit);
+    v("penetration_depth_limit", penetration_depth_limit), v("self_contact", self_contact);
   }
 };
 
