@@ -904,7 +904,12 @@ void Simulation::check_health(const HealthLimits& lim) const {
     for (Real v : {ps.fx[i], ps.fy[i], ps.fz[i], ps.tx[i], ps.ty[i], ps.tz[i]})
       if (!std::isfinite(v)) fail(i, "force", v, "must be finite");
     const Real speed = std::sqrt(ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i] + ps.vz[i] * ps.vz[i]);
-    if (speed > lim.max_speed) fail(i, "speed [m/s]", speed, "above the limit: kinetic blow-up");
+    if (speed * params_.dt > lim.max_step_fraction * ps.radius[i]) {
+      std::ostringstream lim_text;
+      lim_text << "it moves " << speed * params_.dt << " m per step of " << params_.dt << " s, more than "
+               << lim.max_step_fraction << " of its radius " << ps.radius[i] << " m: kinetic blow-up";
+      fail(i, "speed [m/s]", speed, lim_text.str().c_str());
+    }
     if (ps.x[i] < lim.lo[0] || ps.y[i] < lim.lo[1] || ps.z[i] < lim.lo[2] || ps.x[i] > lim.hi[0] ||
         ps.y[i] > lim.hi[1] || ps.z[i] > lim.hi[2])
       fail(i, "distance from the domain centre [m]",

@@ -60,8 +60,13 @@ TEST_CASE("health check names step, particle and quantity", "[unit][api]") {
                     Catch::Contains("overlap") && Catch::Contains("step 1") && Catch::Contains("particle id"));
   lim = Simulation::HealthLimits{};
   auto& ps = sim.particles();
+  // The speed limit is a resolution limit (0.1 of the radius per step): with dt = 1e-7 s and r = 1.5 mm,
+  // 50 m/s moves 5e-6 m a step (fast, resolved), 2000 m/s 2e-4 m (13 % of r: a blow-up).
   ps.vx[1] = 50;
-  CHECK_THROWS_WITH(sim.check_health(lim), Catch::Contains("speed"));
+  CHECK_NOTHROW(sim.check_health(lim));
+  ps.vx[1] = 2000;
+  CHECK_THROWS_WITH(sim.check_health(lim), Catch::Contains("speed") && Catch::Contains("kinetic blow-up") &&
+                                               Catch::Contains("particle id"));
   ps.vx[1] = 0;
   ps.vy[0] = std::numeric_limits<Real>::quiet_NaN();
   CHECK_THROWS_WITH(sim.check_health(lim), Catch::Contains("velocity"));

@@ -187,11 +187,15 @@ class Simulation {
   /// Limits of the numerical health check (docs/model.md §7; issue 5 "numerical health checks").
   struct HealthLimits {
     Real max_overlap_ratio = 0.5;  ///< overlap / min radius of a contact
-    Real max_speed = 10.0;         ///< [m/s] (a blow-up, not a physical speed in a triaxial test)
+    /// Largest distance a particle may move in one step, as a fraction of its radius: beyond it the
+    /// contacts are no longer resolved in time (a kinetic blow-up). A resolution limit, not a speed:
+    /// a membrane ball pushed into a void by 12 MPa at real density reaches 13 m/s (0.2 % of its
+    /// radius per step), which an absolute 10 m/s limit called a blow-up (docs/model.md §7 case 4).
+    Real max_step_fraction = 0.1;
     std::array<Real, 3> lo{-1e30, -1e30, -1e30}, hi{1e30, 1e30, 1e30};  ///< domain box [m]
   };
-  /// Checks NaN/Inf in positions, velocities and forces, overlap above the limit, speed above the
-  /// limit, and particles outside the domain. Throws NumericalError naming the step, the particle id
+  /// Checks NaN/Inf in positions, velocities and forces, overlap above the limit, a speed that moves
+  /// a particle more than max_step_fraction of its radius per step, and particles outside the domain. Throws NumericalError naming the step, the particle id
   /// and the quantity for the first violation found (in store order); returns normally otherwise.
   void check_health(const HealthLimits& lim) const;
 
