@@ -38,13 +38,18 @@ constexpr const char* kFooter =
     "3 numerical failure (diagnosis: step, particle or row, quantity; the last good checkpoint is kept);\n"
     "130 interrupted (SIGINT/SIGTERM; a checkpoint is written first).\n";
 
-/// The fast preset (README "Fast preset"): density scaling x100 during confinement and shear (dt x10,
-/// docs/model.md §4.8), with the step-counted ramps and the hold cap shortened by the same factor so that
-/// their physical durations stay those of the reference.
-const std::vector<std::string>& fast_preset() {
-  static const std::vector<std::string> v = {"numerics.density_scaling=100", "loading.ramp_steps=10000",
-                                             "loading.confine_ramp_steps=5000", "loading.max_hold_steps=20000"};
-  return v;
+/// The presets (README "Fast preset"): density scaling f during confinement and shear (dt x sqrt(f),
+/// docs/model.md §4.8), with the step-counted ramps and the hold cap shortened by sqrt(f) so that their
+/// physical durations stay those of the reference (100,000, 50,000 and 200,000 steps). fast: f = 100,
+/// for previews and set-up; medium: f = 10, which still forms the 1 MPa shear band that the fast
+/// preset's inertia suppresses, at 0.28 of the reference's steps (docs/membrane_fidelity.md).
+const std::vector<std::string>& preset_overrides(const std::string& preset) {
+  static const std::vector<std::string> fast = {"numerics.density_scaling=100", "loading.ramp_steps=10000",
+                                                "loading.confine_ramp_steps=5000", "loading.max_hold_steps=20000"};
+  static const std::vector<std::string> medium = {"numerics.density_scaling=10", "loading.ramp_steps=31623",
+                                                  "loading.confine_ramp_steps=15811", "loading.max_hold_steps=63246"};
+  static const std::vector<std::string> none;
+  return preset == "fast" ? fast : preset == "medium" ? medium : none;
 }
 
 /// The scenario file (or the built-in reference scenario), then the preset, then every --set in order,
@@ -52,8 +57,7 @@ const std::vector<std::string>& fast_preset() {
 Scenario resolve(const std::string& file, const std::vector<std::string>& sets, dem::scenarios::Derived& derived,
                  const std::string& preset = "reference") {
   Scenario s = file.empty() ? Scenario{} : dem::scenarios::load_scenario(file);
-  if (preset == "fast")
-    for (const auto& a : fast_preset()) dem::scenarios::apply_override(s, a);
+  for (const auto& a : preset_overrides(preset)) dem::scenarios::apply_override(s, a);
   for (const auto& a : sets) dem::scenarios::apply_override(s, a);
   dem::scenarios::validate(s);
   derived = dem::scenarios::check_feasible(s);
@@ -132,10 +136,11 @@ int main(int argc, char** argv) {
   run->add_flag("--quiet", quiet, "no progress output");
   std::string preset;
   run->add_option("--preset", preset,
-                  "settings preset applied before --set: 'reference' (the scenario as written) or 'fast' (density "
-                  "scaling x100, step-counted ramps 10x shorter; error against reference in the README). "
+                  "settings preset applied before --set: 'reference' (the scenario as written), 'fast' (density "
+                  "scaling x100, step-counted ramps 10x shorter; error against reference in the README) or "
+                  "'medium' (density scaling x10, ramps sqrt(10)x shorter: keeps the 1 MPa shear band). "
                   "Default: fast without a scenario file, reference with one")
-      ->check(CLI::IsMember({"fast", "reference"}));
+      ->check(CLI::IsMember({"fast", "medium", "reference"}));
   bool no_plots = false;
   run->add_flag("--no-plots", no_plots, "do not run the plot script at the end");
 
@@ -149,6 +154,9 @@ int main(int argc, char** argv) {
   check->add_option("SCENARIO", check_file, "scenario file (TOML)")->required();
   check->add_option("--set", check_sets, "override one key: --set section.key=value (repeatable)")
       ->allow_extra_args(false);
+  std::string check_preset = "reference";
+  check->add_option("--preset", check_preset, "settings preset applied before --set, as in triax run")
+      ->check(CLI::IsMember({"fast", "medium", "reference"}));
 
   // triax keys
   auto* keys = app.add_subcommand("keys",
@@ -185,7 +193,7 @@ int main(int argc, char** argv) {
   if (*check) {
     try {
       dem::scenarios::Derived d;
-      const Scenario s = resolve(check_file, check_sets, d);
+      const Scenario s = resolve(check_file, check_sets, d, check_preset);
       std::fputs(dem::scenarios::to_toml(s).c_str(), stdout);
       for (const std::string& n : dem::scenarios::inert_settings(s))
         std::fprintf(stderr, "triax check: note: %s\n", n.c_str());

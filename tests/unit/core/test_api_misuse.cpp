@@ -65,8 +65,8 @@ TEST_CASE("health check names step, particle and quantity", "[unit][api]") {
   ps.vx[1] = 50;
   CHECK_NOTHROW(sim.check_health(lim));
   ps.vx[1] = 2000;
-  CHECK_THROWS_WITH(sim.check_health(lim), Catch::Contains("speed") && Catch::Contains("kinetic blow-up") &&
-                                               Catch::Contains("particle id"));
+  CHECK_THROWS_WITH(sim.check_health(lim),
+                    Catch::Contains("speed") && Catch::Contains("kinetic blow-up") && Catch::Contains("particle id"));
   ps.vx[1] = 0;
   ps.vy[0] = std::numeric_limits<Real>::quiet_NaN();
   CHECK_THROWS_WITH(sim.check_health(lim), Catch::Contains("velocity"));

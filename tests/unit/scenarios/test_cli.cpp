@@ -207,6 +207,34 @@ TEST_CASE("triax run: invalid --set and --preset values exit 2 before anything i
   CHECK_FALSE(fs::exists(work_dir() / "new" / "run" / "history.csv"));
 }
 
+TEST_CASE("triax check --preset: fast and medium scale the density and shorten the step-counted ramps by its root",
+          "[cli]") {
+  // The physical durations of the ramps stay the reference's: steps x sqrt(density scaling) = 100,000
+  // (shear ramp) and 50,000 (confinement ramp), the hold cap 200,000; --set still applies after.
+  const std::string e = (work_dir() / "empty_preset.toml").string();
+  std::ofstream(e) << "";
+  struct Case {
+    const char* preset;
+    const char* density;
+    const char* ramp;
+    const char* confine_ramp;
+    const char* hold;
+  };
+  for (const Case c : {Case{"reference", "density_scaling = 1.0", "ramp_steps = 100000", "confine_ramp_steps = 50000",
+                            "max_hold_steps = 200000"},
+                       Case{"fast", "density_scaling = 100.0", "ramp_steps = 10000", "confine_ramp_steps = 5000",
+                            "max_hold_steps = 20000"},
+                       Case{"medium", "density_scaling = 10.0", "ramp_steps = 31623", "confine_ramp_steps = 15811",
+                            "max_hold_steps = 63246"}}) {
+    INFO("--preset " << c.preset);
+    const auto r = triax(std::string("check '") + e + "' --preset " + c.preset);
+    REQUIRE(r.rc == 0);
+    CHECK_THAT(r.out, Contains(c.density) && Contains(c.ramp) && Contains(c.confine_ramp) && Contains(c.hold));
+  }
+  const auto r = triax("check '" + e + "' --preset medium --set numerics.density_scaling=3");
+  CHECK_THAT(r.out, Contains("density_scaling = 3.0"));
+}
+
 // ---- issue 16: bad input refused up front, before anything is written; no crash, no hang ----------
 
 TEST_CASE("issue 16: absurd, denormal and infeasible settings exit 2 in check and run, naming the keys",

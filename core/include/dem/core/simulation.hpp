@@ -195,8 +195,9 @@ class Simulation {
     std::array<Real, 3> lo{-1e30, -1e30, -1e30}, hi{1e30, 1e30, 1e30};  ///< domain box [m]
   };
   /// Checks NaN/Inf in positions, velocities and forces, overlap above the limit, a speed that moves
-  /// a particle more than max_step_fraction of its radius per step, and particles outside the domain. Throws NumericalError naming the step, the particle id
-  /// and the quantity for the first violation found (in store order); returns normally otherwise.
+  /// a particle more than max_step_fraction of its radius per step, and particles outside the domain. Throws
+  /// NumericalError naming the step, the particle id and the quantity for the first violation found (in store order);
+  /// returns normally otherwise.
   void check_health(const HealthLimits& lim) const;
 
   /// Force modules (force_module.hpp): the membrane, the bond store, external loads. Each runs every
