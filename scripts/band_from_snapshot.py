@@ -1,0 +1,88 @@
+#!/usr/bin/env python3
+"""The failure zone in a snapshot: where the spheres that rotated most since the start of shear lie,
+and the band detector of summary.json (scenarios/analysis.cpp detect_band, the same sweep of slabs
+over dips 0-85 deg and azimuths every 5 deg, 5 mean diameters thick, the layers within 1.5 d_max of
+the platens and the membrane left out) run on that snapshot, so the band can be followed through a
+run (summary.json has it at the end only).
+
+Usage: scripts/band_from_snapshot.py [--d-min 0.002 --d-max 0.004 --diameter 0.05] SNAP.vtp [...]
+(the sizes: the scenario's sample.d_min, d_max, diameter [m]; the defaults are the reference's).
+Prints per snapshot: the 10 % most-rotated sample spheres counted by tenth of the height (bottom to
+top), and the best slab's contrast, dip, dip direction, height where it crosses the axis (fraction of
+the platen gap, estimated from the spheres' extent), its share of the rotation and of the spheres.
+Standard library only; a full-size snapshot takes ~10 s.
+"""
+import argparse
+import math
+import re
+
+
+def load(path):
+    text = open(path).read()
+
+    def arr(name):
+        m = re.search(r'Name="%s"[^>]*>(.*?)</DataArray>' % name, text, re.S)
+        if not m:
+            raise SystemExit("%s: no point array '%s' (a snapshot written before rotation_shear?)" % (path, name))
+        return [float(x) for x in m.group(1).split()]
+
+    pts = re.search(r"<Points>.*?>(.*?)</DataArray>", text, re.S).group(1).split()
+    return arr("kind"), arr("rotation_shear"), arr("radius"), [float(x) for x in pts]
+
+
+def analyse(path, d_min, d_max, diameter):
+    kind, w, r, p = load(path)
+    sample = [i for i in range(len(kind)) if kind[i] == 0]
+    zb = min(p[3 * i + 2] - r[i] for i in sample)
+    zt = max(p[3 * i + 2] + r[i] for i in sample)
+    h, zc = zt - zb, 0.5 * (zb + zt)
+    top = sorted(sample, key=lambda i: -w[i])[: len(sample) // 10]
+    tenths = [0] * 10
+    for i in top:
+        tenths[min(9, int(10 * (p[3 * i + 2] - zb) / h))] += 1
+    ex, r_max, thick = 1.5 * d_max, 0.5 * diameter - 1.5 * d_max, 5 * 0.5 * (d_min + d_max)
+    inner = [i for i in sample if zb + ex <= p[3 * i + 2] <= zt - ex and p[3 * i] ** 2 + p[3 * i + 1] ** 2 <= r_max**2]
+    n = len(inner)
+    wts = [w[i] for i in inner]
+    w_sum = sum(wts)
+    w_mean = w_sum / n
+    min_count = max(10, n // 20)
+    xyz = [(p[3 * i], p[3 * i + 1], p[3 * i + 2] - zc) for i in inner]
+    best = (0.0, 0, 0, 0.0, 0.0, 0.0)
+    for dip in range(0, 90, 5):
+        sd, cd = math.sin(math.radians(dip)), math.cos(math.radians(dip))
+        for az in range(0, 360, 5) if dip else [0]:
+            nx, ny = sd * math.cos(math.radians(az)), sd * math.sin(math.radians(az))
+            sw = sorted((nx * x + ny * y + cd * z, wts[q]) for q, (x, y, z) in enumerate(xyz))
+            lo, acc = 0, 0.0
+            for hi in range(n):
+                acc += sw[hi][1]
+                while sw[hi][0] - sw[lo][0] > thick:
+                    acc -= sw[lo][1]
+                    lo += 1
+                cnt = hi - lo + 1
+                if cnt < min_count:
+                    continue
+                c = acc / cnt / w_mean
+                if c > best[0]:
+                    s_mid = 0.5 * (sw[lo][0] + sw[hi][0])
+                    best = (c, dip, az, (zc + s_mid / cd - zb) / h, acc / w_sum, cnt / n)
+    return tenths, best
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("snapshots", nargs="+")
+    ap.add_argument("--d-min", type=float, default=0.002)
+    ap.add_argument("--d-max", type=float, default=0.004)
+    ap.add_argument("--diameter", type=float, default=0.05)
+    a = ap.parse_args()
+    for path in a.snapshots:
+        tenths, (c, dip, az, z, share, frac) = analyse(path, a.d_min, a.d_max, a.diameter)
+        print("%s: 10%% most rotated by tenth (bottom->top) %s; best slab contrast %.2f, dip %d deg, "
+              "direction %d deg, at the axis %.2f H, rotation share %.2f, sphere share %.2f"
+              % (path, " ".join(str(t) for t in tenths), c, dip, az, z, share, frac))
+
+
+if __name__ == "__main__":
+    main()
