@@ -41,8 +41,8 @@ constexpr const char* kFooter =
 /// The presets (README "Fast preset"): density scaling f during confinement and shear (dt x sqrt(f),
 /// docs/model.md §4.8), with the step-counted ramps and the hold cap shortened by sqrt(f) so that their
 /// physical durations stay those of the reference (100,000, 50,000 and 200,000 steps). fast: f = 100,
-/// for previews and set-up; medium: f = 10, half the fast preset's error on the 1 MPa peak and the same
-/// failure zone as the reference, at 0.28 of the reference's steps (docs/membrane_fidelity.md).
+/// for previews and set-up; medium: f = 10, a fifth of the fast preset's error on the 1 MPa peak and the
+/// reference's failure zone, at 0.31 of the reference's steps (docs/membrane_fidelity.md).
 const std::vector<std::string>& preset_overrides(const std::string& preset) {
   static const std::vector<std::string> fast = {"numerics.density_scaling=100", "loading.ramp_steps=10000",
                                                 "loading.confine_ramp_steps=5000", "loading.max_hold_steps=20000"};
