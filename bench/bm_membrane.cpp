@@ -23,70 +23,24 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
-#include "dem/core/bond_store.hpp"
-#include "dem/core/scenes.hpp"
-#include "dem/membrane/membrane.hpp"
+#include "triax_scene.hpp"
 
 namespace {
 using namespace dem;
 
-struct TriaxScene {
-  std::unique_ptr<core::Simulation> sim;
-  std::unique_ptr<core::BondStore> bonds;  // the sample's parallel bonds (the membrane's are in its RingBonds)
-  std::unique_ptr<membrane::Membrane> mem;
-  std::size_t n_parallel = 0;
-};
-
-TriaxScene build_scene(const membrane::MembraneParams& mp) {
-  TriaxScene t;
-  const auto t0 = std::chrono::steady_clock::now();
-  core::SimParams p;
-  p.skin = 2e-4;
-  p.check_timestep = false;
-  t.sim = std::make_unique<core::Simulation>(p);
-  core::CylinderSampleSpec spec;
-  spec.n_particles = 7250;
-  spec.radius = 0.025;
-  spec.max_consolidation_steps = 20000;  // the timing needs a dense sample, not a perfect one
-  const auto smp = core::prepare_cylinder_sample(*t.sim, spec);
-  t.bonds = std::make_unique<core::BondStore>(*t.sim);
-  core::ParallelBondParams pb;
-  pb.r_bar = 1e-3;
-  pb.k_n_bar = pb.k_s_bar = 1e7 / (3.141592653589793 * 1e-6);
-  pb.sigma_c = pb.tau_c = 15.915e6;
-  t.n_parallel = t.bonds->install_parallel_bonds(0, 0, 1e-6, pb);
-  membrane::MembraneGeometry g;
-  g.r_sample = 0.025;
-  g.d_min = 0.002;
-  g.bottom_wall = smp.bottom;
-  g.top_wall = smp.top;
-  t.mem = std::make_unique<membrane::Membrane>(*t.sim, *t.bonds, g, mp);
-  t.sim->remove_wall(smp.cylinder);
-  t.sim->step();
-  core::SimParams q = t.sim->params();
-  q.dt = 0.8 * t.sim->critical_timestep();
-  t.sim->set_params(q);
-  t.mem->set_pressure(1e6);
-  t.sim->run(2000);
-  std::fprintf(
-      stderr,
-      "triax scene: %zu particles (%zu membrane), %zu bonds (%zu parallel, %zu membrane ring), built in %.1f s\n",
-      t.sim->particles().size(), t.mem->n_balls(), t.bonds->size() + t.mem->ring_bonds().size(), t.bonds->size(),
-      t.mem->ring_bonds().size(), std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-  return t;
-}
+using bench::TriaxScene;
 
 // MembraneParams' defaults before issue 17 (linear bonds between rows): the scene every benchmark
 // here has measured since, comparable numbers.
 TriaxScene& scene() {
-  static TriaxScene s = build_scene(membrane::legacy_defaults());
+  static TriaxScene s = bench::build_triax_scene(membrane::legacy_defaults());
   return s;
 }
 
 // The product's membrane (MembraneParams{}: latex bonds between rows with their compression cut,
 // the inter-row shear hoop relief, the force trigger): what a triax run steps. Built on first use.
 TriaxScene& product_scene() {
-  static TriaxScene s = build_scene(membrane::MembraneParams{});
+  static TriaxScene s = bench::build_triax_scene(membrane::MembraneParams{});
   return s;
 }
 
@@ -116,8 +70,9 @@ void BM_ring_bonds(benchmark::State& state) {
 }
 
 // The membrane's own work per step: update (reductions, bands, pressure, end rings, relief) + ring bonds.
-void BM_membrane_own(benchmark::State& state) {
-  auto& s = scene();
+// Scene: scene (legacy_defaults) or product_scene (what a triax run's membrane costs).
+template <TriaxScene& (*Scene)()> void membrane_own(benchmark::State& state) {
+  auto& s = Scene();
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
   auto& rb = s.mem->ring_bonds();
   for (auto _ : state) {
@@ -127,19 +82,8 @@ void BM_membrane_own(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations() * static_cast<benchmark::IterationCount>(s.mem->n_balls()));
 }
-
-// The same with the product's membrane (product_scene: what a triax run's membrane costs).
-void BM_membrane_own_product(benchmark::State& state) {
-  auto& s = product_scene();
-  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
-  auto& rb = s.mem->ring_bonds();
-  for (auto _ : state) {
-    s.mem->update(/*ball_forces=*/false);
-    rb.compute(*s.sim, s.mem->fused_ring_apply());
-    benchmark::DoNotOptimize(s.sim->particles().ax.data());
-  }
-  state.SetItemsProcessed(state.iterations() * static_cast<benchmark::IterationCount>(s.mem->n_balls()));
-}
+void BM_membrane_own(benchmark::State& state) { membrane_own<scene>(state); }
+void BM_membrane_own_product(benchmark::State& state) { membrane_own<product_scene>(state); }
 
 // The bond store's phase (the sample's parallel bonds: kernel, checks, gather, bookkeeping).
 void BM_bonds_compute(benchmark::State& state) {
@@ -169,8 +113,9 @@ void BM_bond_kernel(benchmark::State& state, const char* /*which*/) {
   state.counters["bonds"] = static_cast<double>(b1 - b0);
 }
 
-void BM_triax_step(benchmark::State& state) {
-  auto& s = scene();
+// A full Simulation::step() of the scene.
+template <TriaxScene& (*Scene)()> void triax_step(benchmark::State& state) {
+  auto& s = Scene();
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
   for (auto _ : state) s.sim->step();
   const double n = static_cast<double>(s.sim->particles().size());
@@ -178,16 +123,8 @@ void BM_triax_step(benchmark::State& state) {
       benchmark::Counter(n * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
   state.counters["particles"] = n;
 }
-
-// A full step of the product's membrane scene.
-void BM_triax_step_product(benchmark::State& state) {
-  auto& s = product_scene();
-  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(0)));
-  for (auto _ : state) s.sim->step();
-  const double n = static_cast<double>(s.sim->particles().size());
-  state.counters["particle_steps_per_second"] =
-      benchmark::Counter(n * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
-}
+void BM_triax_step(benchmark::State& state) { triax_step<scene>(state); }
+void BM_triax_step_product(benchmark::State& state) { triax_step<product_scene>(state); }
 
 // In-step timing: the membrane's force module replicated (Membrane::compute) with a clock between
 // its two parts, put in the membrane's place, so that it runs exactly where and as cold as in a real

@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "bench_scenes.hpp"
+#include "triax_scene.hpp"
 #include "dem/core/bond_store.hpp"
 #include "dem/core/scenes.hpp"
 #include "dem/kernels/simd.hpp"
@@ -94,46 +95,11 @@ double triad_bandwidth(int threads, double bytes_total) {
 
 // --- the scenes -----------------------------------------------------------------------------------
 
-struct TriaxScene {
-  std::unique_ptr<core::Simulation> sim;
-  std::unique_ptr<core::BondStore> bonds;
-  std::unique_ptr<membrane::Membrane> mem;
-};
+using TriaxScene = bench::TriaxScene;
 
-/// The reference triaxial scene of bm_membrane (7,250 spheres, d 2-4 mm, R0 = 25 mm, parallel bonds,
-/// the default membrane at 1 MPa), 2,000 steps after assembly.
-TriaxScene make_triax() {
-  TriaxScene t;
-  const auto t0 = clk::now();
-  core::SimParams p;
-  p.skin = 2e-4;
-  p.check_timestep = false;
-  t.sim = std::make_unique<core::Simulation>(p);
-  core::CylinderSampleSpec spec;
-  spec.n_particles = 7250;
-  spec.radius = 0.025;
-  spec.max_consolidation_steps = 20000;
-  const auto smp = core::prepare_cylinder_sample(*t.sim, spec);
-  t.bonds = std::make_unique<core::BondStore>(*t.sim);
-  core::ParallelBondParams pb;
-  pb.r_bar = 1e-3;
-  pb.k_n_bar = pb.k_s_bar = 1e7 / (3.141592653589793 * 1e-6);
-  pb.sigma_c = pb.tau_c = 15.915e6;
-  t.bonds->install_parallel_bonds(0, 0, 1e-6, pb);
-  membrane::MembraneGeometry g;
-  g.r_sample = 0.025, g.d_min = 0.002, g.bottom_wall = smp.bottom, g.top_wall = smp.top;
-  // MembraneParams' defaults before issue 17: the same scene, comparable numbers.
-  t.mem = std::make_unique<membrane::Membrane>(*t.sim, *t.bonds, g, membrane::legacy_defaults());
-  t.sim->remove_wall(smp.cylinder);
-  t.sim->step();
-  core::SimParams q = t.sim->params();
-  q.dt = 0.8 * t.sim->critical_timestep();
-  t.sim->set_params(q);
-  t.mem->set_pressure(1e6);
-  t.sim->run(2000);
-  std::fprintf(stderr, "triax scene built in %.0f s\n", seconds_since(t0));
-  return t;
-}
+/// The reference triaxial scene of bm_membrane (bench/triax_scene.hpp; legacy_defaults(), the
+/// membrane the roofline's numbers were measured with).
+TriaxScene make_triax() { return bench::build_triax_scene(membrane::legacy_defaults()); }
 
 // --- the cost model -------------------------------------------------------------------------------
 
