@@ -60,5 +60,4 @@ inline TriaxScene build_triax_scene(const membrane::MembraneParams& mp) {
   return t;
 }
 
-
 }  // namespace dem::bench
