@@ -66,36 +66,79 @@ inline Real safe_half_sq_over(Real f2, Real k) noexcept { return k > 0 ? 0.5 * f
 /// -k̄_s J Δθ_n, ΔM̄_s = -k̄_n I Δθ_s after rotating F̄_s and M̄_s into the new plane. Broken: carries nothing. Cost per
 /// bond: ~14 loads, ~250 flops, 2-3 sqrt, 1-2 sincos.
 namespace detail {
-/// SIMD lanes [c, c + lanes) of intact contact bonds (the membrane's): the same arithmetic as the
-/// scalar intact-contact branch below, so a bond gives the same result on either path up to the
-/// order-independent lane evaluation. ~20 gathers, ~120 flops, 3 sqrt per lane.
-template <bool Rotation, class T>
-[[gnu::flatten]] inline void intact_contact_bond_lanes(std::size_t c, const BodyView& b, const BondView& p,
-                                                       Real dt) noexcept {
-  const auto ii = load_index<T>(p.i + c);
-  const auto jj = load_index<T>(p.j + c);
+/// The prologue of every SIMD bond-lane kernel below: the lanes' particle indices, the unit normal n
+/// from i to j (0 where the centres coincide), the overlap u_n = R_i + R_j - d (stored: every branch
+/// of the scalar kernel stores it) and the lever arms l = R - u_n / 2 from each centre to the contact
+/// point. One definition, so the three kernels cannot drift apart (their bits must match the scalar
+/// branches'); inlined, so it costs nothing.
+template <class T> struct BondLaneGeometry {
+  typename LaneIndex<T>::type ii, jj;
+  Vec3<T> n;
+  T u_n, l_i, l_j;
+};
+template <class T> [[gnu::always_inline]] inline BondLaneGeometry<T> bond_lane_geometry(std::size_t c,
+                                                                                        const BodyView& b,
+                                                                                        const BondView& p) noexcept {
+  BondLaneGeometry<T> g;
+  g.ii = load_index<T>(p.i + c);
+  g.jj = load_index<T>(p.j + c);
+  const auto &ii = g.ii, &jj = g.jj;
   const Vec3<T> dx{gather<T>(b.x, jj) - gather<T>(b.x, ii), gather<T>(b.y, jj) - gather<T>(b.y, ii),
                    gather<T>(b.z, jj) - gather<T>(b.z, ii)};
   const T ri = gather<T>(b.r, ii), rj = gather<T>(b.r, jj);
   const T d = vsqrt(dot(dx, dx));
   const auto has_d = d > T(0);
   const T inv_d = select(has_d, T(1) / select(has_d, d, T(1)), T(0));
-  const Vec3<T> n{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
-  const T u_n = ri + rj - d;
-  store<T>(p.overlap + c, u_n);
-  const T l_i = ri - T(0.5) * u_n, l_j = rj - T(0.5) * u_n;
-  Vec3<T> v{gather<T>(b.vx, jj) - gather<T>(b.vx, ii), gather<T>(b.vy, jj) - gather<T>(b.vy, ii),
-            gather<T>(b.vz, jj) - gather<T>(b.vz, ii)};
-  T phi(0);
+  g.n = Vec3<T>{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
+  g.u_n = ri + rj - d;
+  store<T>(p.overlap + c, g.u_n);
+  g.l_i = ri - T(0.5) * g.u_n, g.l_j = rj - T(0.5) * g.u_n;
+  return g;
+}
+
+/// The relative motion at the contact point of intact bond lanes (the kernels' second shared step):
+/// the translational velocity difference v_tr = v_j - v_i; with rotation, the spins and the contact
+/// point's velocity v = v_tr - (l_i w_i + l_j w_j) x n and the mid-step twist angle
+/// phi = (w_i + w_j) . n dt / 2 of rotate_shear; the shear part v_s = v - (v . n) n.
+template <class T> struct BondLaneMotion {
+  Vec3<T> v_tr, v_s, wi{T(0), T(0), T(0)}, wj{T(0), T(0), T(0)};
+  T phi = T(0);
+};
+template <bool Rotation, class T>
+[[gnu::always_inline]] inline BondLaneMotion<T> bond_lane_motion(const BondLaneGeometry<T>& g, const BodyView& b,
+                                                                 Real dt) noexcept {
+  BondLaneMotion<T> m;
+  const auto &ii = g.ii, &jj = g.jj;
+  const Vec3<T>& n = g.n;
+  m.v_tr = Vec3<T>{gather<T>(b.vx, jj) - gather<T>(b.vx, ii), gather<T>(b.vy, jj) - gather<T>(b.vy, ii),
+                   gather<T>(b.vz, jj) - gather<T>(b.vz, ii)};
+  Vec3<T> v = m.v_tr;
   if constexpr (Rotation) {
-    const Vec3<T> wi{gather<T>(b.wx, ii), gather<T>(b.wy, ii), gather<T>(b.wz, ii)};
-    const Vec3<T> wj{gather<T>(b.wx, jj), gather<T>(b.wy, jj), gather<T>(b.wz, jj)};
-    const Vec3<T> w_sum{l_i * wi.x + l_j * wj.x, l_i * wi.y + l_j * wj.y, l_i * wi.z + l_j * wj.z};
+    m.wi = Vec3<T>{gather<T>(b.wx, ii), gather<T>(b.wy, ii), gather<T>(b.wz, ii)};
+    m.wj = Vec3<T>{gather<T>(b.wx, jj), gather<T>(b.wy, jj), gather<T>(b.wz, jj)};
+    const Vec3<T> w_sum{g.l_i * m.wi.x + g.l_j * m.wj.x, g.l_i * m.wi.y + g.l_j * m.wj.y,
+                        g.l_i * m.wi.z + g.l_j * m.wj.z};
     v = v - cross(w_sum, n);
-    phi = T(0.5) * dot(wi + wj, n) * T(dt);
+    m.phi = T(0.5) * dot(m.wi + m.wj, n) * T(dt);
   }
   const T v_n = dot(v, n);
-  const Vec3<T> v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
+  m.v_s = Vec3<T>{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
+  return m;
+}
+
+/// SIMD lanes [c, c + lanes) of intact contact bonds (the membrane's): the same arithmetic as the
+/// scalar intact-contact branch below, so a bond gives the same result on either path up to the
+/// order-independent lane evaluation. ~20 gathers, ~120 flops, 3 sqrt per lane.
+template <bool Rotation, class T>
+[[gnu::flatten]] inline void intact_contact_bond_lanes(std::size_t c, const BodyView& b, const BondView& p,
+                                                       Real dt) noexcept {
+  const BondLaneGeometry<T> g = bond_lane_geometry<T>(c, b, p);
+  const Vec3<T>& n = g.n;
+  const T &u_n = g.u_n, &l_i = g.l_i, &l_j = g.l_j;
+  const BondLaneMotion<T> mo = bond_lane_motion<Rotation>(g, b, dt);
+  const Vec3<T>& v_s = mo.v_s;
+  T phi(0);  // a literal zero without rotation, so that the compiler folds rotate_shear's twist away
+  if constexpr (Rotation) phi = mo.phi;
   Vec3<T> fs{load<T>(p.fs_x + c), load<T>(p.fs_y + c), load<T>(p.fs_z + c)};
   rotate_shear(fs, Vec3<T>{load<T>(p.n_x + c), load<T>(p.n_y + c), load<T>(p.n_z + c)}, n, phi);
   const T k_n = load<T>(p.k_n + c), k_s = load<T>(p.k_s + c);
@@ -146,32 +189,13 @@ template <bool Rotation, bool Masked, class T>
     if constexpr (Masked) return select(on, a, alt);
     else return (void)alt, a;
   };
-  const auto ii = load_index<T>(p.i + c);
-  const auto jj = load_index<T>(p.j + c);
-  const Vec3<T> dx{gather<T>(b.x, jj) - gather<T>(b.x, ii), gather<T>(b.y, jj) - gather<T>(b.y, ii),
-                   gather<T>(b.z, jj) - gather<T>(b.z, ii)};
-  const T ri = gather<T>(b.r, ii), rj = gather<T>(b.r, jj);
-  const T d = vsqrt(dot(dx, dx));
-  const auto has_d = d > T(0);
-  const T inv_d = select(has_d, T(1) / select(has_d, d, T(1)), T(0));
-  const Vec3<T> n{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
-  const T u_n = ri + rj - d;
-  store<T>(p.overlap + c, u_n);
-  const T l_i = ri - T(0.5) * u_n, l_j = rj - T(0.5) * u_n;
-  const Vec3<T> v_tr{gather<T>(b.vx, jj) - gather<T>(b.vx, ii), gather<T>(b.vy, jj) - gather<T>(b.vy, ii),
-                     gather<T>(b.vz, jj) - gather<T>(b.vz, ii)};
-  Vec3<T> v = v_tr;
-  Vec3<T> wi{T(0), T(0), T(0)}, wj{T(0), T(0), T(0)};
-  T phi(0);
-  if constexpr (Rotation) {
-    wi = Vec3<T>{gather<T>(b.wx, ii), gather<T>(b.wy, ii), gather<T>(b.wz, ii)};
-    wj = Vec3<T>{gather<T>(b.wx, jj), gather<T>(b.wy, jj), gather<T>(b.wz, jj)};
-    const Vec3<T> w_sum{l_i * wi.x + l_j * wj.x, l_i * wi.y + l_j * wj.y, l_i * wi.z + l_j * wj.z};
-    v = v - cross(w_sum, n);
-    phi = T(0.5) * dot(wi + wj, n) * T(dt);
-  }
-  const T v_n = dot(v, n);
-  const Vec3<T> v_s{v.x - v_n * n.x, v.y - v_n * n.y, v.z - v_n * n.z};
+  const BondLaneGeometry<T> g = bond_lane_geometry<T>(c, b, p);
+  const Vec3<T>& n = g.n;
+  const T &l_i = g.l_i, &l_j = g.l_j;
+  const BondLaneMotion<T> mo = bond_lane_motion<Rotation>(g, b, dt);
+  const Vec3<T>&v_tr = mo.v_tr, &v_s = mo.v_s, &wi = mo.wi, &wj = mo.wj;
+  T phi(0);  // as in the contact-bond lanes
+  if constexpr (Rotation) phi = mo.phi;
   const Vec3<T> n_old{load<T>(p.n_x + c), load<T>(p.n_y + c), load<T>(p.n_z + c)};
   const T rb = load<T>(p.r_bar + c), kn_bar = load<T>(p.k_n + c), ks_bar = load<T>(p.k_s + c);
   const T r2 = rb * rb;
@@ -235,17 +259,8 @@ template <bool Rotation, bool Masked, class T>
 /// expressions on zeros, so the same bits). ~8 gathers, ~30 flops, 1 sqrt.
 template <bool Rotation, class T>
 [[gnu::flatten]] inline void broken_parallel_bond_lanes(std::size_t c, const BodyView& b, const BondView& p) noexcept {
-  const auto ii = load_index<T>(p.i + c);
-  const auto jj = load_index<T>(p.j + c);
-  const Vec3<T> dx{gather<T>(b.x, jj) - gather<T>(b.x, ii), gather<T>(b.y, jj) - gather<T>(b.y, ii),
-                   gather<T>(b.z, jj) - gather<T>(b.z, ii)};
-  const T ri = gather<T>(b.r, ii), rj = gather<T>(b.r, jj);
-  const T d = vsqrt(dot(dx, dx));
-  const auto has_d = d > T(0);
-  const T inv_d = select(has_d, T(1) / select(has_d, d, T(1)), T(0));
-  const Vec3<T> n{dx.x * inv_d, dx.y * inv_d, dx.z * inv_d};
-  const T u_n = ri + rj - d;
-  store<T>(p.overlap + c, u_n);
+  const BondLaneGeometry<T> g = bond_lane_geometry<T>(c, b, p);
+  const Vec3<T>& n = g.n;
   const T zero(0);
   const Vec3<T> fs{zero, zero, zero};
   const T fn = zero;
@@ -253,7 +268,7 @@ template <bool Rotation, class T>
   store<T>(p.n_x + c, zero), store<T>(p.n_y + c, zero), store<T>(p.n_z + c, zero);
   store<T>(p.f_x + c, fn * n.x + fs.x), store<T>(p.f_y + c, fn * n.y + fs.y), store<T>(p.f_z + c, fn * n.z + fs.z);
   if constexpr (Rotation) {
-    const T l_i = ri - T(0.5) * u_n, l_j = rj - T(0.5) * u_n;
+    const T &l_i = g.l_i, &l_j = g.l_j;
     const Vec3<T> nxf = cross(n, fs);
     store<T>(p.ti_x + c, -l_i * nxf.x - zero), store<T>(p.ti_y + c, -l_i * nxf.y - zero),
         store<T>(p.ti_z + c, -l_i * nxf.z - zero);
