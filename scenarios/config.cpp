@@ -189,6 +189,13 @@ const std::vector<Field>& fields() {
       real("bonds", "shear_strength", DEM_PTR(bonds.shear_strength), 0, false)
           .sane(-kInf, 1e12)
           .doc("shear strength [Pa]"),
+      real("bonds", "strength_scatter", DEM_PTR(bonds.strength_scatter), 0, true, 1, true)
+          .doc("coefficient of variation of the bond strengths (docs/model.md §4.5): each bond's normal and shear "
+               "strength times one factor max(0.1, 1 + scatter z), z ~ N(0, 1) from its pair's ids and scatter_seed, "
+               "the same on every machine; 0 = every bond alike (the paper)"),
+      integer("bonds", "scatter_seed", Kind::count, DEM_PTR(bonds.scatter_seed), 0)
+          .doc("seed of the bond strength factors (another seed, another arrangement of weak and strong bonds "
+               "on the same sample)"),
       // [membrane]: enabled, kn, ks are the scenario's; the others are membrane::MembraneParams members.
       other("membrane", "enabled", Kind::boolean, DEM_PTR(membrane.enabled))
           .doc("use the membrane (false = rigid confinement; reserved for the pipeline)"),

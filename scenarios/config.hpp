@@ -80,6 +80,8 @@ struct Scenario {
     double kn = 3.183e12, ks = 3.183e12;  ///< stiffness per area [Pa/m]
     double normal_strength = 15.915e6;    ///< [Pa]
     double shear_strength = 15.915e6;     ///< [Pa]
+    double strength_scatter = 0;          ///< coefficient of variation of both strengths; 0 = uniform
+    std::uint64_t scatter_seed = 1;       ///< seed of the strength factors
     bool operator==(const Bonds&) const = default;
   } bonds;
 

@@ -147,6 +147,8 @@ class AssembleStage final : public Stage {
       core::ParallelBondParams bp;
       bp.r_bar = sc.bonds.radius, bp.k_n_bar = sc.bonds.kn, bp.k_s_bar = sc.bonds.ks;
       bp.sigma_c = sc.bonds.normal_strength, bp.tau_c = sc.bonds.shear_strength;
+      bp.strength_cov = sc.bonds.strength_scatter;
+      bp.strength_seed = sc.bonds.scatter_seed;
       c.st.bonds_initial = c.bonds.install_parallel_bonds(0, 0, 1e-6, bp);
       if (!c.opt.quiet)
         std::fprintf(stderr, "[bond] %llu parallel bonds at the sample contacts\n",

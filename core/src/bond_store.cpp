@@ -79,8 +79,24 @@ std::size_t BondStore::add_parallel_bond(Index a, Index b, const ParallelBondPar
   require(rb > 0 && std::isfinite(rb), "add_parallel_bond: bond radius must be > 0 (r_bar or lambda_bar)");
   const std::size_t c = push_bond(a, b, BondKind::parallel);
   k_n[c] = prm.k_n_bar, k_s[c] = prm.k_s_bar, r_bar[c] = rb;
-  strength_n[c] = prm.sigma_c, strength_s[c] = prm.tau_c;
+  const Real f = bond_strength_factor(a, b, prm.strength_cov, prm.strength_seed);
+  strength_n[c] = f * prm.sigma_c, strength_s[c] = f * prm.tau_c;
   return c;
+}
+
+Real bond_strength_factor(Index id_a, Index id_b, Real cov, std::uint64_t seed) noexcept {
+  if (!(cov > 0)) return 1;
+  // splitmix64 (Steele, Lea & Flood 2014) over a counter started from the pair's key and the seed
+  std::uint64_t state = Simulation::id_pair_key(id_a, id_b) ^ (seed * 0x9E3779B97F4A7C15ull + 0xD1B54A32D192ED03ull);
+  const auto next = [&state]() {
+    std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  };
+  Real sum = 0;
+  for (int k = 0; k < 12; ++k) sum += static_cast<Real>(next() >> 11) * 0x1.0p-53;  // each in [0, 1), exact
+  return std::max(Real(0.1), 1 + cov * (sum - 6));
 }
 
 std::size_t BondStore::install_parallel_bonds(std::uint8_t group_a, std::uint8_t group_b, Real gap_tolerance,

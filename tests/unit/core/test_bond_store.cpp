@@ -1,6 +1,7 @@
 // BondStore bookkeeping: ids survive re-sorts, pair exclusion, installation, validation, the timestep
 // stiffness hook, and "no bonds = unchanged engine".
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include "dem/core/bond_store.hpp"
@@ -55,6 +56,54 @@ TEST_CASE("bond store: install_parallel_bonds bonds every touching pair of the g
     // + the cross-group face diagonals (dx = 1 with dy or dz = 1): 24 in xy + 24 in xz.
     CHECK(bonds.install_parallel_bonds(0, 1, 0.9e-3, pbond()) == 18 + 48);
   }
+}
+
+TEST_CASE("bond store: strength scatter draws one factor per pair, N(1, cov) floored at 0.1", "[unit][bonds]") {
+  // cov = 0 is the paper's uniform strength, exactly
+  CHECK(bond_strength_factor(3, 7, 0, 1) == 1);
+  // a factor of the pair only: either order, the same bits; another seed, another factor
+  CHECK(bond_strength_factor(3, 7, 0.25, 1) == bond_strength_factor(7, 3, 0.25, 1));
+  CHECK(bond_strength_factor(3, 7, 0.25, 1) != bond_strength_factor(3, 7, 0.25, 2));
+  // the statistics over 200,000 pairs. The sample mean of N(1, 0.25) has a standard error of
+  // 0.25 / sqrt(2e5) = 5.6e-4: 3e-3 is 5 of them. The sample standard deviation's standard error is
+  // 0.25 / sqrt(2 * 2e5) = 4e-4: 2e-3 is 5 of them. Below the floor (z < -3.6): the Irwin-Hall tail
+  // is ~6e-5, so at most a few dozen of 2e5.
+  const int n = 200000;
+  double sum = 0, sum2 = 0, lo = 10;
+  int floored = 0;
+  for (int k = 0; k < n; ++k) {
+    const double f = bond_strength_factor(static_cast<Index>(k), static_cast<Index>(k + 1 + k % 13), 0.25, 1);
+    sum += f, sum2 += f * f, lo = std::min(lo, f);
+    floored += f == 0.1;
+  }
+  const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
+  CHECK(std::abs(mean - 1) < 3e-3);
+  CHECK(std::abs(sd - 0.25) < 2e-3);
+  CHECK(lo >= 0.1);
+  CHECK(floored < 50);
+  // at cov 0.5 the floor holds the tail z < -1.8 (3.6 % of a normal): between 3 and 4.5 %
+  int floored_half = 0;
+  for (int k = 0; k < n; ++k)
+    floored_half += bond_strength_factor(static_cast<Index>(k), static_cast<Index>(k + 1), 0.5, 9) == 0.1;
+  CHECK(floored_half > 0.03 * n);
+  CHECK(floored_half < 0.045 * n);
+}
+
+TEST_CASE("bond store: install_parallel_bonds scales both strengths of a bond by its pair's factor", "[unit][bonds]") {
+  Simulation sim(exact_params(1e-7));
+  BondStore bonds(sim);
+  sim.add_particles(cubic(3, 1e-3));
+  auto bp = pbond();
+  bp.strength_cov = 0.3, bp.strength_seed = 5;
+  REQUIRE(bonds.install_parallel_bonds(0, 1, 1e-9, bp) == 18);
+  bool any_differs = false;
+  for (std::size_t c = 0; c < bonds.size(); ++c) {
+    const Real f = bond_strength_factor(bonds.id_a[c], bonds.id_b[c], 0.3, 5);
+    CHECK(bonds.strength_n[c] == f * bp.sigma_c);
+    CHECK(bonds.strength_s[c] == f * bp.tau_c);
+    any_differs = any_differs || f != 1;
+  }
+  CHECK(any_differs);
 }
 
 TEST_CASE("bond store: bonds follow their particles through re-sorts and rebuilds", "[unit][bonds]") {

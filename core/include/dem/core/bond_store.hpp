@@ -17,9 +17,22 @@ struct ParallelBondParams {
   Real lambda_bar = 0;   ///< radius multiplier (used when r_bar <= 0)
   Real k_n_bar = 0;      ///< normal stiffness per area [Pa/m]
   Real k_s_bar = 0;      ///< shear stiffness per area [Pa/m]
-  Real sigma_c = 1e100;  ///< tensile strength [Pa]
-  Real tau_c = 1e100;    ///< shear strength [Pa]
+  Real sigma_c = 1e100;  ///< tensile strength [Pa] (the mean when strength_cov > 0)
+  Real tau_c = 1e100;    ///< shear strength [Pa] (the mean when strength_cov > 0)
+  /// Coefficient of variation of the strengths (docs/model.md §4.5, "strength scatter"): each bond's
+  /// sigma_c and tau_c are scaled by one factor bond_strength_factor(id_a, id_b, strength_cov,
+  /// strength_seed), so its cement is weaker or stronger in both modes alike. 0 = every bond the same.
+  Real strength_cov = 0;
+  std::uint64_t strength_seed = 0;  ///< seed of the factors (with the pair's ids: independent of order)
 };
+
+/// The strength factor of the bond between particles id_a and id_b: max(0.1, 1 + cov z), z an
+/// approximately standard normal deviate (the Irwin-Hall sum of 12 uniforms minus 6: mean 0, variance
+/// 1, |z| <= 6) drawn from a hash of (min id, max id, seed), so it depends on the pair only, never on
+/// the order of installation or the thread count, and uses no libm (the same bits on every machine).
+/// The floor 0.1 keeps a bond of the far tail from being born broken (at cov 0.25 it clips ~6 bonds in
+/// 10^5; at cov 0.5 3.6 % of them). cov = 0 gives exactly 1.
+Real bond_strength_factor(Index id_a, Index id_b, Real cov, std::uint64_t seed) noexcept;
 /// Contact-bond strengths (§4.4), forces [N]. The membrane uses 1e100 (never breaks).
 struct ContactBondStrength {
   Real f_n_c = 1e100;  ///< normal (tensile) strength [N]
