@@ -543,17 +543,18 @@ TEST_CASE("triax run: sample.contact_law = hertz_mindlin with rolling resistance
   CHECK_THAT(h, Contains(",shear,"));
   CHECK_THAT(slurp(d2 / "config.toml"),
              Contains("contact_law = \"hertz_mindlin\"") && Contains("rolling_friction = 0.1"));
-  // The realised strength factors over this sample's ~2,000 bonds: N(1, 0.3) floored at 0.1 has mean
-  // 1.0003 and CoV 0.299 (the floor clips z < -3, 0.1 %); the standard errors over 2,000 bonds are 0.007
-  // (mean) and 0.005 (standard deviation), so +-0.035 and +-0.03 are 5 and 6 of them.
+  // The realised strength factors over this loose sample's 339 bonds: N(1, 0.3) floored at 0.1 has mean
+  // 1.000 and CoV 0.300 (the floor clips z < -3, 0.1 %); over 339 bonds the standard errors are 0.016
+  // (mean) and 0.012 (standard deviation), so the bounds are 3 of them. The draw is a hash of the
+  // pair's ids, so this sample gives the same factors on every machine (measured: 1.0009, 0.3011).
   const std::string js = slurp(d2 / "summary.json");
   auto summary_real = [&](const std::string& key) {
     const auto p = js.find("\"" + key + "\": ");
     REQUIRE(p != std::string::npos);
     return std::stod(js.substr(p + key.size() + 4));
   };
-  CHECK(std::fabs(summary_real("bond_strength_factor_mean") - 1) < 0.035);
-  CHECK(std::fabs(summary_real("bond_strength_factor_cov") - 0.3) < 0.03);
+  CHECK(std::fabs(summary_real("bond_strength_factor_mean") - 1) < 0.048);
+  CHECK(std::fabs(summary_real("bond_strength_factor_cov") - 0.3) < 0.036);
   const auto bad = triax("run '" + scenario_file() + "' --out '" + (work_dir() / "hertz_refused").string() +
                          "' --quiet --no-plots --set 'sample.file=" + sample + "'");
   CHECK(bad.rc == 2);
