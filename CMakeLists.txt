@@ -43,6 +43,14 @@ add_library(dem_arch INTERFACE)
 # No contraction of a*b + c into an FMA: whether the compiler fuses depends on the ISA (and on the
 # scalar vs vector path), which would make results depend on the machine. Never -ffast-math.
 target_compile_options(dem_arch INTERFACE -ffp-contract=off)
+# GCC 12's SLP vectoriser miscompiles an aggregate store under -march=native on Skylake-AVX512
+# tuning (measured on an Intel Xeon VM: `SimParams p = exact_params(dt); p.gravity = {0, 0, g};`
+# left gravity = {dt, skin, g}, and test_contact_validation case 4 failed; x86-64-v4, -mtune=generic
+# or -fno-tree-slp-vectorize each give the right values). The kernels are explicit xsimd batches,
+# so SLP only touched scalar glue: it is switched off for GCC < 13.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(dem_arch INTERFACE -fno-tree-slp-vectorize)
+endif()
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   set(DEM_IS_X86 ON)
 else()
