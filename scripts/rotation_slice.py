@@ -15,6 +15,7 @@ import argparse
 import math
 import os
 import re
+import sys
 
 import matplotlib
 
@@ -23,18 +24,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.collections import PatchCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-
-def load(path):
-    text = open(path).read()
-
-    def arr(name):
-        m = re.search(r'Name="%s"[^>]*>(.*?)</DataArray>' % name, text, re.S)
-        if not m:
-            raise SystemExit("%s: no point array '%s' (a snapshot written before rotation_shear?)" % (path, name))
-        return [float(x) for x in m.group(1).split()]
-
-    pts = [float(x) for x in re.search(r"<Points>.*?>(.*?)</DataArray>", text, re.S).group(1).split()]
-    return arr("kind"), arr("rotation_shear"), arr("radius"), pts
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from band_from_snapshot import load  # noqa: E402  (the snapshot reader: kind, rotation_shear, radius, points)
 
 
 def strain_of(path):
