@@ -27,8 +27,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// 1,100 spheres of 1.5-3 mm in a 20 x 40 mm cylinder, 3,828 membrane balls; density scaling so that
-// the 1 % shear takes ~10 k steps. The hold is capped, not converged: CI checks mechanics and files.
+// 1,100 spheres of 1.5-3 mm in a 20 x 40 mm cylinder, 3,828 membrane balls; density scaling so that the
+// 0.5 % shear (through the peak at ~0.3 % and most of the bond breakage) takes ~5 k steps. The hold is
+// capped, not converged: CI checks mechanics and files.
 constexpr const char* kScenario = R"(name = "ci"
 seed = 7
 [sample]
@@ -40,7 +41,7 @@ d_max = 0.003
 max_consolidation_steps = 30000
 [loading]
 confining_pressure = 1e6
-target_axial_strain = 0.01
+target_axial_strain = 0.005
 confine_ramp_steps = 2000
 max_hold_steps = 3000
 ramp_steps = 1000
@@ -48,7 +49,7 @@ ramp_steps = 1000
 density_scaling = 100
 [output]
 history_every = 200
-snapshot_every_strain = 0.005
+snapshot_every_strain = 0.0025
 checkpoint_every_seconds = 1
 )";
 
@@ -336,7 +337,7 @@ TEST_CASE("triax run: stages in order, compression-positive signs, every output 
   for (std::size_t r = 1; r < rows.size(); ++r)
     if (rows[r][col["stage"]] == "hold") s3_hold = std::stod(rows[r][col["sigma3_measured"]]);
   CHECK(std::fabs(s3_hold - 1e6) / 1e6 < 0.12);
-  CHECK(last_ea >= 0.01);
+  CHECK(last_ea >= 0.005);
 
   const std::string js = slurp(d / "summary.json");
   for (const char* k :
@@ -388,7 +389,7 @@ TEST_CASE("triax run: stages in order, compression-positive signs, every output 
       CHECK(n_rows == 10);
       CHECK(spheres == summary_count("n_sample"));
     }
-  CHECK(n_vtp >= 3);  // shear start, 0.5 %, 1 %
+  CHECK(n_vtp >= 3);  // shear start, 0.25 %, 0.5 %
   // beside each snapshot, the sleeve row by row (membrane_NNNNN.csv). The last is the run's end state,
   // which the last history row reports too: the rows' contact forces add up to the history's membrane
   // traction times the lateral area, and the rows' largest penetration measure is the history's (the
@@ -452,7 +453,7 @@ TEST_CASE("triax run: numerical trouble (membrane far too soft at 12 MPa) stops 
 }
 
 TEST_CASE("triax run: output intervals never change the trajectory", "[e2e][intervals]") {
-  // history_every 300 instead of 200 and snapshots every 0.3 % instead of 0.5 %: the rows at the steps
+  // history_every 300 instead of 200 and snapshots every 0.3 % instead of 0.25 %: the rows at the steps
   // both write (multiples of 600) are byte-identical, and so is the end (health checks, the timestep
   // control and the hold's end run every numerics.check_every steps, not at output rows).
   const fs::path& ref = reference_run();
