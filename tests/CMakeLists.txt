@@ -2,11 +2,21 @@
 find_package(Catch2 2 REQUIRED)
 add_library(dem_test_main OBJECT test_main.cpp)
 target_link_libraries(dem_test_main PUBLIC Catch2::Catch2 dem::core)
+# Catch's runner (its whole implementation, ~35 s at -O2 on a 2 GHz core) needs no optimisation.
+set_source_files_properties(test_main.cpp PROPERTIES COMPILE_OPTIONS "-O0")
+
+# catch.hpp precompiled once (~3 s of every test file's compile otherwise) and reused by every test:
+# dem_test_pch has the tests' compile options exactly (GCC ignores a header whose options differ).
+add_library(dem_test_pch OBJECT support/pch.cpp)
+target_link_libraries(dem_test_pch PRIVATE dem::core dem::membrane Catch2::Catch2 dem_warnings Eigen3::Eigen)
+target_include_directories(dem_test_pch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_precompile_headers(dem_test_pch PRIVATE <catch2/catch.hpp>)
 
 function(dem_add_test name label)
   add_executable(${name} ${ARGN} $<TARGET_OBJECTS:dem_test_main>)
   target_link_libraries(${name} PRIVATE dem::core dem::membrane Catch2::Catch2 dem_warnings Eigen3::Eigen)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_precompile_headers(${name} REUSE_FROM dem_test_pch)
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES LABELS ${label})
 endfunction()
