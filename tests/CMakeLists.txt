@@ -57,7 +57,7 @@ if(TARGET triax_config)
   target_compile_definitions(test_triax_e2e PRIVATE TRIAX_EXE="$<TARGET_FILE:triax>"
                                                     TRIAX_FAULTFS="$<TARGET_FILE:triax_faultfs>")
   add_dependencies(test_triax_e2e triax triax_faultfs)
-  set_tests_properties(test_triax_e2e PROPERTIES TIMEOUT 900)
+  set_tests_properties(test_triax_e2e PROPERTIES TIMEOUT 900 COST 360)
   # Issue 16: a finished run is never touched, the lock, forged checkpoints, failed writes (smallest scene).
   dem_add_test(test_triax_safety regression regression/test_triax_safety.cpp)
   target_compile_definitions(test_triax_safety PRIVATE TRIAX_EXE="$<TARGET_FILE:triax>"
@@ -81,13 +81,18 @@ if(TARGET triax_config)
   target_compile_definitions(test_output PRIVATE TRIAX_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/scenarios/plot_history.py")
 endif()
 
+# COST (seconds, measured on a 2-core 2 GHz Intel VM): a fresh clone has no ctest timing data, so
+# without it ctest -j would start the three long tests last, in declaration order, and test_paper_ci
+# (one thread) would run alone at the end (17 of CI's 26 minutes were ctest's).
+set_tests_properties(test_membrane test_membrane_fidelity test_membrane_monitors PROPERTIES COST 30)
+
 # Issue 14: the e2e scene's history.csv and summary.json are byte-identical for triax built for native,
 # scalar and (where the CPU runs it) AVX2 (test_cross_isa.sh builds the other two with the test-scalar /
 # test-avx2 presets if `make build-test` has not).
 if(TARGET triax)
   add_test(NAME test_cross_isa COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/regression/test_cross_isa.sh
                                        $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR})
-  set_tests_properties(test_cross_isa PROPERTIES LABELS regression TIMEOUT 1500)
+  set_tests_properties(test_cross_isa PROPERTIES LABELS regression TIMEOUT 1500 COST 370)
 endif()
 
 # Issue 6: the CI-sized paper reproduction (scenarios/paper/paper.py --ci, ~1.5 min on 2 idle cores):
@@ -95,5 +100,5 @@ endif()
 if(TARGET triax)
   add_test(NAME test_paper_ci COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/regression/test_paper_ci.sh
                                       $<TARGET_FILE:triax> ${PROJECT_SOURCE_DIR})
-  set_tests_properties(test_paper_ci PROPERTIES LABELS regression TIMEOUT 900 SKIP_RETURN_CODE 77)
+  set_tests_properties(test_paper_ci PROPERTIES LABELS regression TIMEOUT 900 SKIP_RETURN_CODE 77 COST 490)
 endif()
