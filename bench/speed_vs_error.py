@@ -18,8 +18,8 @@ Comparing runs that already exist (any strains; every measure is taken over the 
 smallest final strain among them, so a fast run to 15 % compares with a reference run to 8 %):
   bench/speed_vs_error.py --compare REF_DIR RUN_DIR [RUN_DIR ...] [--markdown]
   (cost: shear steps to that strain x bodies, and the shear's wall time scaled to it)
-Writes DIR/speed_vs_error.csv, DIR/speed_vs_error.md (the table) and DIR/speed_vs_error.png (wall time
-against the RMS error of the q-eps_a curve). Runs already complete in DIR are reused (delete one to redo
+Writes DIR/speed_vs_error.csv, DIR/speed_vs_error.md (the table) and DIR/speed_vs_error.png (cost in
+shear steps against the RMS error of the q-eps_a curve). Runs already complete in DIR are reused (delete one to redo
 it). Not in CI: hours (the reference at density x1 dominates).
 """
 import argparse
@@ -56,6 +56,29 @@ VARIANTS = {
 }
 
 
+# The step-counted ramps and hold cap of the reference scenario (the defaults, at timestep_safety 0.8 and
+# density x1: docs keys loading.ramp_steps, confine_ramp_steps, max_hold_steps). Every run gets them
+# scaled by dt_default / dt_run = (0.8 / safety) / sqrt(density), so that their PHYSICAL durations are
+# the same in every run and a variant changes one numerical setting only (as `--preset fast` scales them
+# by 1 / sqrt(100)); otherwise safety 0.3 would ramp the platen 2.7x faster in time than safety 0.8.
+RAMPS = {"loading.ramp_steps": 100000, "loading.confine_ramp_steps": 50000, "loading.max_hold_steps": 200000}
+
+
+def value_of(sets, key, default):
+    v = default
+    for s in sets:
+        k, _, x = s.partition("=")
+        if k == key:
+            v = float(x)
+    return v
+
+
+def ramp_sets(sets):
+    factor = (0.8 / value_of(sets, "numerics.timestep_safety", 0.8)) / math.sqrt(
+        value_of(sets, "numerics.density_scaling", 1.0))
+    return ["%s=%d" % (k, max(1, round(v * factor))) for k, v in RAMPS.items()]
+
+
 def run(triax, scenario, outdir, sets, threads, strain, sample):
     if os.path.isfile(os.path.join(outdir, "summary.json")):
         with open(os.path.join(outdir, "summary.json")) as f:
@@ -63,7 +86,7 @@ def run(triax, scenario, outdir, sets, threads, strain, sample):
                 return outdir
     cmd = [triax, "run", scenario, "--out", outdir, "--overwrite", "--threads", str(threads), "--quiet",
            "--no-plots", "--set", "sample.file=" + sample, "--set", "loading.target_axial_strain=%g" % strain]
-    for s in REFERENCE + sets:
+    for s in ramp_sets(REFERENCE + sets) + REFERENCE + sets:
         cmd += ["--set", s]
     with open(outdir + ".log", "w") as log:
         subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
@@ -100,6 +123,7 @@ def metrics(outdir, strain):
     with open(p) as f:
         s = json.load(f)
     m = {"status": s.get("status"), "wall_s": s.get("wall_seconds", math.nan),
+         "shear_steps": s.get("timing_shear_steps", 0), "shear_wall_s": s.get("timing_shear_step_seconds", math.nan),
          "q_peak": s.get("peak_deviatoric_stress", math.nan), "ea_peak": s.get("axial_strain_at_peak", math.nan),
          "s3_dev": max(s.get("max_sigma3_deviation", 0), s.get("max_sigma3_contact_deviation", 0)),
          "band_contrast": s.get("band_contrast", math.nan), "band_dip": s.get("band_dip_deg", math.nan),
@@ -211,7 +235,9 @@ def main():
             if not m:
                 continue
             rows.append({"pressure_MPa": p, "variant": n, "status": m["status"], "wall_s": m["wall_s"],
-                         "speedup": ref["wall_s"] / m["wall_s"] if m["wall_s"] else math.nan,
+                         "shear_steps": m["shear_steps"], "shear_wall_s": m["shear_wall_s"],
+                         # cost in shear steps: the machine's load does not move it (wall times do)
+                         "cost_vs_ref": m["shear_steps"] / ref["shear_steps"] if ref["shear_steps"] else math.nan,
                          "q_peak_MPa": m["q_peak"] * 1e-6,
                          "d_q_peak_pct": 100 * (m["q_peak"] - ref["q_peak"]) / ref["q_peak"],
                          "d_ea_peak_pct": 100 * (m["ea_peak"] - ref["ea_peak"]),
@@ -235,11 +261,11 @@ def main():
         fig, ax = plt.subplots(figsize=(7, 5))
         for p in a.pressures.split(","):
             rs = [r for r in rows if r["pressure_MPa"] == p and r["variant"] != "reference"]
-            ax.scatter([r["wall_s"] for r in rs], [max(r["rms_q_curve_MPa"], 1e-4) for r in rs], label="%s MPa" % p)
+            ax.scatter([r["cost_vs_ref"] for r in rs], [max(r["rms_q_curve_MPa"], 1e-4) for r in rs], label="%s MPa" % p)
             for r in rs:
-                ax.annotate(r["variant"], (r["wall_s"], max(r["rms_q_curve_MPa"], 1e-4)), fontsize=7)
+                ax.annotate(r["variant"], (r["cost_vs_ref"], max(r["rms_q_curve_MPa"], 1e-4)), fontsize=7)
         ax.set_xscale("log"), ax.set_yscale("log")
-        ax.set_xlabel("wall time [s]"), ax.set_ylabel("RMS difference of q(eps_a) from the reference [MPa]")
+        ax.set_xlabel("cost: shear steps / the reference's (wall time scales with it)"), ax.set_ylabel("RMS difference of q(eps_a) from the reference [MPa]")
         ax.legend()
         fig.tight_layout()
         fig.savefig(os.path.join(a.out, "speed_vs_error.png"), dpi=120)
