@@ -37,22 +37,22 @@ ROOT = os.path.dirname(HERE)
 # name -> the --set overrides on top of the reference (one setting each)
 REFERENCE = ["numerics.density_scaling=1", "numerics.timestep_safety=0.3", "membrane.shear_rotation=exact",
              "output.history_every=500", "output.snapshot_every_strain=0"]
-VARIANTS = {
+VARIANTS = {  # in order of cost (the cheap ones first, so that an interrupted sweep has them)
     "reference": [],
-    "sensitivity": ["loading.platen_velocity=0.05000000005"],  # the trajectory's own spread
-    "dt_safety_0.5": ["numerics.timestep_safety=0.5"],
-    "dt_safety_0.8": ["numerics.timestep_safety=0.8"],
-    "dt_safety_0.95": ["numerics.timestep_safety=0.95"],
-    "density_10": ["numerics.density_scaling=10"],
-    "density_100": ["numerics.density_scaling=100"],
     "density_1000": ["numerics.density_scaling=1000"],
-    "velocity_x0.5": ["loading.platen_velocity=0.025"],
-    "velocity_x2": ["loading.platen_velocity=0.1"],
-    "shear_rotation_first_order": ["membrane.shear_rotation=first_order"],
-    "history_every_5000": ["output.history_every=5000"],
     # the fast preset as shipped (density x100, safety 0.8, first-order rotation)
     "fast_preset": ["numerics.density_scaling=100", "numerics.timestep_safety=0.8",
                     "membrane.shear_rotation=first_order"],
+    "density_100": ["numerics.density_scaling=100"],
+    "density_10": ["numerics.density_scaling=10"],
+    "dt_safety_0.95": ["numerics.timestep_safety=0.95"],
+    "dt_safety_0.8": ["numerics.timestep_safety=0.8"],
+    "sensitivity": ["loading.platen_velocity=0.05000000005"],  # the trajectory's own spread
+    "dt_safety_0.5": ["numerics.timestep_safety=0.5"],
+    "velocity_x2": ["loading.platen_velocity=0.1"],
+    "shear_rotation_first_order": ["membrane.shear_rotation=first_order"],
+    "history_every_5000": ["output.history_every=5000"],
+    "velocity_x0.5": ["loading.platen_velocity=0.025"],
 }
 
 
