@@ -16,7 +16,7 @@ A quick check of the script itself (minutes, not a measurement):
       --only fast_preset,sensitivity --reference-set numerics.density_scaling=100
 Comparing runs that already exist (any strains; every measure is taken over the shear up to the
 smallest final strain among them, so a fast run to 15 % compares with a reference run to 8 %):
-  bench/speed_vs_error.py --compare REF_DIR RUN_DIR [RUN_DIR ...] [--markdown]
+  bench/speed_vs_error.py --compare REF_DIR RUN_DIR [RUN_DIR ...] [--markdown] [--plot PNG]
   (cost: shear steps to that strain x bodies, and the shear's wall time scaled to it)
 Writes DIR/speed_vs_error.csv, DIR/speed_vs_error.md (the table) and DIR/speed_vs_error.png (cost in
 shear steps against the RMS error of the q-eps_a curve). Runs already complete in DIR are reused (delete one to redo
@@ -164,7 +164,7 @@ def truncated_metrics(outdir, strain):
             "density": s.get("density_scaling", math.nan)}
 
 
-def compare(ref_dir, run_dirs, markdown):
+def compare(ref_dir, run_dirs, markdown, plot=None):
     strain = min(max(float(r["axial_strain"]) for r in history_rows(d)) for d in [ref_dir] + run_dirs)
     ref = truncated_metrics(ref_dir, strain)
     cols = ["run", "density", "shear steps", "particle-steps", "shear wall s", "cost / ref", "q_peak MPa",
@@ -189,6 +189,38 @@ def compare(ref_dir, run_dirs, markdown):
         w = csv.writer(sys.stdout)
         w.writerow(cols)
         w.writerows(out)
+    if plot:
+        plot_pareto(plot, ref_dir, run_dirs, strain, ref)
+
+
+def plot_pareto(path, ref_dir, run_dirs, strain, ref):
+    """Cost (shear steps / the reference's) against the error in q_peak and in the q(eps_a) curve; a run
+    named *sensitivity* (the reference with the platen velocity x (1 + 1e-9)) is drawn as the level
+    below which an error is the trajectory's own chaos."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for d in run_dirs:
+        m = truncated_metrics(d, strain)
+        name = os.path.basename(os.path.normpath(d))
+        cost = m["steps"] / ref["steps"]
+        errs = (abs(100 * (m["q_peak"] / ref["q_peak"] - 1)), 1e-6 * rms_difference(m["curve"], ref["curve"], strain))
+        for ax, e in zip(axes, errs):
+            if "sensitivity" in name:
+                ax.axhline(max(e, 1e-3), color="grey", ls="--", lw=1)
+                ax.annotate("trajectory's own spread", (0.03, max(e, 1e-3)), fontsize=7, color="grey")
+            else:
+                ax.scatter([cost], [max(e, 1e-3)], color="C3" if "fast" in name else "C0")
+                ax.annotate(name.split("_", 1)[-1], (cost, max(e, 1e-3)), fontsize=7)
+    for ax, lab in zip(axes, ("|q_peak - reference| [%]", "RMS of q(eps_a) - reference [MPa]")):
+        ax.set_xscale("log"), ax.set_yscale("log")
+        ax.set_xlabel("cost: shear steps / the reference's")
+        ax.set_ylabel(lab)
+    fig.suptitle("speed against error, to %.2g %% axial strain (reference %s)" % (100 * strain, os.path.basename(
+        os.path.normpath(ref_dir))), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
 
 
 def main():
@@ -196,6 +228,7 @@ def main():
     ap.add_argument("--compare", nargs="+", metavar="DIR",
                     help="REF_DIR RUN_DIR...: compare existing runs (no runs made)")
     ap.add_argument("--markdown", action="store_true", help="with --compare: a Markdown table")
+    ap.add_argument("--plot", help="with --compare: write the Pareto plot (cost against error) to this PNG")
     ap.add_argument("--out")
     ap.add_argument("--triax", default=os.path.join(ROOT, "build", "release", "triax"))
     ap.add_argument("--pressures", default="1,12")
@@ -211,7 +244,7 @@ def main():
     if a.compare:
         if len(a.compare) < 2:
             ap.error("--compare needs REF_DIR and at least one RUN_DIR")
-        return compare(a.compare[0], a.compare[1:], a.markdown)
+        return compare(a.compare[0], a.compare[1:], a.markdown, a.plot)
     if not a.out:
         ap.error("--out is required (or --compare)")
     REFERENCE.extend(a.reference_set)
