@@ -18,8 +18,8 @@ Comparing runs that already exist (any strains; every measure is taken over the 
 smallest final strain among them, so a fast run to 15 % compares with a reference run to 8 %):
   bench/speed_vs_error.py --compare REF_DIR RUN_DIR [RUN_DIR ...] [--markdown] [--plot PNG]
   (cost: shear steps to that strain x bodies, and the shear's wall time scaled to it)
-Writes DIR/speed_vs_error.csv, DIR/speed_vs_error.md (the table) and DIR/speed_vs_error.png (cost in
-shear steps against the RMS error of the q-eps_a curve). Runs already complete in DIR are reused (delete one to redo
+Writes DIR/speed_vs_error.csv, DIR/speed_vs_error.md (the table) and DIR/speed_vs_error_pP.png per
+pressure (plot_pareto: cost in shear steps against the error in q_peak and in the q-eps_a curve). Runs already complete in DIR are reused (delete one to redo
 it). Not in CI: hours (the reference at density x1 dominates).
 """
 import argparse
@@ -56,12 +56,22 @@ VARIANTS = {  # in order of cost (the cheap ones first, so that an interrupted s
 }
 
 
-# The step-counted ramps and hold cap of the reference scenario (the defaults, at timestep_safety 0.8 and
-# density x1: docs keys loading.ramp_steps, confine_ramp_steps, max_hold_steps). Every run gets them
-# scaled by dt_default / dt_run = (0.8 / safety) / sqrt(density), so that their PHYSICAL durations are
-# the same in every run and a variant changes one numerical setting only (as `--preset fast` scales them
-# by 1 / sqrt(100)); otherwise safety 0.3 would ramp the platen 2.7x faster in time than safety 0.8.
-RAMPS = {"loading.ramp_steps": 100000, "loading.confine_ramp_steps": 50000, "loading.max_hold_steps": 200000}
+# The step-counted ramps and hold cap (loading.ramp_steps, confine_ramp_steps, max_hold_steps) are
+# scaled in every run by dt_scenario / dt_run = (safety_scenario / safety_run) / sqrt(density_run /
+# density_scenario), the scenario's own values read from `triax check` (its resolved configuration), so
+# that their PHYSICAL durations are the scenario's in every run and a variant changes one numerical
+# setting only (as `--preset fast` scales them by 1 / sqrt(100)); otherwise safety 0.3 would ramp the
+# platen 2.7x faster in time than the scenario's 0.8.
+RAMP_KEYS = (("loading", "ramp_steps"), ("loading", "confine_ramp_steps"), ("loading", "max_hold_steps"))
+
+
+def scenario_base(triax, scenario):
+    """The scenario's resolved ramps, hold cap, timestep safety and density scaling (`triax check`)."""
+    import tomllib
+    out = subprocess.run([triax, "check", scenario], capture_output=True, text=True, check=True).stdout
+    cfg = tomllib.loads(out[out.index("# TriaxDEM scenario"):])
+    return {"ramps": {"%s.%s" % k: cfg[k[0]][k[1]] for k in RAMP_KEYS},
+            "safety": cfg["numerics"]["timestep_safety"], "density": cfg["numerics"]["density_scaling"]}
 
 
 def value_of(sets, key, default):
@@ -73,20 +83,20 @@ def value_of(sets, key, default):
     return v
 
 
-def ramp_sets(sets):
-    factor = (0.8 / value_of(sets, "numerics.timestep_safety", 0.8)) / math.sqrt(
-        value_of(sets, "numerics.density_scaling", 1.0))
-    return ["%s=%d" % (k, max(1, round(v * factor))) for k, v in RAMPS.items()]
+def ramp_sets(base, sets):
+    factor = (base["safety"] / value_of(sets, "numerics.timestep_safety", base["safety"])) / math.sqrt(
+        value_of(sets, "numerics.density_scaling", base["density"]) / base["density"])
+    return ["%s=%d" % (k, max(1, round(v * factor))) for k, v in base["ramps"].items()]
 
 
-def run(triax, scenario, outdir, sets, threads, strain, sample):
+def run(triax, scenario, base, outdir, sets, threads, strain, sample):
     if os.path.isfile(os.path.join(outdir, "summary.json")):
         with open(os.path.join(outdir, "summary.json")) as f:
             if json.load(f).get("status") == "completed":
                 return outdir
     cmd = [triax, "run", scenario, "--out", outdir, "--overwrite", "--threads", str(threads), "--quiet",
            "--no-plots", "--set", "sample.file=" + sample, "--set", "loading.target_axial_strain=%g" % strain]
-    for s in ramp_sets(REFERENCE + sets) + REFERENCE + sets:
+    for s in ramp_sets(base, REFERENCE + sets) + REFERENCE + sets:
         cmd += ["--set", s]
     with open(outdir + ".log", "w") as log:
         subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
@@ -123,13 +133,16 @@ def metrics(outdir, strain):
     with open(p) as f:
         s = json.load(f)
     m = {"status": s.get("status"), "wall_s": s.get("wall_seconds", math.nan),
-         "shear_steps": s.get("timing_shear_steps", 0), "shear_wall_s": s.get("timing_shear_step_seconds", math.nan),
+         "shear_wall_s": s.get("timing_shear_step_seconds", math.nan),
          "q_peak": s.get("peak_deviatoric_stress", math.nan), "ea_peak": s.get("axial_strain_at_peak", math.nan),
          "s3_dev": max(s.get("max_sigma3_deviation", 0), s.get("max_sigma3_contact_deviation", 0)),
          "band_contrast": s.get("band_contrast", math.nan), "band_dip": s.get("band_dip_deg", math.nan),
          "bulge": s.get("bulge_index", math.nan)}
     ea, q, ev = shear_curve(outdir)
     m["curve"] = (ea, q)
+    # shear steps from history.csv, as --compare counts them (summary.json's timing_shear_steps counts
+    # only the steps of the last process, so a resumed run would look cheaper)
+    m["shear_steps"] = truncated_metrics(outdir, strain)["steps"]
     m["ev_at"] = interp(min(0.10, strain), ea, ev)
     return m
 
@@ -251,14 +264,17 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     names = [n for n in VARIANTS if not a.only or n in a.only.split(",") or n == "reference"]
     rows = []
+    runs_by_pressure = {}
     for p in a.pressures.split(","):
         scen = a.scenario.replace("{p}", p)
         sample = os.path.join(a.out, "sample_p%s.bin" % p)
         # the sample first (the reference run generates and saves it), then the rest in parallel
         dirs = {n: os.path.join(a.out, "p%s_%s" % (p, n)) for n in names}
-        run(a.triax, scen, dirs["reference"], VARIANTS["reference"], a.threads, a.strain, sample)
+        runs_by_pressure[p] = dirs
+        base = scenario_base(a.triax, scen)
+        run(a.triax, scen, base, dirs["reference"], VARIANTS["reference"], a.threads, a.strain, sample)
         with cf.ThreadPoolExecutor(max_workers=a.jobs) as ex:
-            list(ex.map(lambda n: run(a.triax, scen, dirs[n], VARIANTS[n], a.threads, a.strain, sample),
+            list(ex.map(lambda n: run(a.triax, scen, base, dirs[n], VARIANTS[n], a.threads, a.strain, sample),
                         [n for n in names if n != "reference"]))
         ref = metrics(dirs["reference"], a.strain)
         if not ref or ref["status"] != "completed":
@@ -288,20 +304,10 @@ def main():
         for r in rows:
             f.write("| " + " | ".join(("%.4g" % v) if isinstance(v, float) else str(v) for v in r.values()) + " |\n")
     try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(7, 5))
-        for p in a.pressures.split(","):
-            rs = [r for r in rows if r["pressure_MPa"] == p and r["variant"] != "reference"]
-            ax.scatter([r["cost_vs_ref"] for r in rs], [max(r["rms_q_curve_MPa"], 1e-4) for r in rs], label="%s MPa" % p)
-            for r in rs:
-                ax.annotate(r["variant"], (r["cost_vs_ref"], max(r["rms_q_curve_MPa"], 1e-4)), fontsize=7)
-        ax.set_xscale("log"), ax.set_yscale("log")
-        ax.set_xlabel("cost: shear steps / the reference's (wall time scales with it)"), ax.set_ylabel("RMS difference of q(eps_a) from the reference [MPa]")
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(os.path.join(a.out, "speed_vs_error.png"), dpi=120)
+        for p, dirs in runs_by_pressure.items():
+            done = [dirs[n] for n in names if n != "reference" and metrics(dirs[n], a.strain)]
+            plot_pareto(os.path.join(a.out, "speed_vs_error_p%s.png" % p), dirs["reference"], done, a.strain,
+                        truncated_metrics(dirs["reference"], a.strain))
     except ImportError:
         sys.stderr.write("speed_vs_error: matplotlib missing, no plot\n")
     print(open(os.path.join(a.out, "speed_vs_error.md")).read())
