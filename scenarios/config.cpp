@@ -196,6 +196,12 @@ const std::vector<Field>& fields() {
       integer("bonds", "scatter_seed", Kind::count, DEM_PTR(bonds.scatter_seed), 0)
           .doc("seed of the bond strength factors (another seed, another arrangement of weak and strong bonds "
                "on the same sample)"),
+      real("bonds", "end_strength_factor", DEM_PTR(bonds.end_strength_factor), 0, false, 1e6, true)
+          .doc("capped ends: the normal and shear strengths of the bonds whose centre (the midpoint of its two "
+               "spheres) lies within bonds.end_zone of a platen face when the bonds are installed, times this "
+               "factor, like the capping compound of a laboratory specimen; 1 = every bond alike (the paper)"),
+      real("bonds", "end_zone", DEM_PTR(bonds.end_zone), 0, true, 1, true)
+          .doc("the distance from each platen face [m] within which end_strength_factor applies; 0 = none"),
       // [membrane]: enabled, kn, ks are the scenario's; the others are membrane::MembraneParams members.
       other("membrane", "enabled", Kind::boolean, DEM_PTR(membrane.enabled))
           .doc("use the membrane (false = rigid confinement; reserved for the pipeline)"),

@@ -82,6 +82,10 @@ struct Scenario {
     double shear_strength = 15.915e6;     ///< [Pa]
     double strength_scatter = 0;          ///< coefficient of variation of both strengths; 0 = uniform
     std::uint64_t scatter_seed = 1;       ///< seed of the strength factors
+    /// Capped ends (docs/model.md §4.5): the strengths of the bonds whose centre lies within end_zone of
+    /// a platen face at installation times end_strength_factor. 1 (or end_zone 0) = every bond alike.
+    double end_strength_factor = 1;
+    double end_zone = 0;  ///< [m]
     bool operator==(const Bonds&) const = default;
   } bonds;
 

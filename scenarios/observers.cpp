@@ -577,16 +577,26 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
   j.add("n_sample", st.n_sample);
   j.add("n_membrane", st.n_membrane);
   j.add("bonds_initial", st.bonds_initial);
-  {  // the realised strength scatter (bonds.strength_scatter): mean and CoV of strength / the key's value
+  {  // the realised strength scatter (bonds.strength_scatter): mean and CoV of strength / the key's value,
+     // over the bonds that are not capped (bonds.end_strength_factor); a capped bond is one whose strength
+     // is not its scatter factor's
     double n = 0, sum = 0, sum2 = 0;
+    std::uint64_t capped = 0;
     for (std::size_t b = 0; b < c.bonds.size(); ++b)
       if (c.bonds.kind[b] == core::BondKind::parallel) {
         const double f = c.bonds.strength_n[b] / sc.bonds.normal_strength;
+        const double f_scatter = core::bond_strength_factor(c.bonds.id_a[b], c.bonds.id_b[b],
+                                                            sc.bonds.strength_scatter, sc.bonds.scatter_seed);
+        if (std::fabs(f - f_scatter) > 1e-9 * f_scatter) {
+          ++capped;
+          continue;
+        }
         n += 1, sum += f, sum2 += f * f;
       }
     const double mean = n > 0 ? sum / n : 1;
     j.add("bond_strength_factor_mean", mean);
     j.add("bond_strength_factor_cov", n > 0 ? std::sqrt(std::max(0.0, sum2 / n - mean * mean)) / mean : 0.0);
+    j.add("bonds_capped", capped);
   }
   const std::uint64_t broken = st.bonds_initial - c.bonds.n_intact(core::BondKind::parallel);
   const bool sheared = st.stage == kShear || st.stage == kDone;

@@ -149,7 +149,24 @@ class AssembleStage final : public Stage {
       bp.sigma_c = sc.bonds.normal_strength, bp.tau_c = sc.bonds.shear_strength;
       bp.strength_cov = sc.bonds.strength_scatter;
       bp.strength_seed = sc.bonds.scatter_seed;
+      const std::size_t first = c.bonds.size();
       c.st.bonds_initial = c.bonds.install_parallel_bonds(0, 0, 1e-6, bp);
+      if (sc.bonds.end_zone > 0 && sc.bonds.end_strength_factor != 1.0) {
+        // Capped ends: the bonds centred within end_zone of a platen face, stronger by the factor.
+        const double z_bot = sim.wall(c.st.w_bot).pz, z_top = sim.wall(c.st.w_top).pz;
+        std::size_t n_capped = 0;
+        for (std::size_t b = first; b < c.bonds.size(); ++b) {
+          const double zc = 0.5 * (ps.z[ps.index_of(c.bonds.id_a[b])] + ps.z[ps.index_of(c.bonds.id_b[b])]);
+          if (zc - z_bot <= sc.bonds.end_zone || z_top - zc <= sc.bonds.end_zone) {
+            c.bonds.strength_n[b] *= sc.bonds.end_strength_factor;
+            c.bonds.strength_s[b] *= sc.bonds.end_strength_factor;
+            ++n_capped;
+          }
+        }
+        if (!c.opt.quiet)
+          std::fprintf(stderr, "[bond] %zu bonds within %.3g mm of a platen face: strengths x %g (capped ends)\n",
+                       n_capped, 1e3 * sc.bonds.end_zone, sc.bonds.end_strength_factor);
+      }
       if (!c.opt.quiet)
         std::fprintf(stderr, "[bond] %llu parallel bonds at the sample contacts\n",
                      static_cast<unsigned long long>(c.st.bonds_initial));
