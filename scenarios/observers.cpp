@@ -585,8 +585,8 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
     for (std::size_t b = 0; b < c.bonds.size(); ++b)
       if (c.bonds.kind[b] == core::BondKind::parallel) {
         const double f = c.bonds.strength_n[b] / sc.bonds.normal_strength;
-        const double f_scatter = core::bond_strength_factor(c.bonds.id_a[b], c.bonds.id_b[b],
-                                                            sc.bonds.strength_scatter, sc.bonds.scatter_seed);
+        const double f_scatter = core::bond_strength_factor(c.bonds.id_a[b], c.bonds.id_b[b], sc.bonds.strength_scatter,
+                                                            sc.bonds.scatter_seed);
         if (std::fabs(f - f_scatter) > 1e-9 * f_scatter) {
           ++capped;
           continue;
