@@ -106,6 +106,8 @@ static_assert(static_cast<int>(DampingFrame::affine) == 0 && static_cast<int>(Da
 constexpr const char* kServoPlatensNames[] = {"both", "top"};
 static_assert(static_cast<int>(ServoPlatens::both) == 0 && static_cast<int>(ServoPlatens::top) == 1);
 constexpr const char* kSampleLayersNames[] = {"complete", "bottom_up"};
+constexpr const char* kSampleJitterNames[] = {"xy", "xyz"};
+static_assert(is_u8_enum<SampleJitter> && static_cast<int>(SampleJitter::xyz) == 1);
 static_assert(static_cast<int>(SampleLayers::complete) == 0 && static_cast<int>(SampleLayers::bottom_up) == 1);
 
 /// The key table: every scenario key, once, in file order.
@@ -168,6 +170,14 @@ const std::vector<Field>& fields() {
                "limit mu_r R* F_n, stiffness k_t R*^2); 0 = off (a compiled variant: no cost)"),
       real("sample", "rolling_damping", DEM_PTR(sample.rolling_damping), 0, true, 1, true)
           .doc("rolling dashpot, fraction of its critical damping (off while the torque is at its limit)"),
+      real("sample", "start_size", DEM_PTR(sample.start_size), 0.2, true, 0.9, true)
+          .doc("generation (docs/model.md §4.13): the spheres' size on the lattice as a fraction of their final size, "
+               "grown to 1 by radius expansion; 0.7 keeps the packing close to the lattice (a near-cubic fabric), "
+               "smaller starts rearrange it more"),
+      choice("sample", "jitter", DEM_PTR(sample.jitter), kSampleJitterNames)
+          .doc("generation: \"xy\" moves each lattice point by +-2.5 % of the spacing in x and y (the lattice's "
+               "horizontal planes of centres survive); \"xyz\" by up to the most that keeps neighbours apart, in "
+               "x, y and z"),
       choice("sample", "layers", DEM_PTR(sample.layers), kSampleLayersNames)
           .doc("docs/model.md D15: the generation lattice in complete layers (the surplus removed at random from the "
                "whole column) and the top platen as far above the top layer as the bottom one below the bottom "

@@ -44,6 +44,7 @@ enum class DampingFrame : std::uint8_t { affine, absolute, affine_radial };
 enum class ServoPlatens : std::uint8_t { both, top };
 /// How the generation lattice is filled (docs/model.md D15).
 enum class SampleLayers : std::uint8_t { complete, bottom_up };
+enum class SampleJitter : std::uint8_t { xy, xyz };
 
 struct Scenario {
   std::string name = "paper2012_bonded_p1";  ///< [A-Za-z0-9_.-]+ (used in output names)
@@ -61,7 +62,9 @@ struct Scenario {
     double damping = 0.7;                            ///< local damping coefficient
     double consolidation_stress = 5e4;               ///< isotropic servo stress at the end of generation [Pa]
     std::uint64_t max_consolidation_steps = 100000;  ///< cap on the generation's servo stage
-    SampleLayers layers = SampleLayers::complete;    ///< D15: complete lattice layers, equal platen clearance
+    double start_size = 0.7;  ///< generation: the lattice spheres' size / their final size (core/scenes.hpp)
+    SampleJitter jitter = SampleJitter::xy;        ///< generation: the lattice points' jitter (core/scenes.hpp)
+    SampleLayers layers = SampleLayers::complete;  ///< D15: complete lattice layers, equal platen clearance
     std::string file;  ///< saved sample: "" = generate; else load it, or generate and save it there
     /// The contact law of every ball-ball and ball-wall contact (linear: kn, ks above and the platens';
     /// hertz_mindlin: one material for the whole scene, balls and walls).

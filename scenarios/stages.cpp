@@ -55,6 +55,8 @@ core::CylinderSampleSpec sample_spec(const Scenario& sc) {
   spec.max_consolidation_steps = m.max_consolidation_steps;
   spec.seed = sc.seed;
   spec.complete_layers = m.layers == SampleLayers::complete;
+  spec.start_size = m.start_size;
+  spec.jitter_xyz = m.jitter == SampleJitter::xyz;
   return spec;
 }
 

@@ -33,12 +33,13 @@ std::vector<ParticleSpec> lattice_spheres(std::size_t n, Real d_min, Real d_max,
 
 std::vector<ParticleSpec> lattice_spheres_in_cylinder(std::size_t n, Real d_min, Real d_max, Real r_cyl, Real z_lo,
                                                       Real z_hi, Real gap, std::uint64_t seed,
-                                                      const ParticleSpec& material) {
+                                                      const ParticleSpec& material, Real jitter) {
   if (!(d_min > 0) || !(d_max >= d_min)) throw InvalidInput("lattice_spheres_in_cylinder: need 0 < d_min <= d_max");
   const Real a = d_max * gap;
   if (!(r_cyl < 1e7 * a) || !(z_hi - z_lo < 1e12 * a))  // the loops below would not advance (x + a == x)
     throw InvalidInput("lattice_spheres_in_cylinder: the cylinder is more than 1e7 lattice spacings wide");
-  const Real r_in = r_cyl - 0.5 * d_max - 0.05 * a;
+  const bool xyz = jitter >= 0;
+  const Real r_in = r_cyl - 0.5 * d_max - (xyz ? std::max(Real(0.05) * a, std::sqrt(Real(2)) * jitter) : 0.05 * a);
   std::vector<ParticleSpec> out;
   // Layer by layer, so the work is proportional to n, not to the height allowed.
   for (Real z = z_lo + 0.5 * a; z <= z_hi - 0.5 * a && out.size() < n; z += a)
@@ -48,9 +49,15 @@ std::vector<ParticleSpec> lattice_spheres_in_cylinder(std::size_t n, Real d_min,
         ParticleSpec s = material;
         const std::uint64_t k = out.size();
         s.radius = 0.5 * (d_min + (d_max - d_min) * uniform01(seed, 1, k));
-        s.x = x + 0.05 * a * (uniform01(seed, 2, k) - 0.5);
-        s.y = y + 0.05 * a * (uniform01(seed, 3, k) - 0.5);
-        s.z = z;
+        if (xyz) {
+          s.x = x + jitter * (2 * uniform01(seed, 2, k) - 1);
+          s.y = y + jitter * (2 * uniform01(seed, 3, k) - 1);
+          s.z = z + jitter * (2 * uniform01(seed, 5, k) - 1);
+        } else {
+          s.x = x + 0.05 * a * (uniform01(seed, 2, k) - 0.5);
+          s.y = y + 0.05 * a * (uniform01(seed, 3, k) - 0.5);
+          s.z = z;
+        }
         out.push_back(s);
       }
   return out;
@@ -61,16 +68,18 @@ CylinderLattice cylinder_lattice(const CylinderSampleSpec& sp, const ParticleSpe
   std::vector<ParticleSpec>& specs = out.specs;
   Real& z_top = out.z_top;
   const Real gap = std::max(Real(1.0), spacing / (s0 * sp.d_max));
+  // Full jitter: the most that keeps two neighbours apart, (a - s0 d_max) / 2 per axis (a = s0 d_max gap).
+  const Real jitter = sp.jitter_xyz ? 0.5 * s0 * sp.d_max * (gap - 1) : Real(-1);
   if (sp.complete_layers) {
     // Points per lattice layer (the same (x, y) grid in every layer), then whole layers.
     const Real a = s0 * sp.d_max * gap;
-    const std::size_t per_layer =
-        lattice_spheres_in_cylinder(1u << 30, s0 * sp.d_min, s0 * sp.d_max, sp.radius, 0.0, a, gap, sp.seed, mat)
-            .size();
+    const std::size_t per_layer = lattice_spheres_in_cylinder(1u << 30, s0 * sp.d_min, s0 * sp.d_max, sp.radius, 0.0, a,
+                                                              gap, sp.seed, mat, jitter)
+                                      .size();
     if (per_layer == 0) throw InvalidInput("prepare_cylinder_sample: no lattice point fits in the cylinder");
     const std::size_t layers = (sp.n_particles + per_layer - 1) / per_layer;
     specs = lattice_spheres_in_cylinder(layers * per_layer, s0 * sp.d_min, s0 * sp.d_max, sp.radius, 0.0,
-                                        (static_cast<Real>(layers) + 0.5) * a, gap, sp.seed, mat);
+                                        (static_cast<Real>(layers) + 0.5) * a, gap, sp.seed, mat, jitter);
     if (specs.size() != layers * per_layer) throw InvalidInput("prepare_cylinder_sample: lattice layers incomplete");
     // Remove the surplus at random from the whole column (seeded: stream 4, by lattice index).
     const std::size_t surplus = specs.size() - sp.n_particles;
@@ -93,7 +102,7 @@ CylinderLattice cylinder_lattice(const CylinderSampleSpec& sp, const ParticleSpe
     z_top = static_cast<Real>(layers) * a;
   } else {
     specs = lattice_spheres_in_cylinder(sp.n_particles, s0 * sp.d_min, s0 * sp.d_max, sp.radius, 0.0, 1e3, gap, sp.seed,
-                                        mat);
+                                        mat, jitter);
     for (const auto& q : specs) z_top = std::max(z_top, q.z + q.radius / s0);
   }
   return out;
@@ -107,8 +116,9 @@ CylinderSample prepare_cylinder_sample(Simulation& sim, const CylinderSampleSpec
 
 CylinderSampleState begin_cylinder_sample(Simulation& sim, const CylinderSampleSpec& sp) {
   if (sp.n_particles == 0 || !(sp.d_min > 0) || !(sp.d_max >= sp.d_min) || !(sp.radius > 2 * sp.d_max) ||
-      !(sp.porosity > 0 && sp.porosity < 1))
-    throw InvalidInput("prepare_cylinder_sample: need n > 0, 0 < d_min <= d_max < radius / 2, porosity in (0, 1)");
+      !(sp.porosity > 0 && sp.porosity < 1) || !(sp.start_size > 0 && sp.start_size <= 1))
+    throw InvalidInput(
+        "prepare_cylinder_sample: need n > 0, 0 < d_min <= d_max < radius / 2, porosity in (0, 1), start_size in (0, 1]");
   CylinderSampleState st;
   CylinderSample& out = st.out;
   ParticleSpec mat;
@@ -119,7 +129,7 @@ CylinderSampleState begin_cylinder_sample(Simulation& sim, const CylinderSampleS
   const Real mean_d3 =
       (det::pow_int(sp.d_max, 4) - det::pow_int(sp.d_min, 4)) / (4 * std::max(sp.d_max - sp.d_min, 1e-300));
   const Real d3 = sp.d_max > sp.d_min ? mean_d3 : sp.d_min * sp.d_min * sp.d_min;
-  const Real s0 = 0.7;
+  const Real s0 = sp.start_size;
   // Lattice spacing for the target solid fraction at full size, compensating the lattice being
   // confined to r <= r_in (centres keep clear of the wall at 70 % size): the outer annulus fills as
   // the spheres grow. A slightly over-dense start jams; the servo then relaxes it to the target.
@@ -147,7 +157,7 @@ bool continue_cylinder_sample(Simulation& sim, const CylinderSampleSpec& sp, Cyl
   // preparation stops after any step (monitor) and continues bit-identically from a checkpoint.
   CylinderSample& out = st.out;
   const Real area = std::numbers::pi * sp.radius * sp.radius;
-  const Real s0 = 0.7;  // as in begin_cylinder_sample
+  const Real s0 = sp.start_size;  // as in begin_cylinder_sample
   SimParams prm = sim.params();
   const std::uint64_t step0 = st.step0;
   const auto stop = [&] { return monitor && !monitor(st); };

@@ -120,6 +120,47 @@ TEST_CASE("D15 lattice: complete layers, the surplus removed from the whole colu
   CHECK(old_layer.rbegin()->second < old_layer.begin()->second);
 }
 
+TEST_CASE("sample.jitter = xyz: the lattice points moved off their planes in z too, no two spheres overlapping",
+          "[validation][sample]") {
+  core::CylinderSampleSpec sp;
+  sp.n_particles = 1100, sp.d_min = 0.0015, sp.d_max = 0.003, sp.radius = 0.01, sp.seed = 7;
+  sp.start_size = 0.4, sp.jitter_xyz = true;
+  core::ParticleSpec mat;
+  const Real s0 = sp.start_size, spacing = 0.0027;
+  const auto lat = core::cylinder_lattice(sp, mat, spacing, s0);
+  REQUIRE(lat.specs.size() == sp.n_particles);
+  const Real a = s0 * sp.d_max * std::max(1.0, spacing / (s0 * sp.d_max));
+  const Real j = 0.5 * (a - s0 * sp.d_max);  // the documented amplitude, 0.75 mm here
+  // every sphere inside the cylinder and between the platens, and no two overlapping (the amplitude is
+  // the largest for which that holds whatever the draws)
+  std::size_t overlaps = 0;
+  for (std::size_t u = 0; u < lat.specs.size(); ++u) {
+    const auto& p = lat.specs[u];
+    CHECK(std::hypot(p.x, p.y) + p.radius <= sp.radius);
+    CHECK(p.z - p.radius >= -1e-15);
+    CHECK(p.z + p.radius <= lat.z_top + 1e-15);
+    for (std::size_t w = u + 1; w < lat.specs.size(); ++w) {
+      const auto& q = lat.specs[w];
+      overlaps += std::hypot(p.x - q.x, p.y - q.y, p.z - q.z) < p.radius + q.radius;
+    }
+  }
+  CHECK(overlaps == 0);
+  // The planes of centres: the z structure amplitude |<exp(i 2 pi z / a)>| is 1 for centres on the
+  // lattice planes (sample.jitter = xy) and |sinc(2 pi j / a)| = 0.565 for a uniform jitter of +-j; its
+  // sampling error over 1,100 spheres is ~0.017, so +-0.05 tells the amplitude from half or twice it
+  // (0.89, 0.09) and from no z jitter at all.
+  const auto amplitude = [&](const std::vector<core::ParticleSpec>& specs) {
+    double c = 0, s = 0;
+    for (const auto& q : specs)
+      c += std::cos(2 * std::numbers::pi * q.z / a), s += std::sin(2 * std::numbers::pi * q.z / a);
+    return std::hypot(c, s) / static_cast<double>(specs.size());
+  };
+  const double kj = 2 * std::numbers::pi * j / a;
+  CHECK(amplitude(lat.specs) == Approx(std::sin(kj) / kj).margin(0.05));
+  sp.jitter_xyz = false;
+  CHECK(amplitude(core::cylinder_lattice(sp, mat, spacing, s0).specs) == Approx(1.0).margin(1e-9));
+}
+
 namespace {
 /// A membrane on its rigid core, pressure p, settled.
 MembraneScene settled(const MembraneParams& mp, Real p, Real r0, Real h, int steps) {

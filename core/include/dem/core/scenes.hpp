@@ -13,9 +13,11 @@ std::vector<ParticleSpec> lattice_spheres(std::size_t n, Real d_min, Real d_max,
                                           const ParticleSpec& material);
 
 /// Same, restricted to a cylinder of radius r_cyl about the z axis (centres at r <= r_cyl - d_max/2).
+/// jitter < 0: each point moved by +-2.5 % of the spacing in x and y; jitter >= 0: by up to +-jitter [m]
+/// in x, y and z (uniform, seeded), the cylinder's admissible radius shrunk by sqrt(2) jitter.
 std::vector<ParticleSpec> lattice_spheres_in_cylinder(std::size_t n, Real d_min, Real d_max, Real r_cyl, Real z_lo,
                                                       Real z_hi, Real gap, std::uint64_t seed,
-                                                      const ParticleSpec& material);
+                                                      const ParticleSpec& material, Real jitter = -1);
 
 /// A cylindrical sample between two platen discs inside a rigid cylinder (docs/model.md §4.13 stage 1).
 struct CylinderSampleSpec {
@@ -40,6 +42,14 @@ struct CylinderSampleSpec {
   /// the bottom layer (half a lattice spacing). false: the lattice filled from the bottom up until N
   /// (a partial top layer) and the top platen at the highest full-size sphere top (the old scheme).
   bool complete_layers = true;
+  /// The spheres' size on the lattice as a fraction of their final size; radius growth takes them from
+  /// it to 1 (docs/model.md §4.13). 0.7: the packing stays close to the lattice (a near-simple-cubic
+  /// fabric, layered along z with the lattice spacing); smaller starts give room to jitter and rearrange.
+  Real start_size = 0.7;
+  /// false: each lattice point jittered by +-2.5 % of the spacing in x and y only (the original scheme);
+  /// true: in x, y and z by up to +-(a - start_size d_max) / 2, the most that never makes two
+  /// neighbours overlap, so no lattice plane survives as a plane of centres.
+  bool jitter_xyz = false;
 };
 struct CylinderSample {
   std::size_t bottom = 0, top = 0, cylinder = 0;  ///< wall indices
