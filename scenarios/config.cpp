@@ -178,6 +178,9 @@ const std::vector<Field>& fields() {
           .doc("generation: \"xy\" moves each lattice point by +-2.5 % of the spacing in x and y (the lattice's "
                "horizontal planes of centres survive); \"xyz\" by up to the most that keeps neighbours apart, in "
                "x, y and z"),
+      integer("sample", "mixing_steps", Kind::count, DEM_PTR(sample.mixing_steps), 0)
+          .doc("generation: steps of free flight before the radius growth, each sphere with a seeded random velocity "
+               "that could take it ~3 d_max, so that the packing forgets its lattice (0 = none)"),
       choice("sample", "layers", DEM_PTR(sample.layers), kSampleLayersNames)
           .doc("docs/model.md D15: the generation lattice in complete layers (the surplus removed at random from the "
                "whole column) and the top platen as far above the top layer as the bottom one below the bottom "

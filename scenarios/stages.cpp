@@ -57,6 +57,7 @@ core::CylinderSampleSpec sample_spec(const Scenario& sc) {
   spec.complete_layers = m.layers == SampleLayers::complete;
   spec.start_size = m.start_size;
   spec.jitter_xyz = m.jitter == SampleJitter::xyz;
+  spec.mixing_steps = m.mixing_steps;
   return spec;
 }
 
@@ -107,17 +108,21 @@ class GenerateStage final : public Stage {
   }
   double progress(const RunContext& c, std::string& text) const override {
     const auto& g = c.st.gen;
-    const double total = 50.0 * 400 + static_cast<double>(c.sc.sample.max_consolidation_steps) + 200;
+    const double mixing = static_cast<double>(c.sc.sample.mixing_steps);
+    const double total = mixing + 50.0 * 400 + static_cast<double>(c.sc.sample.max_consolidation_steps) + 200;
     char buf[200];
-    if (g.phase == core::CylinderSampleState::growth)
+    if (g.phase == core::CylinderSampleState::growth && g.mixing_done < c.sc.sample.mixing_steps)
+      std::snprintf(buf, sizeof buf, "free flight %llu/%llu steps", static_cast<unsigned long long>(g.mixing_done),
+                    static_cast<unsigned long long>(c.sc.sample.mixing_steps));
+    else if (g.phase == core::CylinderSampleState::growth)
       std::snprintf(buf, sizeof buf, "radius growth %d/50", g.growth_done);
     else if (g.phase == core::CylinderSampleState::consolidation)
       std::snprintf(buf, sizeof buf, "consolidation, platens at %.1f / %.1f kPa (target %.1f)", g.sig_top * 1e-3,
                     g.sig_bot * 1e-3, c.sc.sample.consolidation_stress * 1e-3);
     else std::snprintf(buf, sizeof buf, "relaxation");
     text = buf;
-    return (g.growth_done * 400.0 + g.growth_steps + static_cast<double>(g.consolidation_steps) +
-            static_cast<double>(g.relaxation_steps)) /
+    return (static_cast<double>(g.mixing_done) + g.growth_done * 400.0 + g.growth_steps +
+            static_cast<double>(g.consolidation_steps) + static_cast<double>(g.relaxation_steps)) /
            total;
   }
 };

@@ -66,8 +66,9 @@ std::string sample_fingerprint(const Scenario& s) {
      << " consolidation_stress=" << m.consolidation_stress << " max_consolidation_steps=" << m.max_consolidation_steps
      << " platens=" << s.platens.kn << "," << s.platens.ks
      << (m.layers == SampleLayers::complete ? "" : " layers=bottom_up");
-  if (m.start_size != 0.7 || m.jitter != SampleJitter::xy)  // listed when not the default (old fingerprints stay)
-    os << " start_size=" << m.start_size << " jitter=" << (m.jitter == SampleJitter::xyz ? "xyz" : "xy");
+  if (m.start_size != 0.7 || m.jitter != SampleJitter::xy || m.mixing_steps != 0)  // when not the default
+    os << " start_size=" << m.start_size << " jitter=" << (m.jitter == SampleJitter::xyz ? "xyz" : "xy")
+       << " mixing_steps=" << m.mixing_steps;
   // The contact law shapes the generated sample (listed when not the linear default, so that the
   // fingerprints of linear samples stay what they were).
   if (m.contact_law != ContactLawChoice::linear || m.rolling_friction != 0)

@@ -193,6 +193,30 @@ bool continue_cylinder_sample(Simulation& sim, const CylinderSampleSpec& sp, Cyl
     }
     sim.step();
   };
+  // Free flight (spec.mixing_steps): seeded velocities at the first step, zeroed after the last.
+  if (st.phase == CylinderSampleState::growth && st.growth_done == 0 && st.growth_steps == 0 &&
+      st.mixing_done < sp.mixing_steps) {
+    ParticleStore& ps = sim.particles();
+    if (st.mixing_done == 0) {
+      // capped at 2 % of the smallest start radius per step, well inside the health check's 10 %
+      const Real v = std::min(3 * sp.d_max / static_cast<Real>(sp.mixing_steps), 0.01 * s0 * sp.d_min) / prm.dt;
+      for (std::size_t i = 0; i < ps.size(); ++i)
+        if (ps.group[i] == sp.group && ps.free_t[i] > 0) {
+          const std::uint64_t k = ps.id[i];
+          ps.vx[i] = v * (2 * uniform01(sp.seed, 6, k) - 1);
+          ps.vy[i] = v * (2 * uniform01(sp.seed, 7, k) - 1);
+          ps.vz[i] = v * (2 * uniform01(sp.seed, 8, k) - 1);
+        }
+    }
+    for (std::uint64_t& k = st.mixing_done; k < sp.mixing_steps;) {
+      sim.step();
+      ++k;
+      if (k == sp.mixing_steps)
+        for (std::size_t i = 0; i < ps.size(); ++i)
+          if (ps.group[i] == sp.group) ps.vx[i] = ps.vy[i] = ps.vz[i] = ps.wx[i] = ps.wy[i] = ps.wz[i] = 0;
+      if (stop()) return false;
+    }
+  }
   const int n_growth = 50;
   const Real f = det::nth_root(1.0 / s0, n_growth);  // (1 / s0)^(1 / n_growth)
   for (int& g = st.growth_done; st.phase == CylinderSampleState::growth && g < n_growth; ++g, st.growth_steps = 0) {

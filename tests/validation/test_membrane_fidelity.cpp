@@ -161,6 +161,47 @@ TEST_CASE("sample.jitter = xyz: the lattice points moved off their planes in z t
   CHECK(amplitude(core::cylinder_lattice(sp, mat, spacing, s0).specs) == Approx(1.0).margin(1e-9));
 }
 
+TEST_CASE("sample.mixing_steps: the free flight before the growth mixes the lattice away and ends at rest",
+          "[validation][sample]") {
+  core::CylinderSampleSpec sp;
+  sp.n_particles = 1100, sp.d_min = 0.0015, sp.d_max = 0.003, sp.radius = 0.01, sp.seed = 7, sp.porosity = 0.42;
+  sp.start_size = 0.4, sp.jitter_xyz = true, sp.mixing_steps = 4000;
+  core::Simulation sim;
+  auto st = core::begin_cylinder_sample(sim, sp);
+  // The lattice pitch along x of the lattice as placed: the largest |<exp(i 2 pi x / a)>| over the
+  // pitches near the spacing (the jittered lattice: ~sinc(2 pi j / a), 0.5-0.6).
+  const auto amplitude_x = [&](Real a) {
+    const auto& ps = sim.particles();
+    double c = 0, s = 0;
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      c += std::cos(2 * std::numbers::pi * ps.x[i] / a), s += std::sin(2 * std::numbers::pi * ps.x[i] / a);
+    return std::hypot(c, s) / static_cast<double>(ps.size());
+  };
+  double a_best = 0, before = 0;
+  for (Real a = 0.0015; a < 0.0045; a += 1e-5)
+    if (const double m = amplitude_x(a); m > before) before = m, a_best = a;
+  const bool done = core::continue_cylinder_sample(sim, sp, st, [&](const core::CylinderSampleState& s) {
+    return s.mixing_done < sp.mixing_steps;  // stop right after the flight
+  });
+  REQUIRE(!done);
+  REQUIRE(st.mixing_done == sp.mixing_steps);
+  const double after = amplitude_x(a_best);
+  // Each sphere could fly +-3 d_max per component (the lattice's own order then keeps sinc(2 pi 3 d_max
+  // / a) ~ 0.05 of it) and collides about twice on the way; the sampling floor over 1,100 spheres is
+  // ~0.03. So 0.15 fails if the flight did not happen or went a spacing or less (measured: 0.70 before,
+  // 0.031 after, at the 2.18 mm pitch).
+  INFO("lattice amplitude along x at a = " << a_best << " m: " << before << " before, " << after << " after");
+  CHECK(before > 0.4);
+  CHECK(after < 0.15);
+  const auto& ps = sim.particles();
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    REQUIRE(ps.vx[i] == 0);
+    REQUIRE(ps.vy[i] == 0);
+    REQUIRE(ps.vz[i] == 0);
+    REQUIRE(std::hypot(ps.x[i], ps.y[i]) < sp.radius);
+  }
+}
+
 namespace {
 /// A membrane on its rigid core, pressure p, settled.
 MembraneScene settled(const MembraneParams& mp, Real p, Real r0, Real h, int steps) {

@@ -50,6 +50,13 @@ struct CylinderSampleSpec {
   /// true: in x, y and z by up to +-(a - start_size d_max) / 2, the most that never makes two
   /// neighbours overlap, so no lattice plane survives as a plane of centres.
   bool jitter_xyz = false;
+  /// Steps of free flight before the growth (0: none): every sphere gets a seeded random velocity
+  /// (each component uniform in +-3 d_max / (mixing_steps dt), so it could cross ~3 d_max), the
+  /// platens held still, then the velocities are zeroed. At the start size the pack is a dilute gas
+  /// (mean free path ~ a spacing), so the flight mixes the lattice away; the growth and the affine
+  /// compaction alone keep its planes (docs/model.md §4.13). The speed is capped at 2 % of the
+  /// smallest start radius per step, so below ~300 steps (reference sizes) the flight is shorter.
+  std::uint64_t mixing_steps = 0;
 };
 struct CylinderSample {
   std::size_t bottom = 0, top = 0, cylinder = 0;  ///< wall indices
@@ -85,6 +92,7 @@ struct CylinderSampleState {
   std::uint64_t consolidation_steps = 0;  ///< consolidation steps taken (<= max_consolidation_steps)
   std::uint64_t relaxation_steps = 0;     ///< steps of the final relaxation (of 200)
   std::uint64_t step0 = 0;                ///< the Simulation's step count when the preparation began
+  std::uint64_t mixing_done = 0;          ///< free-flight steps taken (of spec.mixing_steps)
   Real v_prev[2] = {0, 0};                ///< the platens' servo velocities of the last step (top, bottom)
   Real sig_top = 0, sig_bot = 0;          ///< the platen stresses seen by the last servo update [Pa]
   CylinderSample out;                     ///< wall indices from the start; height and steps once done
@@ -92,6 +100,7 @@ struct CylinderSampleState {
   template <class V> void fields(V& v) {
     v("phase", phase), v("growth_done", growth_done), v("growth_steps", growth_steps), v("settled", settled);
     v("consolidation_steps", consolidation_steps), v("relaxation_steps", relaxation_steps), v("step0", step0);
+    v("mixing_done", mixing_done);
     v("v_prev", v_prev), v("sig_top", sig_top), v("sig_bot", sig_bot), v("out", out);
   }
 };
