@@ -5,7 +5,7 @@ over dips 0-85 deg and azimuths every 5 deg, 5 mean diameters thick, the layers 
 the platens and the membrane left out) run on that snapshot, so the band can be followed through a
 run (summary.json has it at the end only).
 
-Usage: scripts/band_from_snapshot.py [--d-min 0.002 --d-max 0.004 --diameter 0.05] SNAP.vtp [...]
+Usage: scripts/band_from_snapshot.py [--d-min 0.002 --d-max 0.004 --diameter 0.05] [--through-axis] SNAP.vtp [...]
 (the sizes: the scenario's sample.d_min, d_max, diameter [m]; the defaults are the reference's).
 Prints per snapshot: the 10 % most-rotated sample spheres counted by tenth of the height (bottom to
 top), and the best slab's contrast, dip, dip direction, height where it crosses the axis (fraction of
@@ -30,7 +30,7 @@ def load(path):
     return arr("kind"), arr("rotation_shear"), arr("radius"), [float(x) for x in pts]
 
 
-def analyse(path, d_min, d_max, diameter):
+def analyse(path, d_min, d_max, diameter, through_axis=False):
     kind, w, r, p = load(path)
     sample = [i for i in range(len(kind)) if kind[i] == 0]
     zb = min(p[3 * i + 2] - r[i] for i in sample)
@@ -66,7 +66,10 @@ def analyse(path, d_min, d_max, diameter):
                 c = acc / cnt / w_mean
                 if c > best[0]:
                     s_mid = 0.5 * (sw[lo][0] + sw[hi][0])
-                    best = (c, dip, az, (zc + s_mid / cd - zb) / h, acc / w_sum, cnt / n)
+                    z_axis = (zc + s_mid / cd - zb) / h
+                    if through_axis and not 0.1 <= z_axis <= 0.9:
+                        continue
+                    best = (c, dip, az, z_axis, acc / w_sum, cnt / n)
     return tenths, best
 
 
@@ -76,9 +79,12 @@ def main():
     ap.add_argument("--d-min", type=float, default=0.002)
     ap.add_argument("--d-max", type=float, default=0.004)
     ap.add_argument("--diameter", type=float, default=0.05)
+    ap.add_argument("--through-axis", action="store_true",
+                    help="only slabs whose mid-plane crosses the axis between 0.1 and 0.9 of the height "
+                         "(a band through the middle; without it a thin slab at one side can win)")
     a = ap.parse_args()
     for path in a.snapshots:
-        tenths, (c, dip, az, z, share, frac) = analyse(path, a.d_min, a.d_max, a.diameter)
+        tenths, (c, dip, az, z, share, frac) = analyse(path, a.d_min, a.d_max, a.diameter, a.through_axis)
         print("%s: 10%% most rotated by tenth (bottom->top) %s; best slab contrast %.2f, dip %d deg, "
               "direction %d deg, at the axis %.2f H, rotation share %.2f, sphere share %.2f"
               % (path, " ".join(str(t) for t in tenths), c, dip, az, z, share, frac))
