@@ -30,7 +30,7 @@ def load(path):
     return arr("kind"), arr("rotation_shear"), arr("radius"), [float(x) for x in pts]
 
 
-def analyse(path, d_min, d_max, diameter, through_axis=False):
+def analyse(path, d_min, d_max, diameter, through_axis=False, top_share=0.0):
     kind, w, r, p = load(path)
     sample = [i for i in range(len(kind)) if kind[i] == 0]
     zb = min(p[3 * i + 2] - r[i] for i in sample)
@@ -44,6 +44,9 @@ def analyse(path, d_min, d_max, diameter, through_axis=False):
     inner = [i for i in sample if zb + ex <= p[3 * i + 2] <= zt - ex and p[3 * i] ** 2 + p[3 * i + 1] ** 2 <= r_max**2]
     n = len(inner)
     wts = [w[i] for i in inner]
+    if top_share > 0:  # rank weights: 1 for the top_share most-rotated interior spheres, else 0
+        cut = sorted(wts, reverse=True)[max(0, int(top_share * n) - 1)]
+        wts = [1.0 if x >= cut else 0.0 for x in wts]
     w_sum = sum(wts)
     w_mean = w_sum / n
     min_count = max(10, n // 20)
@@ -82,9 +85,13 @@ def main():
     ap.add_argument("--through-axis", action="store_true",
                     help="only slabs whose mid-plane crosses the axis between 0.1 and 0.9 of the height "
                          "(a band through the middle; without it a thin slab at one side can win)")
+    ap.add_argument("--top", type=float, default=0.0,
+                    help="weigh the spheres by rank: 1 for this share of the most-rotated interior spheres, 0 "
+                         "for the rest (0 = by the rotation itself, as summary.json; a few fast rollers then weigh "
+                         "as much as a band)")
     a = ap.parse_args()
     for path in a.snapshots:
-        tenths, (c, dip, az, z, share, frac) = analyse(path, a.d_min, a.d_max, a.diameter, a.through_axis)
+        tenths, (c, dip, az, z, share, frac) = analyse(path, a.d_min, a.d_max, a.diameter, a.through_axis, a.top)
         print("%s: 10%% most rotated by tenth (bottom->top) %s; best slab contrast %.2f, dip %d deg, "
               "direction %d deg, at the axis %.2f H, rotation share %.2f, sphere share %.2f"
               % (path, " ".join(str(t) for t in tenths), c, dip, az, z, share, frac))
