@@ -63,9 +63,8 @@ struct Scenario {
     double consolidation_stress = 5e4;               ///< isotropic servo stress at the end of generation [Pa]
     std::uint64_t max_consolidation_steps = 100000;  ///< cap on the generation's servo stage
     double start_size = 0.7;  ///< generation: the lattice spheres' size / their final size (core/scenes.hpp)
-    SampleJitter jitter = SampleJitter::xy;
-    std::uint64_t mixing_steps = 0;  ///< generation: free-flight steps before the growth (core/scenes.hpp)        ///<
-                                     ///< generation: the lattice points' jitter (core/scenes.hpp)
+    SampleJitter jitter = SampleJitter::xy;  ///< generation: the lattice points' jitter (core/scenes.hpp)
+    std::uint64_t mixing_steps = 0;          ///< generation: free-flight steps before the growth (core/scenes.hpp)
     SampleLayers layers = SampleLayers::complete;  ///< D15: complete lattice layers, equal platen clearance
     std::string file;  ///< saved sample: "" = generate; else load it, or generate and save it there
     /// The contact law of every ball-ball and ball-wall contact (linear: kn, ks above and the platens';

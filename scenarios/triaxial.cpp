@@ -66,7 +66,8 @@ std::string sample_fingerprint(const Scenario& s) {
      << " consolidation_stress=" << m.consolidation_stress << " max_consolidation_steps=" << m.max_consolidation_steps
      << " platens=" << s.platens.kn << "," << s.platens.ks
      << (m.layers == SampleLayers::complete ? "" : " layers=bottom_up");
-  if (m.start_size != 0.7 || m.jitter != SampleJitter::xy || m.mixing_steps != 0)  // when not the default
+  if (const auto def = Scenario{}.sample;  // listed when not the default (the old fingerprints stay)
+      m.start_size != def.start_size || m.jitter != def.jitter || m.mixing_steps != def.mixing_steps)
     os << " start_size=" << m.start_size << " jitter=" << (m.jitter == SampleJitter::xyz ? "xyz" : "xy")
        << " mixing_steps=" << m.mixing_steps;
   // The contact law shapes the generated sample (listed when not the linear default, so that the

@@ -15,24 +15,16 @@ numpy only (python3-matplotlib brings it); a full-size snapshot takes a few seco
 """
 import argparse
 import math
-import re
 
 import numpy as np
 
+from band_from_snapshot import load as load_snapshot  # this folder's snapshot reader
+
 
 def load(path):
-    text = open(path).read()
-
-    def arr(name):
-        m = re.search(r'Name="%s"[^>]*>(.*?)</DataArray>' % name, text, re.S)
-        if not m:
-            raise SystemExit("%s: no point array '%s'" % (path, name))
-        return np.array([float(x) for x in m.group(1).split()])
-
-    pts = re.search(r"<Points>.*?>(.*?)</DataArray>", text, re.S).group(1).split()
-    p = np.array([float(x) for x in pts]).reshape(-1, 3)
-    keep = arr("kind") == 0
-    return p[keep], arr("radius")[keep]
+    kind, _, radius, pts = load_snapshot(path)
+    keep = np.array(kind) == 0
+    return np.array(pts).reshape(-1, 3)[keep], np.array(radius)[keep]
 
 
 def structure_peak(u):

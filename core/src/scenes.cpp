@@ -211,6 +211,8 @@ bool continue_cylinder_sample(Simulation& sim, const CylinderSampleSpec& sp, Cyl
     for (std::uint64_t& k = st.mixing_done; k < sp.mixing_steps;) {
       sim.step();
       ++k;
+      // at rest before the monitor may stop the preparation after the last flight step (a checkpoint
+      // taken there resumes past this block)
       if (k == sp.mixing_steps)
         for (std::size_t i = 0; i < ps.size(); ++i)
           if (ps.group[i] == sp.group) ps.vx[i] = ps.vy[i] = ps.vz[i] = ps.wx[i] = ps.wy[i] = ps.wz[i] = 0;
