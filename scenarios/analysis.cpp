@@ -2,6 +2,8 @@
 #include "analysis.hpp"
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <numeric>
 #include <numbers>
 #include "dem/kernels/detmath.hpp"
 
@@ -89,7 +91,7 @@ ProfileSpread profile_spread(const std::vector<SliceStats>& p) {
 }
 
 BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const std::vector<double>& w, double z_bot,
-                       double z_top, double thickness, double exclude, double r_max) {
+                       double z_top, double thickness, double exclude, double r_max, BandOptions opt) {
   BandResult best;
   const auto& ps = sim.particles();
   const double h = z_top - z_bot, zc = 0.5 * (z_bot + z_top);
@@ -105,7 +107,19 @@ BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const st
   }
   const std::size_t n = idx.size();
   if (n < 20 || !(w_sum > 0) || !(h > 0) || !(thickness > 0)) return best;
-  const double w_mean = w_sum / static_cast<double>(n);
+  // the weights: w, or 1 for the top_share highest w and 0 for the rest (ties at the cut count in)
+  std::vector<double> wt(n);
+  for (std::size_t q = 0; q < n; ++q) wt[q] = w[idx[q]];
+  if (opt.top_share > 0) {
+    const auto n_top = std::clamp<std::size_t>(static_cast<std::size_t>(opt.top_share * static_cast<double>(n)), 1, n);
+    std::vector<double> v = wt;
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(n_top - 1), v.end(), std::greater<>());
+    const double cut = v[n_top - 1];
+    for (auto& x : wt) x = x >= cut ? 1.0 : 0.0;
+  }
+  const double wt_sum = std::accumulate(wt.begin(), wt.end(), 0.0);
+  const double w_mean = wt_sum / static_cast<double>(n);
+  double bn[3] = {0, 0, 1}, s_lo = 0, s_hi = 0;                     // the best slab: normal and projection range
   const std::size_t min_count = std::max<std::size_t>(10, n / 20);  // a band holds at least 5 % of the spheres
   std::vector<std::pair<double, double>> sw(n);                     // (projection, weight)
   for (int dip = 0; dip <= 85; dip += 5) {
@@ -117,7 +131,7 @@ BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const st
       const double nx = sd * ca, ny = sd * sa, nz = cd;  // the plane's normal
       for (std::size_t q = 0; q < n; ++q) {
         const std::size_t i = idx[q];
-        sw[q] = {nx * ps.x[i] + ny * ps.y[i] + nz * (ps.z[i] - zc), w[i]};
+        sw[q] = {nx * ps.x[i] + ny * ps.y[i] + nz * (ps.z[i] - zc), wt[q]};
       }
       std::sort(sw.begin(), sw.end());
       // slide a window of the given thickness over the sorted projections
@@ -126,20 +140,32 @@ BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const st
       for (std::size_t hi = 0; hi < n; ++hi) {
         acc += sw[hi].second;
         while (sw[hi].first - sw[lo].first > thickness) acc -= sw[lo].second, ++lo;
+        // whole windows only: [sw[hi] - thickness, sw[hi]] inside the data (a part-window at the low end
+        // would be a thinner slab, which with rank weights can reach the ceiling contrast on few spheres)
         const std::size_t cnt = hi - lo + 1;
-        if (cnt < min_count) continue;
+        if (cnt < min_count || sw[hi].first - sw.front().first < thickness) continue;
         const double contrast = (acc / static_cast<double>(cnt)) / w_mean;
-        if (contrast > best.contrast) {
-          best.found = true;
-          best.contrast = contrast;
-          best.dip_deg = dip, best.dip_direction_deg = az;
-          best.share = acc / w_sum;
-          best.fraction_inside = static_cast<double>(cnt) / static_cast<double>(n);
-          const double s_mid = 0.5 * (sw[lo].first + sw[hi].first);
-          best.z_axis = (zc + s_mid / cd - z_bot) / h;  // cd > 0: dip <= 85 deg
-        }
+        if (!(contrast > best.contrast)) continue;
+        const double z_axis = (zc + (sw[hi].first - 0.5 * thickness) / cd - z_bot) / h;  // cd > 0: dip <= 85
+        if (opt.through_axis && !(z_axis >= 0.1 && z_axis <= 0.9)) continue;
+        best.found = true;
+        best.contrast = contrast;
+        best.dip_deg = dip, best.dip_direction_deg = az;
+        best.share = acc / wt_sum;
+        best.fraction_inside = static_cast<double>(cnt) / static_cast<double>(n);
+        s_lo = sw[hi].first - thickness, s_hi = sw[hi].first;
+        bn[0] = nx, bn[1] = ny, bn[2] = nz;
+        best.z_axis = z_axis;
       }
     }
+  }
+  if (best.found) {  // the share of w itself inside the best slab (the same projections as in the sweep)
+    double in = 0;
+    for (const std::size_t i : idx) {
+      const double s = bn[0] * ps.x[i] + bn[1] * ps.y[i] + bn[2] * (ps.z[i] - zc);
+      if (s >= s_lo && s <= s_hi) in += w[i];
+    }
+    best.rotation_share = in / w_sum;
   }
   best.thickness = thickness;
   return best;

@@ -39,22 +39,37 @@ ProfileSpread profile_spread(const std::vector<SliceStats>& p);
 
 /// A shear band found in a per-sphere scalar field w (the rotation accumulated since the start of
 /// shear): among planes of every dip (0 .. 85 deg, 5 deg steps) and dip direction (0 .. 355 deg), the
-/// slab of thickness `thickness` whose spheres have the highest mean w, against the mean over all
+/// slab of thickness `thickness` whose spheres have the highest mean weight, against the mean over all
 /// spheres (the contrast). A dominant band has a contrast well above 1 and a steep dip; a barrel's
 /// highest slab is near horizontal or its contrast near 1.
+///
+/// Options (BandOptions): the weight is w itself (top_share = 0) or the sphere's rank (top_share > 0: 1
+/// for the top_share most rotated interior spheres, 0 for the others). Rank weights find where the many
+/// rotating spheres are; w itself lets a few fast rollers win (measured on the full-size 1 MPa run: a
+/// thin vertical slab at the sleeve, 5 % of the spheres, contrast 5, beside an inclined zone holding 77 %
+/// of the top fifth). With through_axis only slabs whose mid-plane crosses the axis between 0.1 and
+/// 0.9 H count: whole cross-sections of the sample. Ranked, a slab grazing the sleeve or a platen with
+/// few spheres, all of them in the top share, would otherwise reach the ceiling contrast 1 / top_share
+/// (measured at CI size: a 5 % slab at a platen, contrast 5.0); an end failure still crosses the axis
+/// near 0.1-0.2 H and is found there.
 struct BandResult {
   bool found = false;
   double dip_deg = 0;  ///< angle of the band's plane from the horizontal
   double dip_direction_deg = 0;
   double z_axis = 0;           ///< where the band's mid-plane crosses the axis, (z - z_bot) / H
   double contrast = 0;         ///< mean w inside / mean w overall
-  double share = 0;            ///< sum of w inside / sum of w overall
+  double share = 0;            ///< sum of the weights inside / their sum overall
+  double rotation_share = 0;   ///< sum of w inside / sum of w overall (w itself, whatever the weights)
   double fraction_inside = 0;  ///< share of the spheres inside
   double thickness = 0;        ///< [m]
 };
+struct BandOptions {
+  double top_share = 0;       ///< 0: weights w; > 0: rank weights, 1 for this share of the highest w
+  bool through_axis = false;  ///< only slabs whose mid-plane crosses the axis within 0.1 .. 0.9 H
+};
 /// Spheres within `exclude` of a platen or beyond `r_max` from the axis are left out (the boundary layers).
 BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const std::vector<double>& w, double z_bot,
-                       double z_top, double thickness, double exclude, double r_max);
+                       double z_top, double thickness, double exclude, double r_max, BandOptions opt = {});
 
 /// The membrane's rows between the platens: row-centre z (relative, (z - z_bot) / H) and row radius
 /// (mean distance of the ball centres from the row's centroid) [m].

@@ -46,6 +46,9 @@ double inward_radial_force(const core::PairList& pl, const core::ParticleStore& 
 /// membrane_lateral_area and membrane_penetration_depth columns (1: over the initial 2 pi R0 H).
 constexpr int kHistorySchemaVersion = 2;
 
+/// summary.json's band detector weighs the spheres by rank: 1 for this share of the most rotated.
+constexpr double kBandTopShare = 0.2;
+
 /// One history row's quantities (computed once per row by history_values).
 struct HistoryValues {
   std::uint64_t step = 0;
@@ -621,16 +624,20 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
   // the failure mode: shear band in the rotation since the start of shear, and the bulge
   if (c.mem && sheared && !c.rot0.empty()) {
     const double zb = c.sim.wall(st.w_bot).pz, zt = c.sim.wall(st.w_top).pz;
-    // slab 5 mean diameters thick; the layers within 1.5 d_max of the platens and the membrane left out
+    // slab 5 mean diameters thick; the layers within 1.5 d_max of the platens and the membrane left out;
+    // rank weights (the fifth most rotated interior spheres), so that a few fast rollers do not win, and
+    // whole cross-sections only (analysis.hpp)
     const BandResult b = detect_band(c.sim, 0, rotation_since(c.sim.particles(), c.rot0), zb, zt,
                                      5 * 0.5 * (sc.sample.d_min + sc.sample.d_max), 1.5 * sc.sample.d_max,
-                                     0.5 * sc.sample.diameter - 1.5 * sc.sample.d_max);
+                                     0.5 * sc.sample.diameter - 1.5 * sc.sample.d_max, {kBandTopShare, true});
     j.add("band_found", b.found);
     j.add("band_dip_deg", b.dip_deg);
     j.add("band_dip_direction_deg", b.dip_direction_deg);
     j.add("band_axis_height", b.z_axis);
     j.add("band_contrast", b.contrast);
-    j.add("band_rotation_share", b.share);
+    j.add("band_top_share", kBandTopShare);
+    j.add("band_ranked_share", b.share);
+    j.add("band_rotation_share", b.rotation_share);
     j.add("band_sphere_fraction", b.fraction_inside);
     j.add("band_thickness", b.thickness);
     const BulgeProfile bp = bulge_profile(*c.mem, c.sim, zb, zt);

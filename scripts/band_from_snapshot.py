@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """The failure zone in a snapshot: where the spheres that rotated most since the start of shear lie,
 and the band detector of summary.json (scenarios/analysis.cpp detect_band, the same sweep of slabs
-over dips 0-85 deg and azimuths every 5 deg, 5 mean diameters thick, the layers within 1.5 d_max of
-the platens and the membrane left out) run on that snapshot, so the band can be followed through a
-run (summary.json has it at the end only).
+over dips 0-85 deg and azimuths every 5 deg, 5 mean diameters thick, whole windows only, the layers
+within 1.5 d_max of the platens and the membrane left out) run on that snapshot, so the band can be
+followed through a run (summary.json has it at the end only). summary.json's settings are
+`--top 0.2 --through-axis`; without them the script gives the detector weighed by the rotation itself
+(summary.json's before 2026-12-18).
 
-Usage: scripts/band_from_snapshot.py [--d-min 0.002 --d-max 0.004 --diameter 0.05] [--through-axis] SNAP.vtp [...]
+Usage: scripts/band_from_snapshot.py [--d-min 0.002 --d-max 0.004 --diameter 0.05] [--top 0.2] [--through-axis] SNAP.vtp [...]
 (the sizes: the scenario's sample.d_min, d_max, diameter [m]; the defaults are the reference's).
 Prints per snapshot: the 10 % most-rotated sample spheres counted by tenth of the height (bottom to
 top), and the best slab's contrast, dip, dip direction, height where it crosses the axis (fraction of
@@ -64,11 +66,11 @@ def analyse(path, d_min, d_max, diameter, through_axis=False, top_share=0.0):
                     acc -= sw[lo][1]
                     lo += 1
                 cnt = hi - lo + 1
-                if cnt < min_count:
+                if cnt < min_count or sw[hi][0] - sw[0][0] < thick:  # whole windows only (analysis.cpp)
                     continue
                 c = acc / cnt / w_mean
                 if c > best[0]:
-                    s_mid = 0.5 * (sw[lo][0] + sw[hi][0])
+                    s_mid = sw[hi][0] - 0.5 * thick
                     z_axis = (zc + s_mid / cd - zb) / h
                     if through_axis and not 0.1 <= z_axis <= 0.9:
                         continue
@@ -87,8 +89,8 @@ def main():
                          "(a band through the middle; without it a thin slab at one side can win)")
     ap.add_argument("--top", type=float, default=0.0,
                     help="weigh the spheres by rank: 1 for this share of the most-rotated interior spheres, 0 "
-                         "for the rest (0 = by the rotation itself, as summary.json; a few fast rollers then weigh "
-                         "as much as a band)")
+                         "for the rest (0 = by the rotation itself; a few fast rollers then weigh as much as a band; "
+                         "summary.json uses 0.2)")
     a = ap.parse_args()
     for path in a.snapshots:
         tenths, (c, dip, az, z, share, frac) = analyse(path, a.d_min, a.d_max, a.diameter, a.through_axis, a.top)

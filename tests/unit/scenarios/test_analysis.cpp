@@ -73,3 +73,38 @@ TEST_CASE("detect_band: a rotation field concentrated in a 60 deg slab through m
   std::vector<double> u(ps.size(), 1.0);
   CHECK(scenarios::detect_band(*sim, 0, u, 0.0, H, 0.015, 0.006, R - 0.006).contrast == Approx(1.0));
 }
+
+TEST_CASE("detect_band: rank weights find the inclined zone that a few fast rollers hide", "[unit][analysis]") {
+  // The full-size 1 MPa run's picture (docs/membrane_fidelity.md): an inclined zone where many spheres
+  // rotate 3x the background, and a thin vertical slab at the sleeve where a few roll 30x. By w itself
+  // the slab wins; by rank (the fifth most rotated = 1) the zone does.
+  const Real a = 0.003, R = 0.025, H = 0.1;
+  auto sim = lattice(a, 0.4 * a, R, H);
+  const auto& ps = sim->particles();
+  const Real dip = 45 * std::numbers::pi / 180, nx = std::sin(dip), nz = std::cos(dip);
+  std::vector<double> w(ps.size());
+  std::size_t n_zone = 0, n_slab = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const Real s = nx * ps.x[i] + nz * (ps.z[i] - 0.5 * H);
+    const bool slab = ps.y[i] > 0.0135 && ps.y[i] < 0.0165;  // 1 layer of the lattice, 0.0135 < y < R - 0.006
+    w[i] = slab ? 30.0 : std::fabs(s) < 0.0075 ? 3.0 : 1.0;
+    n_slab += slab, n_zone += !slab && std::fabs(s) < 0.0075;
+  }
+  INFO("zone " << n_zone << " slab " << n_slab << " of " << ps.size());
+  const auto raw = scenarios::detect_band(*sim, 0, w, 0.0, H, 0.015, 0.006, R - 0.006);
+  const auto ranked = scenarios::detect_band(*sim, 0, w, 0.0, H, 0.015, 0.006, R - 0.006, {0.2, true});
+  INFO("raw: dip " << raw.dip_deg << " contrast " << raw.contrast << "; ranked: dip " << ranked.dip_deg << " direction "
+                   << ranked.dip_direction_deg << " axis height " << ranked.z_axis << " contrast " << ranked.contrast
+                   << " share " << ranked.share);
+  REQUIRE(raw.found);
+  REQUIRE(ranked.found);
+  CHECK(raw.dip_deg >= 80);  // the vertical slab
+  CHECK(std::fabs(ranked.dip_deg - 45) <= 5);
+  CHECK(std::fabs(ranked.z_axis - 0.5) < 0.05);
+  // the zone plus the slab make up more than a fifth, so the top fifth is the slab and the zone's
+  // spheres: the ranked contrast is bounded by 1 / 0.2 = 5, and the zone's slab holds most of them
+  CHECK(ranked.contrast <= 5.0 + 1e-12);
+  CHECK(ranked.share > 0.5);
+  CHECK(ranked.rotation_share > 0);
+  CHECK(ranked.rotation_share < 1);
+}
