@@ -31,9 +31,11 @@ else
   WORK=$(mktemp -d "${TMPDIR:-/tmp}/test_paper_ci.XXXXXX")
 fi
 
-# One run at a time with one thread: ctest may run other tests beside this one (ctest -j).
+# One run at a time with one thread: ctest may run other tests beside this one (ctest -j). Only the runs
+# that a check below reads: fig6_relief_stiff and fig4b_slide (125 s of this test's 500 s, nothing
+# asserted on either at CI size) run in `make paper-fast` and the full-size sweep instead.
 "$PY" "$SRC/scenarios/paper/paper.py" --ci --jobs 1 --threads 1 --triax "$TRIAX" \
-  --only fig6,fig7_p1,fig7_p4,fig7_p12,fig4a,fig4b "$WORK"
+  --only fig6_relief,fig6_norelief,fig6_noexpand,fig7_p1,fig7_p4,fig7_p12,fig4a "$WORK"
 rc=$?
 echo "test_paper_ci: paper.py exit $rc"
 
@@ -73,12 +75,10 @@ check(g("fig4a_soft", "exit_code") == 3 and g("fig4a_soft", "status") == "numeri
       "fig4a_soft (kn = 1e5 at 12 MPa) exits 3: exit %s, %s" % (g("fig4a_soft", "exit_code"), g("fig4a_soft", "status")))
 check("membrane" in msg or "overlap" in msg, "fig4a_soft diagnosis names membrane penetration or overlap: %r" % msg)
 check(g("fig4a_soft", "final_axial_strain") is None, "fig4a_soft stopped before shear (during confinement)")
-# Fig. 4b: the same 12 MPa with the fig7 membrane stiffness but a tension spring 1000 x softer
-# (membrane.tension_ratio = 0.001, the paper's "low tensile stiffness" model): the balls come apart and a
-# membrane monitor stops the run: exit 3 in all 8 runs of the latex sleeve's spread (7 of 8 with the linear
-# sleeve before); reported below (INFORMATIONAL) until a second spread confirms it.
-msg = g("fig4b_slide", "message") or ""
-fig4b_stopped = g("fig4b_slide", "exit_code") == 3 and "membrane monitor" in msg
+# Fig. 4b (the same 12 MPa with the fig7 membrane stiffness but a tension spring 1000 x softer,
+# membrane.tension_ratio = 0.001: the balls come apart and a membrane monitor stops the run, exit 3 in all
+# 8 runs of the latex sleeve's spread, 7 of 8 with the linear sleeve before) is not run here: its spread
+# never allowed an assertion at CI size (paper.py CI_EXPECT), so it cost 89 s for a report.
 
 # --- Fig. 6: hoop relief -------------------------------------------------------------------------------
 # σ3 and q climb without relief (slope fitted over the last 3/4 of the shear, MPa per 1 % strain).
@@ -127,7 +127,6 @@ check(l1 is not None and l12 is not None and l1 > l12, "rotation localisation in
 
 # --- reported, not asserted -------------------------------------------------------------------------------
 INFORMATIONAL = {
-    "fig4b_slide (tension_ratio 0.001 at 12 MPa) is stopped by a membrane monitor by 5 % strain": fig4b_stopped,
     "axial strain at q_peak 1 MPa < 4 MPa": None not in ea and ea[0] < ea[1],
 }
 for what, holds in INFORMATIONAL.items():
