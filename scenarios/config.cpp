@@ -181,6 +181,11 @@ const std::vector<Field>& fields() {
       integer("sample", "mixing_steps", Kind::count, DEM_PTR(sample.mixing_steps), 0)
           .doc("generation: steps of free flight before the radius growth, each sphere with a seeded random velocity "
                "that could take it ~3 d_max, so that the packing forgets its lattice (0 = none)"),
+      real("sample", "generation_friction", DEM_PTR(sample.generation_friction), 0, true)
+          .sane(-kInf, 2)
+          .doc(
+              "generation (docs/model.md §4.13): the spheres' friction while they grow and consolidate (sample.friction "
+              "from the relaxation after it on)"),
       choice("sample", "layers", DEM_PTR(sample.layers), kSampleLayersNames)
           .doc("docs/model.md D15: the generation lattice in complete layers (the surplus removed at random from the "
                "whole column) and the top platen as far above the top layer as the bottom one below the bottom "

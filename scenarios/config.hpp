@@ -65,6 +65,7 @@ struct Scenario {
     double start_size = 0.7;  ///< generation: the lattice spheres' size / their final size (core/scenes.hpp)
     SampleJitter jitter = SampleJitter::xy;  ///< generation: the lattice points' jitter (core/scenes.hpp)
     std::uint64_t mixing_steps = 0;          ///< generation: free-flight steps before the growth (core/scenes.hpp)
+    double generation_friction = 0.1;        ///< generation: the friction while the spheres grow and consolidate
     SampleLayers layers = SampleLayers::complete;  ///< D15: complete lattice layers, equal platen clearance
     std::string file;  ///< saved sample: "" = generate; else load it, or generate and save it there
     /// The contact law of every ball-ball and ball-wall contact (linear: kn, ks above and the platens';

@@ -58,6 +58,7 @@ core::CylinderSampleSpec sample_spec(const Scenario& sc) {
   spec.start_size = m.start_size;
   spec.jitter_xyz = m.jitter == SampleJitter::xyz;
   spec.mixing_steps = m.mixing_steps;
+  spec.mu_generation = m.generation_friction;
   return spec;
 }
 

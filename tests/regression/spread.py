@@ -14,6 +14,7 @@ margin by which each asserted inequality held (or failed) in every run. The boun
 from this table with a stated margin; rerun it after a physics change and update them on purpose.
 
 Usage: spread.py TRIAX SOURCE_DIR OUT_DIR [--seeds 1,2,3] [--perturb 3] [--only e2e|paper] [--jobs 2]
+                [--set KEY=VALUE]...
 Takes minutes to an hour (each paper subset ~1 min per core, each e2e run ~10 s); not run in CI.
 """
 import argparse
@@ -57,11 +58,15 @@ def run_e2e(triax, scen, out, name, sets):
     }
 
 
+# The runs of test_paper_ci.sh (keep the two lists the same).
+PAPER_SUBSET = "fig6_relief,fig6_norelief,fig6_noexpand,fig7_p1,fig7_p4,fig7_p12,fig4a"
+
+
 def run_paper(triax, src, out, name, sets):
     d = os.path.join(out, "paper", name)
     if not os.path.exists(os.path.join(d, "results.json")):
         cmd = [sys.executable, os.path.join(src, "scenarios", "paper", "paper.py"), "--ci", "--jobs", "1",
-               "--threads", "1", "--triax", triax, "--only", "fig6,fig7_p1,fig7_p4,fig7_p12,fig4a,fig4b", d]
+               "--threads", "1", "--triax", triax, "--only", PAPER_SUBSET, d]
         for s in sets:
             cmd += ["--set", s]
         subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -87,7 +92,7 @@ def paper_quantities(R):
     for n in ("fig6_relief", "fig6_norelief", "fig6_noexpand") + tuple(P):
         q[n + " max_sigma3_deviation"] = g(n, "max_sigma3_deviation")
         q[n + " exit/monitor"] = "%s/%s" % (g(n, "exit_code"), g(n, "monitor_warnings"))
-    for n in ("fig4a_soft", "fig4b_slide"):
+    for n in ("fig4a_soft",):
         q[n + " exit"] = g(n, "exit_code")
     return q
 
@@ -116,6 +121,8 @@ def main():
     ap.add_argument("--perturb", type=int, default=3)
     ap.add_argument("--only", default="e2e,paper")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="added to every run (repeatable): the spread of a candidate default, before it lands")
     a = ap.parse_args()
     triax = os.path.abspath(a.triax)
     out = os.path.abspath(a.out)
@@ -126,12 +133,12 @@ def main():
         scen = os.path.join(out, "ci.toml")
         open(scen, "w").write(e2e_scenario(a.src))
         with cf.ThreadPoolExecutor(a.jobs) as ex:
-            res = dict(zip([n for n, _ in vs], ex.map(lambda v: run_e2e(triax, scen, out, v[0], v[1]), vs)))
+            res = dict(zip([n for n, _ in vs], ex.map(lambda v: run_e2e(triax, scen, out, v[0], a.set + v[1]), vs)))
         print("== test_triax_e2e scene (%d runs)" % len(res))
         table(res)
     if "paper" in a.only:
         with cf.ThreadPoolExecutor(a.jobs) as ex:
-            runs = dict(zip([n for n, _ in vs], ex.map(lambda v: run_paper(triax, a.src, out, v[0], v[1]), vs)))
+            runs = dict(zip([n for n, _ in vs], ex.map(lambda v: run_paper(triax, a.src, out, v[0], a.set + v[1]), vs)))
         res = {n: paper_quantities(R) for n, R in runs.items()}
         print("== test_paper_ci subset (%d runs of paper.py --ci)" % len(res))
         table(res)

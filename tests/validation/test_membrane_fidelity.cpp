@@ -202,6 +202,34 @@ TEST_CASE("sample.mixing_steps: the free flight before the growth mixes the latt
   }
 }
 
+TEST_CASE("sample.generation_friction: the spheres grow and consolidate with it, and relax with sample.friction",
+          "[validation][sample]") {
+  core::CylinderSampleSpec sp;
+  sp.n_particles = 200, sp.d_min = 0.0015, sp.d_max = 0.003, sp.radius = 0.007, sp.seed = 3, sp.porosity = 0.42;
+  sp.mu = 0.5, sp.mu_generation = 0.27, sp.max_consolidation_steps = 300;
+  core::Simulation sim;
+  auto st = core::begin_cylinder_sample(sim, sp);
+  const auto& ps = sim.particles();
+  std::size_t during = 0, relaxing = 0, after = 0, n = 0, steps_during = 0, steps_relaxing = 0;
+  using S = core::CylinderSampleState;
+  const bool done = core::continue_cylinder_sample(sim, sp, st, [&](const S& s) {
+    const bool gen = s.phase == S::growth || s.phase == S::consolidation;
+    (gen ? steps_during : steps_relaxing) += 1;
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      if (ps.group[i] == sp.group) (gen ? during : relaxing) += ps.mu[i] != (gen ? sp.mu_generation : sp.mu);
+    return true;  // go on
+  });
+  REQUIRE(done);
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    if (ps.group[i] == sp.group) ++n, after += ps.mu[i] != sp.mu;
+  CHECK(n == sp.n_particles);
+  CHECK(steps_during > 0);
+  CHECK(steps_relaxing > 0);
+  CHECK(during == 0);    // every sphere at the generation friction at every step of the growth and consolidation
+  CHECK(relaxing == 0);  // and at the sample's own friction in the relaxation after it
+  CHECK(after == 0);
+}
+
 namespace {
 /// A membrane on its rigid core, pressure p, settled.
 MembraneScene settled(const MembraneParams& mp, Real p, Real r0, Real h, int steps) {
