@@ -47,17 +47,17 @@ ProfileSpread profile_spread(const std::vector<SliceStats>& p);
 /// for the top_share most rotated interior spheres, 0 for the others). Rank weights find where the many
 /// rotating spheres are; w itself lets a few fast rollers win (measured on the full-size 1 MPa run: a
 /// thin vertical slab at the sleeve, 5 % of the spheres, contrast 5, beside an inclined zone holding 77 %
-/// of the top fifth). With through_axis only slabs whose mid-plane crosses the axis between 0.1 and
-/// 0.9 H count: whole cross-sections of the sample. Ranked, a slab grazing the sleeve or a platen with
-/// few spheres, all of them in the top share, would otherwise reach the ceiling contrast 1 / top_share
-/// (measured at CI size: a 5 % slab at a platen, contrast 5.0); an end failure still crosses the axis
-/// near 0.1-0.2 H and is found there.
+/// of the top fifth). Only whole windows of the slab's thickness count: a part-window at the end of the
+/// projections is a thinner slab, and ranked, one holding 5 % of the spheres at a platen reached the
+/// ceiling contrast 1 / top_share = 5 (measured at CI size). With through_axis only slabs whose
+/// mid-plane crosses the axis between 0.1 and 0.9 H count: whole cross-sections of the sample, not a
+/// sliver along the sleeve; an end failure still crosses the axis near 0.1-0.2 H and is found there.
 struct BandResult {
   bool found = false;
   double dip_deg = 0;  ///< angle of the band's plane from the horizontal
   double dip_direction_deg = 0;
   double z_axis = 0;           ///< where the band's mid-plane crosses the axis, (z - z_bot) / H
-  double contrast = 0;         ///< mean w inside / mean w overall
+  double contrast = 0;         ///< mean weight inside / mean weight overall
   double share = 0;            ///< sum of the weights inside / their sum overall
   double rotation_share = 0;   ///< sum of w inside / sum of w overall (w itself, whatever the weights)
   double fraction_inside = 0;  ///< share of the spheres inside
