@@ -92,6 +92,15 @@ class GenerateStage final : public Stage {
     const core::CylinderSample& cs = c.st.gen.out;
     c.st.h0 = cs.height, c.st.gen_steps = cs.steps;
     c.end_progress_line();
+    if (const auto& g = c.st.gen; g.consolidation_steps >= m.max_consolidation_steps && g.settled < 200)
+      // the pack had not settled at the target (a loose mixed sample creeps and ends looser than a settled
+      // one: docs/membrane_fidelity.md, "A consolidated mixed sample"); the confinement loads it to p anyway
+      std::fprintf(stderr,
+                   "[warning] generation: the consolidation stopped at its cap (sample.max_consolidation_steps = "
+                   "%llu) with the platens at %.1f / %.1f kPa of sample.consolidation_stress = %.1f kPa, not settled "
+                   "within 5 %% of it: the pack was still moving (a larger cap lets it settle)\n",
+                   static_cast<unsigned long long>(m.max_consolidation_steps), g.sig_top * 1e-3, g.sig_bot * 1e-3,
+                   m.consolidation_stress * 1e-3);
     if (!(std::fabs(cs.height - m.height) <= kHeightTolerance * m.height)) {
       const auto& ps = c.sim.particles();
       double vs = 0;
