@@ -92,7 +92,7 @@ class GenerateStage final : public Stage {
     const core::CylinderSample& cs = c.st.gen.out;
     c.st.h0 = cs.height, c.st.gen_steps = cs.steps;
     c.end_progress_line();
-    if (const auto& g = c.st.gen; g.consolidation_steps >= m.max_consolidation_steps && g.settled < 200)
+    if (const auto& g = c.st.gen; !g.consolidated())
       // the pack had not settled at the target (a loose mixed sample creeps and ends looser than a settled
       // one: docs/membrane_fidelity.md, "A consolidated mixed sample"); the confinement loads it to p anyway
       std::fprintf(stderr,

@@ -238,8 +238,8 @@ bool continue_cylinder_sample(Simulation& sim, const CylinderSampleSpec& sp, Cyl
   // (a low-friction pack keeps creeping toward its target slowly; the confinement stage that follows
   // re-equilibrates it at the test pressure anyway).
   int& settled = st.settled;
-  for (std::uint64_t& it = st.consolidation_steps;
-       st.phase == CylinderSampleState::consolidation && it < sp.max_consolidation_steps && settled < 200;) {
+  for (std::uint64_t& it = st.consolidation_steps; st.phase == CylinderSampleState::consolidation &&
+                                                   it < sp.max_consolidation_steps && settled < st.kSettledSteps;) {
     servo_step();
     const bool ok = std::fabs(sig_top - sp.target_stress) < 0.05 * sp.target_stress &&
                     std::fabs(sig_bot - sp.target_stress) < 0.05 * sp.target_stress;

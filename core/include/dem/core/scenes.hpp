@@ -86,9 +86,12 @@ CylinderSample prepare_cylinder_sample(Simulation& sim, const CylinderSampleSpec
 struct CylinderSampleState {
   enum Phase : std::int32_t { growth = 1, consolidation = 2, relaxation = 3, done = 4 };
   std::int32_t phase = growth;
-  std::int32_t growth_done = 0;           ///< radius-growth increments completed (of 50)
-  std::int32_t growth_steps = 0;          ///< servo steps of the current increment (of 400)
-  std::int32_t settled = 0;               ///< consecutive consolidation steps within 5 % of the target
+  std::int32_t growth_done = 0;                       ///< radius-growth increments completed (of 50)
+  std::int32_t growth_steps = 0;                      ///< servo steps of the current increment (of 400)
+  std::int32_t settled = 0;                           ///< consecutive consolidation steps within 5 % of the target
+  static constexpr std::int32_t kSettledSteps = 200;  ///< settled this long: consolidated
+  /// The consolidation ended settled at the target, not at its step cap.
+  bool consolidated() const { return settled >= kSettledSteps; }
   std::uint64_t consolidation_steps = 0;  ///< consolidation steps taken (<= max_consolidation_steps)
   std::uint64_t relaxation_steps = 0;     ///< steps of the final relaxation (of 200)
   std::uint64_t step0 = 0;                ///< the Simulation's step count when the preparation began
