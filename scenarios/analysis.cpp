@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <numeric>
 #include <numbers>
 #include "dem/kernels/detmath.hpp"
@@ -119,45 +120,65 @@ BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const st
   }
   const double wt_sum = std::accumulate(wt.begin(), wt.end(), 0.0);
   const double w_mean = wt_sum / static_cast<double>(n);
+  double wt_var = 0;  // the weights' variance over the interior (the matched filter's noise)
+  for (const double x : wt) wt_var += (x - w_mean) * (x - w_mean);
+  wt_var /= static_cast<double>(n);
+  const bool by_significance = opt.score == BandScore::significance;
+  if (by_significance && !(wt_var > 0)) return best;  // a uniform field: no slab stands out
+  std::vector<double> widths;
+  for (const double f : opt.thickness_factors) widths.push_back(f * thickness);
+  if (widths.empty()) widths.push_back(thickness);
   double bn[3] = {0, 0, 1}, s_lo = 0, s_hi = 0;                     // the best slab: normal and projection range
   const std::size_t min_count = std::max<std::size_t>(10, n / 20);  // a band holds at least 5 % of the spheres
-  std::vector<std::pair<double, double>> sw(n);                     // (projection, weight)
-  for (int dip = 0; dip <= 85; dip += 5) {
-    Real sd = 0, cd = 0;
+  double best_score = -std::numeric_limits<double>::infinity();
+  std::vector<std::pair<double, double>> sw(n);  // (projection, weight)
+  // one direction: the plane's normal at dip `dip` (deg from the vertical axis) towards azimuth `az`
+  const auto try_direction = [&](int dip, int az) {
+    Real sd = 0, cd = 0, sa = 0, ca = 0;
     det::sincos(dip * std::numbers::pi / 180, sd, cd);
-    for (int az = 0; az < 360; az += dip == 0 ? 360 : 5) {
-      Real sa = 0, ca = 0;
-      det::sincos(az * std::numbers::pi / 180, sa, ca);
-      const double nx = sd * ca, ny = sd * sa, nz = cd;  // the plane's normal
-      for (std::size_t q = 0; q < n; ++q) {
-        const std::size_t i = idx[q];
-        sw[q] = {nx * ps.x[i] + ny * ps.y[i] + nz * (ps.z[i] - zc), wt[q]};
-      }
-      std::sort(sw.begin(), sw.end());
-      // slide a window of the given thickness over the sorted projections
+    det::sincos(az * std::numbers::pi / 180, sa, ca);
+    const double nx = sd * ca, ny = sd * sa, nz = cd;
+    for (std::size_t q = 0; q < n; ++q) {
+      const std::size_t i = idx[q];
+      sw[q] = {nx * ps.x[i] + ny * ps.y[i] + nz * (ps.z[i] - zc), wt[q]};
+    }
+    std::sort(sw.begin(), sw.end());
+    for (const double t : widths) {
+      // slide a window of thickness t over the sorted projections
       std::size_t lo = 0;
       double acc = 0;
       for (std::size_t hi = 0; hi < n; ++hi) {
         acc += sw[hi].second;
-        while (sw[hi].first - sw[lo].first > thickness) acc -= sw[lo].second, ++lo;
-        // whole windows only: [sw[hi] - thickness, sw[hi]] inside the data (a part-window at the low end
+        while (sw[hi].first - sw[lo].first > t) acc -= sw[lo].second, ++lo;
+        // whole windows only: [sw[hi] - t, sw[hi]] inside the data (a part-window at the low end
         // would be a thinner slab, which with rank weights can reach the ceiling contrast on few spheres)
         const std::size_t cnt = hi - lo + 1;
-        if (cnt < min_count || sw[hi].first - sw.front().first < thickness) continue;
-        const double contrast = (acc / static_cast<double>(cnt)) / w_mean;
-        if (!(contrast > best.contrast)) continue;
-        const double z_axis = (zc + (sw[hi].first - 0.5 * thickness) / cd - z_bot) / h;  // cd > 0: dip <= 85
+        if (cnt < min_count || sw[hi].first - sw.front().first < t) continue;
+        const double c = static_cast<double>(cnt);
+        const double score = by_significance ? (acc - c * w_mean) / std::sqrt(c * wt_var) : (acc / c) / w_mean;
+        if (!(score > best_score)) continue;
+        const double z_axis = (zc + (sw[hi].first - 0.5 * t) / cd - z_bot) / h;  // cd > 0: dip <= 85
         if (opt.through_axis && !(z_axis >= 0.1 && z_axis <= 0.9)) continue;
+        best_score = score;
         best.found = true;
-        best.contrast = contrast;
+        best.contrast = (acc / c) / w_mean;
+        best.significance = wt_var > 0 ? (acc - c * w_mean) / std::sqrt(c * wt_var) : 0;
         best.dip_deg = dip, best.dip_direction_deg = az;
         best.share = acc / wt_sum;
-        best.fraction_inside = static_cast<double>(cnt) / static_cast<double>(n);
-        s_lo = sw[hi].first - thickness, s_hi = sw[hi].first;
+        best.fraction_inside = c / static_cast<double>(n);
+        best.thickness = t;
+        s_lo = sw[hi].first - t, s_hi = sw[hi].first;
         bn[0] = nx, bn[1] = ny, bn[2] = nz;
         best.z_axis = z_axis;
       }
     }
+  };
+  for (int dip = 0; dip <= 85; dip += 5)
+    for (int az = 0; az < 360; az += dip == 0 ? 360 : 5) try_direction(dip, az);
+  if (best.found && opt.refine) {  // 1 deg in dip, 2 deg in direction, around the coarse best
+    const int dip0 = static_cast<int>(best.dip_deg), az0 = static_cast<int>(best.dip_direction_deg);
+    for (int dip = std::max(1, dip0 - 4); dip <= std::min(85, dip0 + 4); ++dip)
+      for (int daz = -8; daz <= 8; daz += 2) try_direction(dip, (az0 + daz + 360) % 360);
   }
   if (best.found) {  // the share of w itself inside the best slab (the same projections as in the sweep)
     double in = 0;
@@ -167,7 +188,6 @@ BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const st
     }
     best.rotation_share = in / w_sum;
   }
-  best.thickness = thickness;
   return best;
 }
 

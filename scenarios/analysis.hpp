@@ -38,10 +38,10 @@ struct ProfileSpread {
 ProfileSpread profile_spread(const std::vector<SliceStats>& p);
 
 /// A shear band found in a per-sphere scalar field w (the rotation accumulated since the start of
-/// shear): among planes of every dip (0 .. 85 deg, 5 deg steps) and dip direction (0 .. 355 deg), the
-/// slab of thickness `thickness` whose spheres have the highest mean weight, against the mean over all
-/// spheres (the contrast). A dominant band has a contrast well above 1 and a steep dip; a barrel's
-/// highest slab is near horizontal or its contrast near 1.
+/// shear): among planes of every dip (0 .. 85 deg, 5 deg steps; optionally refined) and dip direction (0 .. 355 deg),
+/// the slab of thickness `thickness` whose spheres have the highest mean weight, against the mean over all spheres (the
+/// contrast). A dominant band has a contrast well above 1 and a steep dip; a barrel's highest slab is near horizontal
+/// or its contrast near 1.
 ///
 /// Options (BandOptions): the weight is w itself (top_share = 0) or the sphere's rank (top_share > 0: 1
 /// for the top_share most rotated interior spheres, 0 for the others). Rank weights find where the many
@@ -61,11 +61,24 @@ struct BandResult {
   double share = 0;            ///< sum of the weights inside / their sum overall
   double rotation_share = 0;   ///< sum of w inside / sum of w overall (w itself, whatever the weights)
   double fraction_inside = 0;  ///< share of the spheres inside
-  double thickness = 0;        ///< [m]
+  double thickness = 0;        ///< [m], the best slab's
+  double significance = 0;     ///< its excess weight in standard errors (any score)
 };
+/// How a slab is scored. `contrast`: its mean weight against the mean overall, at one thickness.
+/// `significance`: its excess weight over what its spheres would hold at the overall mean, in standard
+/// errors, (sum_in - n_in mean) / sqrt(n_in var), the matched filter, tried at every thickness of the
+/// scan. A slab thicker than the band scores best by contrast where it leans flatter than the band (it
+/// keeps most of the band and holds fewer spheres of the background): measured on constructed bands
+/// 6-15 mm thick in the reference cylinder, a 15 mm slab finds a 6 mm band at 30/45/60 deg at
+/// 15/35/50 deg. The matched filter's best slab matches the band's thickness and finds its dip on the
+/// 5 deg grid (test_analysis).
+enum class BandScore { contrast, significance };
 struct BandOptions {
   double top_share = 0;       ///< 0: weights w; > 0: rank weights, 1 for this share of the highest w
   bool through_axis = false;  ///< only slabs whose mid-plane crosses the axis within 0.1 .. 0.9 H
+  BandScore score = BandScore::contrast;
+  std::vector<double> thickness_factors;  ///< slab thicknesses tried, as multiples of `thickness` (empty: 1)
+  bool refine = false;  ///< then 1 deg in dip and 2 deg in direction within 4 / 8 deg of the 5 deg grid's best
 };
 /// Spheres within `exclude` of a platen or beyond `r_max` from the axis are left out (the boundary layers).
 BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const std::vector<double>& w, double z_bot,

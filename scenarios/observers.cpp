@@ -624,12 +624,14 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
   // the failure mode: shear band in the rotation since the start of shear, and the bulge
   if (c.mem && sheared && !c.rot0.empty()) {
     const double zb = c.sim.wall(st.w_bot).pz, zt = c.sim.wall(st.w_top).pz;
-    // slab 5 mean diameters thick; the layers within 1.5 d_max of the platens and the membrane left out;
-    // rank weights (the fifth most rotated interior spheres), so that a few fast rollers do not win, and
-    // whole cross-sections only (analysis.hpp)
+    // slabs 2-8 mean diameters thick, scored by significance (the matched filter: a slab of fixed
+    // thickness scored by contrast leans flatter than a thinner band); the layers within 1.5 d_max of
+    // the platens and the membrane left out; rank weights (the fifth most rotated interior spheres), so
+    // that a few fast rollers do not win, and whole cross-sections only (analysis.hpp)
     const BandResult b = detect_band(c.sim, 0, rotation_since(c.sim.particles(), c.rot0), zb, zt,
-                                     5 * 0.5 * (sc.sample.d_min + sc.sample.d_max), 1.5 * sc.sample.d_max,
-                                     0.5 * sc.sample.diameter - 1.5 * sc.sample.d_max, {kBandTopShare, true});
+                                     0.5 * (sc.sample.d_min + sc.sample.d_max), 1.5 * sc.sample.d_max,
+                                     0.5 * sc.sample.diameter - 1.5 * sc.sample.d_max,
+                                     {kBandTopShare, true, BandScore::significance, {2, 3, 4, 5, 6, 7, 8}, true});
     j.add("band_found", b.found);
     j.add("band_dip_deg", b.dip_deg);
     j.add("band_dip_direction_deg", b.dip_direction_deg);
@@ -640,6 +642,7 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
     j.add("band_rotation_share", b.rotation_share);
     j.add("band_sphere_fraction", b.fraction_inside);
     j.add("band_thickness", b.thickness);
+    j.add("band_significance", b.significance);
     const BulgeProfile bp = bulge_profile(*c.mem, c.sim, zb, zt);
     j.add("bulge_index", bp.index);
     std::string t;

@@ -1,22 +1,30 @@
 #!/usr/bin/env python3
 """The failure zone in a snapshot: where the spheres that rotated most since the start of shear lie,
-and the band detector of summary.json (scenarios/analysis.cpp detect_band, the same sweep of slabs
-over dips 0-85 deg and azimuths every 5 deg, 5 mean diameters thick, whole windows only, the layers
-within 1.5 d_max of the platens and the membrane left out) run on that snapshot, so the band can be
-followed through a run (summary.json has it at the end only). summary.json's settings are
-`--top 0.2 --through-axis`; without them the script gives the detector weighed by the rotation itself
-(summary.json's before 2026-12-18).
+and the band detector of summary.json (scenarios/analysis.cpp detect_band: the same sweep of slabs
+over dips 0-85 deg and azimuths every 5 deg, whole windows only, the layers within 1.5 d_max of the
+platens and the membrane left out) run on that snapshot, so the band can be followed through a run
+(summary.json has it at the end only).
 
-Usage: scripts/band_from_snapshot.py [--d-min 0.002 --d-max 0.004 --diameter 0.05] [--top 0.2] [--through-axis] SNAP.vtp [...]
+summary.json's settings are the defaults: rank weights (`--top 0.2`), slabs through the axis, scored by
+significance (the slab's excess of top-fifth spheres over its expectation in standard errors, the
+matched filter) over slabs 2-8 mean diameters thick, the 5 deg grid refined to 1 deg in dip and 2 deg
+in direction around its best. `--score contrast --thickness 5 --no-refine` is summary.json's detector
+until 2026-12-18 (one 5 d slab scored by its mean weight against the mean; it leans flatter than a
+thinner band), with `--top 0 --any-height` the one before it.
+
+Usage: /usr/bin/python3 scripts/band_from_snapshot.py [--d-min 0.002 --d-max 0.004 --diameter 0.05]
+       [--top 0.2] [--score significance|contrast] [--thickness 2,3,4,5,6,7,8] [--any-height] SNAP.vtp [...]
 (the sizes: the scenario's sample.d_min, d_max, diameter [m]; the defaults are the reference's).
 Prints per snapshot: the 10 % most-rotated sample spheres counted by tenth of the height (bottom to
-top), and the best slab's contrast, dip, dip direction, height where it crosses the axis (fraction of
-the platen gap, estimated from the spheres' extent), its share of the rotation and of the spheres.
-Standard library only; a full-size snapshot takes ~10 s.
+top), and the best slab's significance, contrast, dip, dip direction, thickness, height where it
+crosses the axis (fraction of the platen gap, estimated from the spheres' extent), its share of the
+weights and of the spheres. Needs numpy; a full-size snapshot takes a few seconds.
 """
 import argparse
 import math
 import re
+
+import numpy as np
 
 
 def load(path):
@@ -32,49 +40,63 @@ def load(path):
     return arr("kind"), arr("rotation_shear"), arr("radius"), [float(x) for x in pts]
 
 
-def analyse(path, d_min, d_max, diameter, through_axis=False, top_share=0.0):
-    kind, w, r, p = load(path)
-    sample = [i for i in range(len(kind)) if kind[i] == 0]
-    zb = min(p[3 * i + 2] - r[i] for i in sample)
-    zt = max(p[3 * i + 2] + r[i] for i in sample)
+def analyse(path, d_min, d_max, diameter, through_axis=True, top_share=0.2, thicknesses=(2, 3, 4, 5, 6, 7, 8),
+            score="significance", refine=True):
+    kind, w, r, p = (np.array(x) for x in load(path))
+    p = p.reshape(-1, 3)
+    s = kind == 0
+    zb, zt = (p[s, 2] - r[s]).min(), (p[s, 2] + r[s]).max()
     h, zc = zt - zb, 0.5 * (zb + zt)
-    top = sorted(sample, key=lambda i: -w[i])[: len(sample) // 10]
-    tenths = [0] * 10
-    for i in top:
-        tenths[min(9, int(10 * (p[3 * i + 2] - zb) / h))] += 1
-    ex, r_max, thick = 1.5 * d_max, 0.5 * diameter - 1.5 * d_max, 5 * 0.5 * (d_min + d_max)
-    inner = [i for i in sample if zb + ex <= p[3 * i + 2] <= zt - ex and p[3 * i] ** 2 + p[3 * i + 1] ** 2 <= r_max**2]
-    n = len(inner)
-    wts = [w[i] for i in inner]
+    idx = np.flatnonzero(s)
+    top = idx[np.argsort(-w[idx], kind="stable")[: len(idx) // 10]]
+    tenths = np.bincount(np.minimum(9, ((p[top, 2] - zb) / h * 10).astype(int)), minlength=10)
+    ex, r_max, d_mean = 1.5 * d_max, 0.5 * diameter - 1.5 * d_max, 0.5 * (d_min + d_max)
+    inner = s & (p[:, 2] >= zb + ex) & (p[:, 2] <= zt - ex) & (p[:, 0] ** 2 + p[:, 1] ** 2 <= r_max**2)
+    q, wts = p[inner] - [0, 0, zc], w[inner]
+    n = len(q)
     if top_share > 0:  # rank weights: 1 for the top_share most-rotated interior spheres, else 0
-        cut = sorted(wts, reverse=True)[max(0, int(top_share * n) - 1)]
-        wts = [1.0 if x >= cut else 0.0 for x in wts]
-    w_sum = sum(wts)
-    w_mean = w_sum / n
+        cut = np.sort(wts)[::-1][max(0, int(top_share * n) - 1)]
+        wts = (wts >= cut).astype(float)
+    w_sum, w_mean, w_var = wts.sum(), wts.mean(), wts.var()
     min_count = max(10, n // 20)
-    xyz = [(p[3 * i], p[3 * i + 1], p[3 * i + 2] - zc) for i in inner]
-    best = (0.0, 0, 0, 0.0, 0.0, 0.0)
-    for dip in range(0, 90, 5):
+    best, best_score = None, -math.inf
+
+    def try_direction(dip, az):
+        nonlocal best, best_score
         sd, cd = math.sin(math.radians(dip)), math.cos(math.radians(dip))
+        nv = np.array([sd * math.cos(math.radians(az)), sd * math.sin(math.radians(az)), cd])
+        proj = q @ nv
+        o = np.argsort(proj, kind="stable")
+        sp, cs = proj[o], np.concatenate([[0.0], np.cumsum(wts[o])])
+        for tf in thicknesses:
+            t = tf * d_mean
+            lo = np.searchsorted(sp, sp - t, side="left")
+            cnt = np.arange(n) - lo + 1
+            acc = cs[1:] - cs[lo]
+            z_axis = (zc + (sp - 0.5 * t) / cd - zb) / h
+            ok = (cnt >= min_count) & (sp - sp[0] >= t)
+            if through_axis:
+                ok &= (z_axis >= 0.1) & (z_axis <= 0.9)
+            if not ok.any():
+                continue
+            if score == "significance":
+                sc = np.where(ok, (acc - cnt * w_mean) / np.sqrt(cnt * w_var), -math.inf)
+            else:
+                sc = np.where(ok, acc / cnt / w_mean, -math.inf)
+            k = int(np.argmax(sc))
+            if sc[k] > best_score:
+                best_score = sc[k]
+                sig = (acc[k] - cnt[k] * w_mean) / math.sqrt(cnt[k] * w_var) if w_var > 0 else 0.0
+                best = (sig, acc[k] / cnt[k] / w_mean, dip, az, t, z_axis[k], acc[k] / w_sum, cnt[k] / n)
+
+    for dip in range(0, 90, 5):
         for az in range(0, 360, 5) if dip else [0]:
-            nx, ny = sd * math.cos(math.radians(az)), sd * math.sin(math.radians(az))
-            sw = sorted((nx * x + ny * y + cd * z, wts[q]) for q, (x, y, z) in enumerate(xyz))
-            lo, acc = 0, 0.0
-            for hi in range(n):
-                acc += sw[hi][1]
-                while sw[hi][0] - sw[lo][0] > thick:
-                    acc -= sw[lo][1]
-                    lo += 1
-                cnt = hi - lo + 1
-                if cnt < min_count or sw[hi][0] - sw[0][0] < thick:  # whole windows only (analysis.cpp)
-                    continue
-                c = acc / cnt / w_mean
-                if c > best[0]:
-                    s_mid = sw[hi][0] - 0.5 * thick
-                    z_axis = (zc + s_mid / cd - zb) / h
-                    if through_axis and not 0.1 <= z_axis <= 0.9:
-                        continue
-                    best = (c, dip, az, z_axis, acc / w_sum, cnt / n)
+            try_direction(dip, az)
+    if best is not None and refine:  # 1 deg in dip, 2 deg in direction around the 5 deg grid's best
+        dip0, az0 = best[2], best[3]
+        for dip in range(max(1, dip0 - 4), min(85, dip0 + 4) + 1):
+            for daz in range(-8, 9, 2):
+                try_direction(dip, (az0 + daz + 360) % 360)
     return tenths, best
 
 
@@ -84,19 +106,26 @@ def main():
     ap.add_argument("--d-min", type=float, default=0.002)
     ap.add_argument("--d-max", type=float, default=0.004)
     ap.add_argument("--diameter", type=float, default=0.05)
-    ap.add_argument("--through-axis", action="store_true",
-                    help="only slabs whose mid-plane crosses the axis between 0.1 and 0.9 of the height "
-                         "(a band through the middle; without it a thin slab at one side can win)")
-    ap.add_argument("--top", type=float, default=0.0,
+    ap.add_argument("--any-height", action="store_true",
+                    help="also slabs whose mid-plane crosses the axis outside 0.1-0.9 of the height")
+    ap.add_argument("--top", type=float, default=0.2,
                     help="weigh the spheres by rank: 1 for this share of the most-rotated interior spheres, 0 "
-                         "for the rest (0 = by the rotation itself; a few fast rollers then weigh as much as a band; "
-                         "summary.json uses 0.2)")
+                         "for the rest (0 = by the rotation itself)")
+    ap.add_argument("--score", choices=["significance", "contrast"], default="significance")
+    ap.add_argument("--thickness", default="2,3,4,5,6,7,8",
+                    help="slab thicknesses tried, in mean diameters, comma-separated")
+    ap.add_argument("--no-refine", action="store_true", help="the 5 deg grid only")
     a = ap.parse_args()
     for path in a.snapshots:
-        tenths, (c, dip, az, z, share, frac) = analyse(path, a.d_min, a.d_max, a.diameter, a.through_axis, a.top)
-        print("%s: 10%% most rotated by tenth (bottom->top) %s; best slab contrast %.2f, dip %d deg, "
-              "direction %d deg, at the axis %.2f H, rotation share %.2f, sphere share %.2f"
-              % (path, " ".join(str(t) for t in tenths), c, dip, az, z, share, frac))
+        tenths, best = analyse(path, a.d_min, a.d_max, a.diameter, not a.any_height, a.top, [float(x) for x in a.thickness.split(',')], a.score,
+                             not a.no_refine)
+        if best is None:
+            print("%s: no slab" % path)
+            continue
+        sig, c, dip, az, t, z, share, frac = best
+        print("%s: 10%% most rotated by tenth (bottom->top) %s; best slab significance %.1f, contrast %.2f, "
+              "dip %d deg, direction %d deg, thickness %.1f mm, at the axis %.2f H, weight share %.2f, "
+              "sphere share %.2f" % (path, " ".join(str(x) for x in tenths), sig, c, dip, az, 1e3 * t, z, share, frac))
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <numbers>
+#include <random>
 #include "analysis.hpp"
 #include "support/scenes.hpp"
 
@@ -92,7 +93,8 @@ TEST_CASE("detect_band: rank weights find the inclined zone that a few fast roll
   }
   INFO("zone " << n_zone << " slab " << n_slab << " of " << ps.size());
   const auto raw = scenarios::detect_band(*sim, 0, w, 0.0, H, 0.015, 0.006, R - 0.006);
-  const auto ranked = scenarios::detect_band(*sim, 0, w, 0.0, H, 0.015, 0.006, R - 0.006, {0.2, true});
+  const auto ranked = scenarios::detect_band(*sim, 0, w, 0.0, H, 0.015, 0.006, R - 0.006,
+                                             {0.2, true, scenarios::BandScore::contrast, {}, false});
   INFO("raw: dip " << raw.dip_deg << " contrast " << raw.contrast << "; ranked: dip " << ranked.dip_deg << " direction "
                    << ranked.dip_direction_deg << " axis height " << ranked.z_axis << " contrast " << ranked.contrast
                    << " share " << ranked.share);
@@ -107,4 +109,64 @@ TEST_CASE("detect_band: rank weights find the inclined zone that a few fast roll
   CHECK(ranked.share > 0.5);
   CHECK(ranked.rotation_share > 0);
   CHECK(ranked.rotation_share < 1);
+}
+
+TEST_CASE(
+    "detect_band: scored by significance over a thickness scan, a thin band's dip is found; by contrast a "
+    "thicker slab leans flatter",
+    "[unit][analysis]") {
+  // Spheres at random in the reference cylinder (R 25 mm, H 100 mm; the detector leaves out 6 mm at
+  // the platens and the sleeve), w exponential with mean 1, x6 inside a band of dip `dip` and thickness
+  // `band` through mid-height; rank weights, through the axis, refined, as in summary.json. The matched
+  // filter (significance, slabs of 2-8 x 3 mm) finds each band's dip and direction to a degree or two
+  // and its thickness to a step of the scan; one 15 mm slab scored by contrast finds a 9 mm band too
+  // flat (docs/membrane_fidelity.md: 5-15 deg for bands of 6-9 mm).
+  const Real R = 0.025, H = 0.1;
+  core::SimParams p;
+  p.check_timestep = false;
+  core::Simulation sim(p);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u01(0, 1);
+  std::vector<core::ParticleSpec> specs;
+  while (specs.size() < 7000) {
+    core::ParticleSpec s;
+    s.x = R * (2 * u01(rng) - 1), s.y = R * (2 * u01(rng) - 1), s.z = H * u01(rng);
+    if (s.x * s.x + s.y * s.y > R * R) continue;
+    s.radius = 1e-4, s.density = 2650, s.k_n = 1e7, s.k_s = 1e7;
+    specs.push_back(s);
+  }
+  sim.add_particles(specs);
+  const auto& ps = sim.particles();
+  std::vector<double> noise(ps.size());
+  for (auto& x : noise) x = -std::log(1 - u01(rng));
+  const scenarios::BandOptions matched{0.2, true, scenarios::BandScore::significance, {2, 3, 4, 5, 6, 7, 8}, true};
+  // (thickness, dip) off the 5 deg grid, so that the refinement is what finds them
+  const std::pair<double, int> cases[] = {{0.006, 32}, {0.006, 58}, {0.009, 47}, {0.015, 32}, {0.015, 58}};
+  for (const auto& [band, dip_deg] : cases) {
+    const Real dip = dip_deg * std::numbers::pi / 180, nx = std::sin(dip), nz = std::cos(dip);
+    std::vector<double> w(ps.size());
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      w[i] = noise[i] * (std::fabs(nx * ps.x[i] + nz * (ps.z[i] - 0.5 * H)) < 0.5 * band ? 6.0 : 1.0);
+    const auto b = scenarios::detect_band(sim, 0, w, 0.0, H, 0.003, 0.006, R - 0.006, matched);
+    INFO("band " << band << " dip " << dip_deg << ": found dip " << b.dip_deg << " direction " << b.dip_direction_deg
+                 << " thickness " << b.thickness << " axis " << b.z_axis << " significance " << b.significance);
+    REQUIRE(b.found);
+    CHECK(std::fabs(b.dip_deg - dip_deg) <= 2);  // the refinement's 1 deg steps and the field's noise
+    CHECK(std::min(b.dip_direction_deg, 360 - b.dip_direction_deg) <= 4);
+    CHECK(std::fabs(b.thickness - band) <= 0.0031);  // to a step of the scan
+    CHECK(std::fabs(b.z_axis - 0.5) < 0.05);
+    CHECK(b.significance > 10);
+    if (band == 0.009) {  // one 15 mm slab scored by contrast: too flat
+      const auto flat = scenarios::detect_band(sim, 0, w, 0.0, H, 0.015, 0.006, R - 0.006,
+                                               {0.2, true, scenarios::BandScore::contrast, {}, false});
+      INFO("contrast, 15 mm slab: dip " << flat.dip_deg);
+      CHECK(flat.dip_deg <= dip_deg - 5);
+    }
+  }
+  // no band: a field without structure scores low, and a uniform one finds nothing
+  const auto none = scenarios::detect_band(sim, 0, noise, 0.0, H, 0.003, 0.006, R - 0.006, matched);
+  CHECK(none.significance < 6);
+  CHECK_FALSE(scenarios::detect_band(sim, 0, std::vector<double>(ps.size(), 1.0), 0.0, H, 0.003, 0.006, R - 0.006,
+                                     {0, true, scenarios::BandScore::significance, {2, 4}, false})
+                  .found);
 }
