@@ -22,13 +22,9 @@ paper-fast: release
 	/usr/bin/python3 scenarios/paper/paper.py --fast out/paper-fast
 
 build-test: deps
-	@cmake --preset test > /dev/null
-	@cmake --build --preset test -j $(JOBS)
-	@# triax for the other instruction sets that test_cross_isa compares with (issue 14)
-	@cmake --preset test-scalar > /dev/null
-	@cmake --build --preset test-scalar --target triax -j $(JOBS)
-	@if grep -qw avx2 /proc/cpuinfo && ! ./build/test/triax --version | grep -q 'avx2 x4'; then \
-	  cmake --preset test-avx2 > /dev/null && cmake --build --preset test-avx2 --target triax -j $(JOBS); fi
+	@# the test preset and triax for the other instruction sets that test_cross_isa compares with
+	@# (issue 14), side by side
+	@bash scripts/build-test.sh $(JOBS)
 
 test: build-test
 	ctest --preset test -j $(JOBS)

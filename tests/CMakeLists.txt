@@ -12,11 +12,14 @@ target_link_libraries(dem_test_pch PRIVATE dem::core dem::membrane Catch2::Catch
 target_include_directories(dem_test_pch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_precompile_headers(dem_test_pch PRIVATE <catch2/catch.hpp>)
 
-function(dem_add_test name label)
+function(dem_add_test_executable name)
   add_executable(${name} ${ARGN} $<TARGET_OBJECTS:dem_test_main>)
   target_link_libraries(${name} PRIVATE dem::core dem::membrane Catch2::Catch2 dem_warnings Eigen3::Eigen)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_precompile_headers(${name} REUSE_FROM dem_test_pch)
+endfunction()
+function(dem_add_test name label)
+  dem_add_test_executable(${name} ${ARGN})
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES LABELS ${label})
 endfunction()
@@ -53,11 +56,17 @@ if(TARGET triax_config)
   # A test-only LD_PRELOAD library that fails writes to chosen files like a full disk (issue 16).
   add_library(triax_faultfs MODULE support/faultfs.cpp)
   target_link_libraries(triax_faultfs PRIVATE dem_warnings ${CMAKE_DL_LIBS})
-  dem_add_test(test_triax_e2e regression regression/test_triax_e2e.cpp)
+  dem_add_test_executable(test_triax_e2e regression/test_triax_e2e.cpp)
   target_compile_definitions(test_triax_e2e PRIVATE TRIAX_EXE="$<TARGET_FILE:triax>"
                                                     TRIAX_FAULTFS="$<TARGET_FILE:triax_faultfs>")
   add_dependencies(test_triax_e2e triax triax_faultfs)
-  set_tests_properties(test_triax_e2e PROPERTIES TIMEOUT 900 COST 360)
+  # two ctest entries, the kill-and-resume cases (~240 s on the 2-core VM, their own reference run
+  # included) and the rest (~190 s), so that ctest -j 2 can balance them against test_cross_isa and
+  # test_paper_ci (one entry of ~360 s after test_paper_ci set CI's ctest time)
+  add_test(NAME test_triax_e2e COMMAND test_triax_e2e "~[resume]")
+  add_test(NAME test_triax_e2e_resume COMMAND test_triax_e2e "[resume]")
+  set_tests_properties(test_triax_e2e PROPERTIES LABELS regression TIMEOUT 900 COST 190)
+  set_tests_properties(test_triax_e2e_resume PROPERTIES LABELS regression TIMEOUT 900 COST 240)
   # Issue 16: a finished run is never touched, the lock, forged checkpoints, failed writes (smallest scene).
   dem_add_test(test_triax_safety regression regression/test_triax_safety.cpp)
   target_compile_definitions(test_triax_safety PRIVATE TRIAX_EXE="$<TARGET_FILE:triax>"
