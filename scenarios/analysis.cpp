@@ -132,7 +132,7 @@ BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const st
   const std::size_t min_count = std::max<std::size_t>(10, n / 20);  // a band holds at least 5 % of the spheres
   double best_score = -std::numeric_limits<double>::infinity();
   std::vector<std::pair<double, double>> sw(n);  // (projection, weight)
-  // one direction: the plane's normal at dip `dip` (deg from the vertical axis) towards azimuth `az`
+  // one direction: the normal `dip` deg from the vertical (the plane's dip), towards azimuth `az`
   const auto try_direction = [&](int dip, int az) {
     Real sd = 0, cd = 0, sa = 0, ca = 0;
     det::sincos(dip * std::numbers::pi / 180, sd, cd);
@@ -155,14 +155,16 @@ BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const st
         const std::size_t cnt = hi - lo + 1;
         if (cnt < min_count || sw[hi].first - sw.front().first < t) continue;
         const double c = static_cast<double>(cnt);
-        const double score = by_significance ? (acc - c * w_mean) / std::sqrt(c * wt_var) : (acc / c) / w_mean;
+        const double contrast = (acc / c) / w_mean;
+        const double significance = wt_var > 0 ? (acc - c * w_mean) / std::sqrt(c * wt_var) : 0;
+        const double score = by_significance ? significance : contrast;
         if (!(score > best_score)) continue;
         const double z_axis = (zc + (sw[hi].first - 0.5 * t) / cd - z_bot) / h;  // cd > 0: dip <= 85
         if (opt.through_axis && !(z_axis >= 0.1 && z_axis <= 0.9)) continue;
         best_score = score;
         best.found = true;
-        best.contrast = (acc / c) / w_mean;
-        best.significance = wt_var > 0 ? (acc - c * w_mean) / std::sqrt(c * wt_var) : 0;
+        best.contrast = contrast;
+        best.significance = significance;
         best.dip_deg = dip, best.dip_direction_deg = az;
         best.share = acc / wt_sum;
         best.fraction_inside = c / static_cast<double>(n);
