@@ -40,23 +40,13 @@ def load(path):
     return arr("kind"), arr("rotation_shear"), arr("radius"), [float(x) for x in pts]
 
 
-def analyse(path, d_min, d_max, diameter, through_axis=True, top_share=0.2, thicknesses=(2, 3, 4, 5, 6, 7, 8),
-            score="significance", refine=True):
-    kind, w, r, p = (np.array(x) for x in load(path))
-    p = p.reshape(-1, 3)
-    s = kind == 0
-    zb, zt = (p[s, 2] - r[s]).min(), (p[s, 2] + r[s]).max()
-    h, zc = zt - zb, 0.5 * (zb + zt)
-    idx = np.flatnonzero(s)
-    top = idx[np.argsort(-w[idx], kind="stable")[: len(idx) // 10]]
-    tenths = np.bincount(np.minimum(9, ((p[top, 2] - zb) / h * 10).astype(int)), minlength=10)
-    ex, r_max, d_mean = 1.5 * d_max, 0.5 * diameter - 1.5 * d_max, 0.5 * (d_min + d_max)
-    inner = s & (p[:, 2] >= zb + ex) & (p[:, 2] <= zt - ex) & (p[:, 0] ** 2 + p[:, 1] ** 2 <= r_max**2)
-    q, wts = p[inner] - [0, 0, zc], w[inner]
+def best_slab(q, wts, widths, zc_rel, h, through_axis=True, score="significance", refine=True):
+    """detect_band's sweep on points q (centred on the sample's mid-height, n x 3) with weights wts:
+    slabs of the given widths [m], through the axis (0.1-0.9 H) if asked, scored by significance or
+    contrast, the 5 deg grid refined if asked. zc_rel: the mid-height's place in the platen gap, h the
+    gap [m]. Returns (significance, contrast, dip, direction, width, height at the axis / H, weight
+    share, sphere share) or None."""
     n = len(q)
-    if top_share > 0:  # rank weights: 1 for the top_share most-rotated interior spheres, else 0
-        cut = np.sort(wts)[::-1][max(0, int(top_share * n) - 1)]
-        wts = (wts >= cut).astype(float)
     w_sum, w_mean, w_var = wts.sum(), wts.mean(), wts.var()
     min_count = max(10, n // 20)
     best, best_score = None, -math.inf
@@ -68,12 +58,11 @@ def analyse(path, d_min, d_max, diameter, through_axis=True, top_share=0.2, thic
         proj = q @ nv
         o = np.argsort(proj, kind="stable")
         sp, cs = proj[o], np.concatenate([[0.0], np.cumsum(wts[o])])
-        for tf in thicknesses:
-            t = tf * d_mean
+        for t in widths:
             lo = np.searchsorted(sp, sp - t, side="left")
             cnt = np.arange(n) - lo + 1
             acc = cs[1:] - cs[lo]
-            z_axis = (zc + (sp - 0.5 * t) / cd - zb) / h
+            z_axis = zc_rel + (sp - 0.5 * t) / cd / h
             ok = (cnt >= min_count) & (sp - sp[0] >= t)
             if through_axis:
                 ok &= (z_axis >= 0.1) & (z_axis <= 0.9)
@@ -97,6 +86,27 @@ def analyse(path, d_min, d_max, diameter, through_axis=True, top_share=0.2, thic
         for dip in range(max(1, dip0 - 4), min(85, dip0 + 4) + 1):
             for daz in range(-8, 9, 2):
                 try_direction(dip, (az0 + daz + 360) % 360)
+    return best
+
+
+def analyse(path, d_min, d_max, diameter, through_axis=True, top_share=0.2, thicknesses=(2, 3, 4, 5, 6, 7, 8),
+            score="significance", refine=True):
+    kind, w, r, p = (np.array(x) for x in load(path))
+    p = p.reshape(-1, 3)
+    s = kind == 0
+    zb, zt = (p[s, 2] - r[s]).min(), (p[s, 2] + r[s]).max()
+    h, zc = zt - zb, 0.5 * (zb + zt)
+    idx = np.flatnonzero(s)
+    top = idx[np.argsort(-w[idx], kind="stable")[: len(idx) // 10]]
+    tenths = np.bincount(np.minimum(9, ((p[top, 2] - zb) / h * 10).astype(int)), minlength=10)
+    ex, r_max, d_mean = 1.5 * d_max, 0.5 * diameter - 1.5 * d_max, 0.5 * (d_min + d_max)
+    inner = s & (p[:, 2] >= zb + ex) & (p[:, 2] <= zt - ex) & (p[:, 0] ** 2 + p[:, 1] ** 2 <= r_max**2)
+    q, wts = p[inner] - [0, 0, zc], w[inner]
+    n = len(q)
+    if top_share > 0:  # rank weights: 1 for the top_share most-rotated interior spheres, else 0
+        cut = np.sort(wts)[::-1][max(0, int(top_share * n) - 1)]
+        wts = (wts >= cut).astype(float)
+    best = best_slab(q, wts, [t * d_mean for t in thicknesses], (zc - zb) / h, h, through_axis, score, refine)
     return tenths, best
 
 
