@@ -172,15 +172,15 @@ const std::vector<Field>& fields() {
           .doc("rolling dashpot, fraction of its critical damping (off while the torque is at its limit)"),
       real("sample", "start_size", DEM_PTR(sample.start_size), 0.2, true, 0.9, true)
           .doc("generation (docs/model.md §4.13): the spheres' size on the lattice as a fraction of their final size, "
-               "grown to 1 by radius expansion; 0.7 keeps the packing close to the lattice (a near-cubic fabric), "
-               "smaller starts rearrange it more"),
+               "grown to 1 by radius expansion; 0.7 (the default before D16) keeps the packing close to the lattice "
+               "(a near-cubic fabric), smaller starts rearrange it more"),
       choice("sample", "jitter", DEM_PTR(sample.jitter), kSampleJitterNames)
           .doc("generation: \"xy\" moves each lattice point by +-2.5 % of the spacing in x and y (the lattice's "
                "horizontal planes of centres survive); \"xyz\" by up to the most that keeps neighbours apart, in "
                "x, y and z"),
       integer("sample", "mixing_steps", Kind::count, DEM_PTR(sample.mixing_steps), 0)
           .doc("generation: steps of free flight before the radius growth, each sphere with a seeded random velocity "
-               "that could take it ~3 d_max, so that the packing forgets its lattice (0 = none)"),
+               "that could take it ~3 d_max, so that the packing forgets its lattice (0 = none; docs/model.md D16)"),
       real("sample", "generation_friction", DEM_PTR(sample.generation_friction), 0, true)
           .sane(-kInf, 2)
           .doc(
@@ -217,7 +217,8 @@ const std::vector<Field>& fields() {
       real("bonds", "end_strength_factor", DEM_PTR(bonds.end_strength_factor), 0, false, 1e6, true)
           .doc("capped ends: the normal and shear strengths of the bonds whose centre (the midpoint of its two "
                "spheres) lies within bonds.end_zone of a platen face when the bonds are installed, times this "
-               "factor, like the capping compound of a laboratory specimen; 1 = every bond alike (the paper)"),
+               "factor, like the capping compound of a laboratory specimen (docs/model.md D16); 1 = every bond alike "
+               "(the paper)"),
       real("bonds", "end_zone", DEM_PTR(bonds.end_zone), 0, true, 1, true)
           .doc("the distance from each platen face [m] within which end_strength_factor applies; 0 = none"),
       // [membrane]: enabled, kn, ks are the scenario's; the others are membrane::MembraneParams members.
@@ -335,7 +336,7 @@ const std::vector<Field>& fields() {
       real("platens", "ks", DEM_PTR(platens.ks), 0, true).sane(-kInf, 1e13).doc("platen shear stiffness [N/m]"),
       real("platens", "friction", DEM_PTR(platens.friction), 0, true)
           .sane(-kInf, 100)
-          .doc("platen friction coefficient"),
+          .doc("platen friction coefficient (docs/model.md D16: 0.01, lubricated ends; 0 = the paper's smooth walls)"),
       other("platens", "seal", Kind::boolean, DEM_PTR(platens.seal))
           .doc("sample spheres cannot pass a platen face plane (cap sealed to the membrane; membrane balls still "
                "see the disc and its skirt; false: the bare disc, past whose rim sample spheres squeeze out when the "

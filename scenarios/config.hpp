@@ -61,11 +61,11 @@ struct Scenario {
     double friction = 0.5;
     double damping = 0.7;                            ///< local damping coefficient
     double consolidation_stress = 5e4;               ///< isotropic servo stress at the end of generation [Pa]
-    std::uint64_t max_consolidation_steps = 100000;  ///< cap on the generation's servo stage
-    double start_size = 0.7;  ///< generation: the lattice spheres' size / their final size (core/scenes.hpp)
-    SampleJitter jitter = SampleJitter::xy;  ///< generation: the lattice points' jitter (core/scenes.hpp)
-    std::uint64_t mixing_steps = 0;          ///< generation: free-flight steps before the growth (core/scenes.hpp)
-    double generation_friction = 0.1;        ///< generation: the friction while the spheres grow and consolidate
+    std::uint64_t max_consolidation_steps = 300000;  ///< cap on the generation's servo stage (D16)
+    double start_size = 0.4;  ///< generation: the lattice spheres' size / their final size (core/scenes.hpp; D16)
+    SampleJitter jitter = SampleJitter::xyz;  ///< generation: the lattice points' jitter (core/scenes.hpp; D16)
+    std::uint64_t mixing_steps = 5000;  ///< generation: free-flight steps before the growth (core/scenes.hpp; D16)
+    double generation_friction = 0.1;   ///< generation: the friction while the spheres grow and consolidate
     SampleLayers layers = SampleLayers::complete;  ///< D15: complete lattice layers, equal platen clearance
     std::string file;  ///< saved sample: "" = generate; else load it, or generate and save it there
     /// The contact law of every ball-ball and ball-wall contact (linear: kn, ks above and the platens';
@@ -89,8 +89,8 @@ struct Scenario {
     std::uint64_t scatter_seed = 1;       ///< seed of the strength factors
     /// Capped ends (docs/model.md §4.5): the strengths of the bonds whose centre lies within end_zone of
     /// a platen face at installation times end_strength_factor. 1 (or end_zone 0) = every bond alike.
-    double end_strength_factor = 1;
-    double end_zone = 0;  ///< [m]
+    double end_strength_factor = 2;  ///< D16 (1 = the paper)
+    double end_zone = 0.005;         ///< [m] (D16; 0 = the paper)
     bool operator==(const Bonds&) const = default;
   } bonds;
 
@@ -106,7 +106,7 @@ struct Scenario {
 
   struct Platens {
     double kn = 1e8, ks = 1e8;  ///< [N/m]
-    double friction = 0;
+    double friction = 0.01;     ///< lubricated platens (D16; 0 = the paper's smooth walls)
     /// Sample spheres cannot pass a platen's face plane outside its rim (the cap sealed to the
     /// membrane; see sample spheres squeezed out past the top platen in docs/results.md). Membrane
     /// balls still see the disc and its skirt.

@@ -8,9 +8,11 @@ mkdir -p "$O"
 C="--preset fast --threads 1 --quiet --no-plots --set output.history_every=500"
 PAPER="--set sample.layers=bottom_up --set membrane.hoop_relief_mode=radius --set membrane.hoop_trigger=gap \
 --set membrane.interrow_bonds=linear --set membrane.area_convention=centre --set loading.servo_platens=top \
---set numerics.damping_frame=absolute"
+--set numerics.damping_frame=absolute --set sample.start_size=0.7 --set sample.jitter=xy --set sample.mixing_steps=0 \
+--set sample.max_consolidation_steps=100000 --set bonds.end_strength_factor=1 --set bonds.end_zone=0 --set platens.friction=0"
 P=scenarios/paper
-# A: the paper's scheme, and D: the defaults, fig7_p1 to 4 %
+# A: the paper's scheme, and D: the defaults (since D16, 2026-12-24, the mixed sample: the tables of
+# docs/membrane_fidelity.md predate it), fig7_p1 to 4 %
 "$T" run $P/fig7_p1.toml --out "$O/A_paper" $C $PAPER --set loading.target_axial_strain=0.04 --set sample.file="$O/sample_bottomup.bin" &
 "$T" run $P/fig7_p1.toml --out "$O/D_4pct" $C --set loading.target_axial_strain=0.04 --set sample.file="$O/sample.bin"
 wait

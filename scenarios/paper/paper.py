@@ -81,7 +81,7 @@ GROUPS = {
 # maximum dilation rate.
 CI_OVERRIDES = [
     "sample.diameter=0.02", "sample.height=0.04", "sample.d_min=0.0015", "sample.d_max=0.003",
-    "sample.n_particles=0", "sample.max_consolidation_steps=30000",
+    "sample.n_particles=0", "sample.max_consolidation_steps=200000",
     "loading.target_axial_strain=0.02", "loading.confine_ramp_steps=2000", "loading.max_hold_steps=3000",
     "loading.ramp_steps=1000", "numerics.density_scaling=100", "output.history_every=200",
     "output.snapshot_every_strain=0.0025",

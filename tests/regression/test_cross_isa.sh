@@ -29,11 +29,14 @@ text = open(sys.argv[1]).read()
 open(sys.argv[2], "w").write(re.search(r'kScenario = R"\((.*?)\)";', text, re.S).group(1))
 EOF
 
-# The scenes: the e2e scene, and the same with the Hertz-Mindlin law and rolling resistance.
+# The scenes: the e2e scene, and the same with the Hertz-Mindlin law and rolling resistance. The latter
+# on the lattice generation of before docs/model.md D16: with rolling resistance the mixed generation
+# does not settle at this size within the cap: it packed to porosity 0.546, not 0.48, 13 % too tall, and
+# was refused (measured 2026-12-24). This test is about the law's bits on every ISA, not the fabric.
 scenes=(linear hertz)
 scene_args() {
   if [ "$1" = hertz ]; then
-    echo "--set sample.contact_law=hertz_mindlin --set sample.restitution=0.5 --set sample.rolling_friction=0.1 --set sample.porosity=0.48"
+    echo "--set sample.contact_law=hertz_mindlin --set sample.restitution=0.5 --set sample.rolling_friction=0.1 --set sample.porosity=0.48 --set sample.start_size=0.7 --set sample.jitter=xy --set sample.mixing_steps=0"
   fi
 }
 run_scene() {  # binary, out dir, threads, scene

@@ -27,7 +27,9 @@ namespace fs = std::filesystem;
 namespace {
 
 // Checkpoints at the stage ends only: after the membrane (1), at the start of the shear (2, no hold),
-// at the end (3).
+// at the end (3). The lattice generation of before docs/model.md D16: in 5,000 consolidation steps the
+// mixed one packs this tiny sample to porosity 0.565, 21 % too tall (refused); these tests are about
+// files and exit codes, and the lattice settles fast enough.
 constexpr const char* kScenario = R"(name = "tiny"
 seed = 3
 [sample]
@@ -38,6 +40,9 @@ porosity = 0.47
 d_min = 0.0015
 d_max = 0.0024
 max_consolidation_steps = 5000
+start_size = 0.7
+jitter = "xy"
+mixing_steps = 0
 [loading]
 confining_pressure = 1e6
 target_axial_strain = 0.002
@@ -478,4 +483,31 @@ TEST_CASE("issue 16 case 5: a generated sample more than 10 % off sample.height 
   CHECK(r.rc == 2);
   CHECK_THAT(r.err, Contains("sample.height") && Contains("sample.porosity") && Contains("10 %"));
   CHECK_FALSE(fs::exists(s));  // not saved for reuse
+}
+
+TEST_CASE("a sample saved by the lattice generation of before D16 is refused by the D16 generation", "[safety]") {
+  // docs/model.md D16 changed the generation's defaults (start_size 0.7 -> 0.4, jitter xy -> xyz, mixing
+  // 0 -> 5000 steps; test_config checks that they are the defaults). A sample file made before has no
+  // generation fields in its fingerprint; the fingerprint lists them whenever they are not the old
+  // lattice's values, so such a file matches the lattice keys only and a D16 run refuses it (exit 2)
+  // instead of shearing a lattice sample. (This file's scene pins the lattice keys, hence the --set.)
+  const std::string lattice = "--set sample.start_size=0.7 --set sample.jitter=xy --set sample.mixing_steps=0";
+  const std::string d16 = "--set sample.start_size=0.4 --set sample.jitter=xyz --set sample.mixing_steps=5000";
+  const fs::path s = work_dir() / "lattice_sample.bin";
+  auto r = triax("run '" + scenario() + "' " + lattice + " --set 'sample.file=" + s.string() + "' --out " +
+                 q(work_dir() / "lattice_a") + " --quiet --no-plots");
+  INFO(r.err);
+  REQUIRE(r.rc == 0);
+  r = triax("run '" + scenario() + "' " + d16 + " --set 'sample.file=" + s.string() + "' --out " +
+            q(work_dir() / "lattice_b") + " --quiet --no-plots");
+  INFO(r.err);
+  CHECK(r.rc == 2);
+  CHECK_THAT(r.err, Contains("other sample settings") && Contains("start_size=0.4") && Contains("mixing_steps=5000"));
+  const auto file_line = r.err.substr(r.err.find("file:"), r.err.find("scenario:") - r.err.find("file:"));
+  CHECK_THAT(file_line, !Contains("start_size"));  // as in a file written before D16
+  CHECK_FALSE(fs::exists(work_dir() / "lattice_b"));
+  // the same keys again: accepted
+  r = triax("run '" + scenario() + "' " + lattice + " --set 'sample.file=" + s.string() + "' --out " +
+            q(work_dir() / "lattice_c") + " --quiet --no-plots");
+  CHECK(r.rc == 0);
 }
