@@ -105,6 +105,8 @@ static_assert(static_cast<int>(DampingFrame::affine) == 0 && static_cast<int>(Da
               static_cast<int>(DampingFrame::affine_radial) == 2);
 constexpr const char* kServoPlatensNames[] = {"both", "top"};
 static_assert(static_cast<int>(ServoPlatens::both) == 0 && static_cast<int>(ServoPlatens::top) == 1);
+constexpr const char* kShearPlatensNames[] = {"top", "both"};
+static_assert(static_cast<int>(ShearPlatens::top) == 0 && static_cast<int>(ShearPlatens::both) == 1);
 constexpr const char* kSampleLayersNames[] = {"complete", "bottom_up"};
 constexpr const char* kSampleJitterNames[] = {"xy", "xyz"};
 static_assert(is_u8_enum<SampleJitter> && static_cast<int>(SampleJitter::xyz) == 1);
@@ -349,7 +351,8 @@ const std::vector<Field>& fields() {
           .doc("steps over which the top platen velocity ramps linearly to platen_velocity"),
       real("loading", "platen_velocity", DEM_PTR(loading.platen_velocity), 1e-6, true)
           .sane(-kInf, 10)
-          .doc("top platen speed during shear [m/s] (downwards, compression)"),
+          .doc("the platens' closing speed during shear [m/s] (the top one's, downwards; shear_platens = \"both\": "
+               "half of it each)"),
       real("loading", "target_axial_strain", DEM_PTR(loading.target_axial_strain), 0, false, 0.5, true)
           .doc("stop the shear at this axial strain"),
       integer("loading", "confine_ramp_steps", Kind::count, DEM_PTR(loading.confine_ramp_steps), 1)
@@ -361,6 +364,10 @@ const std::vector<Field>& fields() {
       choice("loading", "servo_platens", DEM_PTR(loading.servo_platens), kServoPlatensNames)
           .doc("docs/model.md D15: confinement servoes \"both\" platens, each on its own stress (symmetric), or "
                "\"top\" only"),
+      choice("loading", "shear_platens", DEM_PTR(loading.shear_platens), kShearPlatensNames)
+          .doc("the shear moves the \"top\" platen down at platen_velocity, the bottom one fixed (the paper), or "
+               "\"both\" toward the middle at platen_velocity / 2 each (the same strain rate; the sample's "
+               "mid-height stays put)"),
       // [numerics]
       real("numerics", "timestep_safety", DEM_PTR(numerics.timestep_safety), 0, false, 1, true)
           .sane(1e-3, kInf)

@@ -42,6 +42,9 @@ enum class ContactLawChoice : std::uint8_t { linear, hertz_mindlin };
 enum class DampingFrame : std::uint8_t { affine, absolute, affine_radial };
 /// Which platens the confinement servo moves (docs/model.md D15).
 enum class ServoPlatens : std::uint8_t { both, top };
+/// Which platens move in shear: the top one at loading.platen_velocity (the paper), or both toward the
+/// middle at half of it each (the same strain rate).
+enum class ShearPlatens : std::uint8_t { top, both };
 /// How the generation lattice is filled (docs/model.md D15).
 enum class SampleLayers : std::uint8_t { complete, bottom_up };
 enum class SampleJitter : std::uint8_t { xy, xyz };
@@ -123,6 +126,7 @@ struct Scenario {
     std::uint64_t max_hold_steps = 200000;     ///< cap on the equilibrium hold after the ramp
     double equilibrium_ratio = 1e-3;  ///< hold ends when unbalanced/contact force < this (and sigma_zz within 1 %)
     ServoPlatens servo_platens = ServoPlatens::both;  ///< D15: both platens servoed in confinement
+    ShearPlatens shear_platens = ShearPlatens::top;   ///< which platens move in shear
     bool operator==(const Loading&) const = default;
   } loading;
 

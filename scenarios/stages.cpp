@@ -338,7 +338,8 @@ class HoldStage final : public Stage {
 };
 
 /// Strain-controlled shear: the top platen moves down at loading.platen_velocity (ramped over
-/// loading.ramp_steps), the bottom one is fixed, the membrane keeps p; ends at the target strain.
+/// loading.ramp_steps), the bottom one is fixed (or, loading.shear_platens = "both", each moves toward
+/// the middle at half of it), the membrane keeps p; ends at the target strain.
 class ShearStage final : public Stage {
  public:
   StageId id() const override { return kShear; }
@@ -364,7 +365,7 @@ class ShearStage final : public Stage {
       write_text_atomic(c.path("profile_start_of_shear.csv"), csv);
     }
     c.sim.set_wall_velocity(st.w_top, {0, 0, 0});
-    c.sim.set_wall_velocity(st.w_bot, {0, 0, 0});  // bottom fixed in shear
+    c.sim.set_wall_velocity(st.w_bot, {0, 0, 0});  // bottom fixed in shear (unless shear_platens = both)
     st.servo_v = st.servo_v_bot = 0;
     st.next_snapshot = 0;
     if (!c.opt.quiet) {
@@ -376,7 +377,10 @@ class ShearStage final : public Stage {
   void control(RunContext& c) override {
     const double f =
         std::min(1.0, static_cast<double>(c.st.stage_steps + 1) / static_cast<double>(c.sc.loading.ramp_steps));
-    c.sim.set_wall_velocity(c.st.w_top, {0, 0, -c.sc.loading.platen_velocity * f});
+    const bool both = c.sc.loading.shear_platens == ShearPlatens::both;
+    const double v = c.sc.loading.platen_velocity * f * (both ? 0.5 : 1.0);
+    c.sim.set_wall_velocity(c.st.w_top, {0, 0, -v});
+    if (both) c.sim.set_wall_velocity(c.st.w_bot, {0, 0, v});
     apply_damping_frame(c);
   }
   bool ended(RunContext& c, bool) override { return c.axial_strain() >= c.sc.loading.target_axial_strain; }

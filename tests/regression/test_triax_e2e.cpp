@@ -457,6 +457,48 @@ TEST_CASE("triax run: numerical trouble (membrane far too soft at 12 MPa) stops 
   CHECK_THAT(slurp(d / "summary.json"), Contains("\"status\": \"numerical_failure\""));
 }
 
+TEST_CASE("triax run: loading.shear_platens = both closes the platens symmetrically at the same strain rate",
+          "[e2e][shear_platens]") {
+  // Each platen moves toward the middle at half of loading.platen_velocity: after the same number of
+  // shear steps the sample has shortened as much as with the top platen alone (the closing speed is the
+  // key's), and the bottom platen has risen by what the top one fell (the mid-height stays put). The
+  // platen heights are the first and last slab bounds of the snapshots' stress profiles.
+  reference_run();  // makes the shared sample
+  const std::string keys = " --set loading.target_axial_strain=0.001 --set output.snapshot_every_strain=0.0005";
+  const fs::path dt = work_dir() / "platens_top", db = work_dir() / "platens_both";
+  auto r = triax("run '" + scenario_file() + "' --out '" + dt.string() + "' --quiet --no-plots " + sample_set() + keys);
+  REQUIRE(r.rc == 0);
+  r = triax("run '" + scenario_file() + "' --out '" + db.string() + "' --quiet --no-plots " + sample_set() + keys +
+            " --set loading.shear_platens=both");
+  INFO(r.err);
+  REQUIRE(r.rc == 0);
+  auto platens = [](const fs::path& f) {  // (z_bottom, z_top) from a stress_NNNNN.csv
+    std::istringstream in(slurp(f));
+    std::string line, first, last;
+    std::getline(in, line);  // header
+    std::getline(in, first);
+    while (std::getline(in, line))
+      if (!line.empty()) last = line;
+    auto field = [](const std::string& row, int k) {
+      std::size_t p = 0;
+      for (int i = 0; i < k; ++i) p = row.find(',', p) + 1;
+      return std::stod(row.substr(p, row.find(',', p) - p));
+    };
+    return std::pair<double, double>{field(first, 1), field(last, 2)};  // z_lo of slab 0, z_hi of the last
+  };
+  const auto [b0, t0] = platens(db / "snapshots/stress_00000.csv");
+  const auto [b1, t1] = platens(db / "snapshots/stress_00002.csv");
+  const auto [tb0, tt0] = platens(dt / "snapshots/stress_00000.csv");
+  const auto [tb1, tt1] = platens(dt / "snapshots/stress_00002.csv");
+  CHECK(b0 == tb0);  // the same state at the start of shear
+  CHECK(t0 == tt0);
+  CHECK(tb1 == tb0);                              // top only: the bottom platen stays
+  CHECK(b1 - b0 > 0.25 * 0.001 * (t0 - b0));      // both: the bottom one rises ...
+  CHECK_THAT(b1 - b0, WithinRel(t0 - t1, 1e-6));  // ... by what the top one falls (to round-off)
+  // the snapshot at 0.1 % comes at the same step in both runs (the same closing speed): the same shortening
+  CHECK_THAT((t0 - b0) - (t1 - b1), WithinRel((tt0 - tb0) - (tt1 - tb1), 1e-6));
+}
+
 TEST_CASE("triax run: output intervals never change the trajectory", "[e2e][intervals]") {
   // history_every 300 instead of 200 and snapshots every 0.3 % instead of 0.25 %: the rows at the steps
   // both write (multiples of 600) are byte-identical, and so is the end (health checks, the timestep

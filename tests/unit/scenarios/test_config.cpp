@@ -88,7 +88,7 @@ TEST_CASE("scenarios/reference.toml gives exactly the built-in defaults and list
   }
   const auto keys = scenario_keys();
   CHECK(found == std::set<std::string>(keys.begin(), keys.end()));
-  CHECK(keys.size() == 89);  // the key table's size (a new key: reference.toml lists it too)
+  CHECK(keys.size() == 90);  // the key table's size (a new key: reference.toml lists it too)
 }
 
 TEST_CASE("scenarios/reference.toml is the text the key table generates (triax keys)", "[config]") {
