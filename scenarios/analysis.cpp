@@ -210,19 +210,28 @@ BulgeProfile bulge_profile(const membrane::Membrane& mem, const core::Simulation
     out.z_rel.push_back((g.z_mean - z_bot) / h);
     out.radius.push_back(r / static_cast<double>(cols));
   }
-  double mid = 0, ends = 0, n_ends = 0;
+  bulge_measures(out);
+  return out;
+}
+
+void bulge_measures(BulgeProfile& out) {
+  double mid = 0, ends = 0, n_ends = 0, lo = 0, n_lo = 0, hi = 0, n_hi = 0;
   std::array<double, 10> sum{}, cnt{};
   for (std::size_t k = 0; k < out.z_rel.size(); ++k) {
     const double z = out.z_rel[k], r = out.radius[k];
+    if (!(z >= 0 && z <= 1)) continue;  // between the platens only (bulge_profile keeps no other)
     if (std::fabs(z - 0.5) <= 1.0 / 6) mid = std::max(mid, r);
-    if ((z >= 0.05 && z <= 0.2) || (z >= 0.8 && z <= 0.95)) ends += r, ++n_ends;
+    if ((z >= 0.05 && z <= 0.2) || (z >= 0.8 && z <= 0.95)) ends += r, ++n_ends;  // in row order, as before
+    if (z >= 0.05 && z <= 0.2) lo += r, ++n_lo;
+    if (z >= 0.8 && z <= 0.95) hi += r, ++n_hi;
     const auto t = std::min<std::size_t>(9, static_cast<std::size_t>(z * 10));
     sum[t] += r, cnt[t] += 1;
   }
   const double r_end = n_ends > 0 ? ends / n_ends : 0;
+  const double r_wide = std::max(n_lo > 0 ? lo / n_lo : 0.0, n_hi > 0 ? hi / n_hi : 0.0);
   out.index = r_end > 0 ? mid / r_end : 0;
+  out.barrel_index = r_wide > 0 ? mid / r_wide : 0;
   for (std::size_t t = 0; t < 10; ++t) out.tenths[t] = cnt[t] > 0 && r_end > 0 ? sum[t] / cnt[t] / r_end : 0;
-  return out;
 }
 
 std::vector<double> rotation_by_id(const core::ParticleStore& ps) {

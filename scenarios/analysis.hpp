@@ -89,9 +89,15 @@ BandResult detect_band(const core::Simulation& sim, std::uint8_t group, const st
 struct BulgeProfile {
   std::vector<double> z_rel, radius;
   double index = 0;  ///< max radius in the middle third / mean radius of the rows 5-20 % of H from either platen
+  /// max radius in the middle third / the wider end's mean radius (rows 5-20 % of H from the one platen,
+  /// or from the other): above 1 only when the middle is wider than both ends. `index` also passes 1 when
+  /// one half bulges and the other end narrows (a cone), which is not a barrel.
+  double barrel_index = 0;
   std::array<double, 10> tenths{};  ///< mean row radius per tenth of the height / the end mean (0 if empty)
 };
 BulgeProfile bulge_profile(const membrane::Membrane& mem, const core::Simulation& sim, double z_bot, double z_top);
+/// The measures of BulgeProfile from the rows' relative heights and radii (bulge_profile's arithmetic).
+void bulge_measures(BulgeProfile& b);
 
 /// The accumulated rotation vectors by stable id (3 per particle), the reference for rotation_since.
 std::vector<double> rotation_by_id(const core::ParticleStore& ps);

@@ -645,6 +645,7 @@ std::string summary_text(const RunContext& c, const std::string& status, const s
     j.add("band_significance", b.significance);
     const BulgeProfile bp = bulge_profile(*c.mem, c.sim, zb, zt);
     j.add("bulge_index", bp.index);
+    j.add("barrel_index", bp.barrel_index);
     std::string t;
     for (std::size_t k = 0; k < bp.tenths.size(); ++k) {  // (appended: the -Wrestrict false positive)
       if (k) t += ',';

@@ -170,3 +170,31 @@ TEST_CASE(
                                      {0, true, scenarios::BandScore::significance, {2, 4}, false})
                   .found);
 }
+
+TEST_CASE("bulge_measures: a barrel passes both indices, a cone only the end-mean one", "[unit][analysis]") {
+  // 101 rows between the platens. A barrel r = 1 + 0.05 sin(pi z): the middle third's largest radius
+  // 1.05 (z = 0.5), each end window's mean 1 + 0.05 x (mean of sin(pi z) over z in [0.05, 0.2]) = 1.0197
+  // (by symmetry the same at both ends): both indices 1.05 / 1.0197 = 1.0297.
+  // A cone r = 1.05 - 0.1 z (the lower half wide, the top narrow, as seed 2 fails at 12 MPa): the middle
+  // third's largest radius 1.05 - 0.1 / 3 = 1.01667 (at z = 1/3); the end windows' means 1.0375 (z = 0.125)
+  // and 0.9625 (z = 0.875), their mean 1.0: index 1.0167 > 1, barrel_index 1.01667 / 1.0375 = 0.980 < 1.
+  auto rows = [](auto radius) {
+    scenarios::BulgeProfile b;
+    for (int k = 0; k <= 100; ++k) b.z_rel.push_back(k / 100.0), b.radius.push_back(radius(k / 100.0));
+    scenarios::bulge_measures(b);
+    return b;
+  };
+  const scenarios::BulgeProfile barrel = rows([](double z) { return 1 + 0.05 * std::sin(std::numbers::pi * z); });
+  double s = 0;  // the end window's mean of sin(pi z) over the rows z = 0.05, 0.06, ..., 0.20
+  for (int k = 5; k <= 20; ++k) s += std::sin(std::numbers::pi * k / 100.0) / 16;
+  CHECK_THAT(barrel.index, Catch::Matchers::WithinRel(1.05 / (1 + 0.05 * s), 1e-12));
+  CHECK_THAT(barrel.barrel_index, Catch::Matchers::WithinRel(barrel.index, 1e-12));
+  CHECK(barrel.barrel_index > 1.02);
+  const scenarios::BulgeProfile cone = rows([](double z) { return 1.05 - 0.1 * z; });
+  CHECK_THAT(cone.index, Catch::Matchers::WithinRel((1.05 - 0.1 * 0.34) / 1.0, 1e-12));  // row z = 0.34
+  CHECK_THAT(cone.barrel_index, Catch::Matchers::WithinRel((1.05 - 0.1 * 0.34) / 1.0375, 1e-12));
+  CHECK(cone.index > 1.01);
+  CHECK(cone.barrel_index < 0.99);
+  // the tenths are over the end mean: the cone's bottom tenth (rows 0-0.09) 1.0455
+  CHECK_THAT(cone.tenths[0], Catch::Matchers::WithinRel(1.05 - 0.1 * 0.045, 1e-12));
+}
