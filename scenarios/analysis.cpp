@@ -221,9 +221,10 @@ void bulge_measures(BulgeProfile& out) {
     const double z = out.z_rel[k], r = out.radius[k];
     if (!(z >= 0 && z <= 1)) continue;  // between the platens only (bulge_profile keeps no other)
     if (std::fabs(z - 0.5) <= 1.0 / 6) mid = std::max(mid, r);
-    if ((z >= 0.05 && z <= 0.2) || (z >= 0.8 && z <= 0.95)) ends += r, ++n_ends;  // in row order, as before
-    if (z >= 0.05 && z <= 0.2) lo += r, ++n_lo;
-    if (z >= 0.8 && z <= 0.95) hi += r, ++n_hi;
+    const bool in_lo = z >= 0.05 && z <= 0.2, in_hi = z >= 0.8 && z <= 0.95;  // the end windows
+    if (in_lo || in_hi) ends += r, ++n_ends;  // summed in row order, so that `index` keeps its bits
+    if (in_lo) lo += r, ++n_lo;
+    if (in_hi) hi += r, ++n_hi;
     const auto t = std::min<std::size_t>(9, static_cast<std::size_t>(z * 10));
     sum[t] += r, cnt[t] += 1;
   }

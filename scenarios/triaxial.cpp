@@ -66,13 +66,13 @@ std::string sample_fingerprint(const Scenario& s) {
      << " consolidation_stress=" << m.consolidation_stress << " max_consolidation_steps=" << m.max_consolidation_steps
      << " platens=" << s.platens.kn << "," << s.platens.ks
      << (m.layers == SampleLayers::complete ? "" : " layers=bottom_up");
-  // The generation keys, listed unless they are the lattice generation's of before D16 (start_size 0.7,
-  // jitter xy, no mixing): a sample saved before them has no such field, so it matches only those values.
+  // The generation keys, each group listed unless it has the value of the samples saved before the key
+  // existed (the lattice generation of before D16: start_size 0.7, jitter xy, no mixing; generation
+  // friction 0.1): such a file has no such field, so it matches only those values, whatever the defaults.
   if (m.start_size != 0.7 || m.jitter != SampleJitter::xy || m.mixing_steps != 0)
     os << " start_size=" << m.start_size << " jitter=" << (m.jitter == SampleJitter::xyz ? "xyz" : "xy")
        << " mixing_steps=" << m.mixing_steps;
-  if (m.generation_friction != Scenario{}.sample.generation_friction)
-    os << " generation_friction=" << m.generation_friction;
+  if (m.generation_friction != 0.1) os << " generation_friction=" << m.generation_friction;
   // The contact law shapes the generated sample (listed when not the linear default, so that the
   // fingerprints of linear samples stay what they were).
   if (m.contact_law != ContactLawChoice::linear || m.rolling_friction != 0)

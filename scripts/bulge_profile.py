@@ -18,22 +18,19 @@ gives). Usable while a run is going: it reads only the snapshots written so far.
 import argparse
 import csv
 import os
-import re
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from stress_profile import snapshots as stress_snapshots  # noqa: E402  ((strain, stress csv) from triax.pvd)
 
 
 def snapshots(out):
-    """(strain, membrane csv, stress csv) in snapshot order, from triax.pvd."""
-    pvd = open(os.path.join(out, "snapshots", "triax.pvd")).read()
+    """(strain, membrane csv, stress csv) in snapshot order: each stress_NNNNN.csv with its membrane_NNNNN.csv."""
     rows = []
-    for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', pvd):
-        m = re.match(r"snap_(\d+)\.vtp", os.path.basename(f))
-        if not m:
-            continue
-        mem = os.path.join(out, "snapshots", "membrane_%s.csv" % m.group(1))
-        stress = os.path.join(out, "snapshots", "stress_%s.csv" % m.group(1))
-        if os.path.isfile(mem) and os.path.isfile(stress):
-            rows.append((float(t), mem, stress))
+    for t, stress in stress_snapshots(out):
+        mem = os.path.join(os.path.dirname(stress), os.path.basename(stress).replace("stress_", "membrane_", 1))
+        if os.path.isfile(mem):
+            rows.append((t, mem, stress))
     return rows
 
 

@@ -473,18 +473,9 @@ TEST_CASE("triax run: loading.shear_platens = both closes the platens symmetrica
   INFO(r.err);
   REQUIRE(r.rc == 0);
   auto platens = [](const fs::path& f) {  // (z_bottom, z_top) from a stress_NNNNN.csv
-    std::istringstream in(slurp(f));
-    std::string line, first, last;
-    std::getline(in, line);  // header
-    std::getline(in, first);
-    while (std::getline(in, line))
-      if (!line.empty()) last = line;
-    auto field = [](const std::string& row, int k) {
-      std::size_t p = 0;
-      for (int i = 0; i < k; ++i) p = row.find(',', p) + 1;
-      return std::stod(row.substr(p, row.find(',', p) - p));
-    };
-    return std::pair<double, double>{field(first, 1), field(last, 2)};  // z_lo of slab 0, z_hi of the last
+    const auto rows = read_csv(f);
+    REQUIRE(rows.size() >= 3);                                                           // header + slabs
+    return std::pair<double, double>{std::stod(rows[1][1]), std::stod(rows.back()[2])};  // z_lo 0, z_hi last
   };
   const auto [b0, t0] = platens(db / "snapshots/stress_00000.csv");
   const auto [b1, t1] = platens(db / "snapshots/stress_00002.csv");
